@@ -1,11 +1,11 @@
 """`softwrist train`: reproduce the shipped neuro-controller weights (argument set-up and runner
 for `cli.py`).
 
-- `--method lm` (default): PID data set (`softwrist._dataset.make_pid_dataset`, `--seed`) ->
-  trainlm-like Levenberg-Marquardt (`softwrist._train.fit_lm`) -> `<out>/nn_lm.eqx`.
+- `--method lm` (default): PID data set (`softwrist.training.make_pid_dataset`, `--seed`) ->
+  trainlm-like Levenberg-Marquardt (`softwrist.training.fit_lm`) -> `<out>/nn_lm.eqx`.
 - `--method adam`: the same data, the optax Adam baseline -> `<out>/nn_adam.eqx`.
 - `--method e2e`: the LM weights (`<out>/nn_lm.eqx` if present, else trained first) -> end to
-  end through the plant (`softwrist._train.train_e2e`) -> `<out>/nn_e2e.eqx`, checkpointing to
+  end through the plant (`softwrist.training.train_e2e`) -> `<out>/nn_e2e.eqx`, checkpointing to
   `<out>/e2e_checkpoint.eqx` (a killed run resumes from it; deleted on success).
 
 `--quick` shrinks everything for CI (12 episodes, 50 LM epochs, 300 Adam epochs, 10 e2e steps of
@@ -59,8 +59,8 @@ def run_train(args: argparse.Namespace) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from ._dataset import make_pid_dataset, save_dataset
-    from ._train import E2EConfig, fit_adam, fit_lm, train_e2e
+    from .training import make_pid_dataset, save_dataset
+    from .training import E2EConfig, fit_adam, fit_lm, train_e2e
     from .controllers import load_neuro_controller, save_neuro_controller
 
     bar_on = not args.json and sys.stderr.isatty()

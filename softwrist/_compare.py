@@ -34,7 +34,6 @@ from ._metrics import step_info
 from ._params import WristParams
 from ._simulate import (
     DEFAULT_DURATION,
-    DIRECTIONS,
     SimulationResult,
     make_scenario,
     pulse_wrench,
@@ -42,14 +41,8 @@ from ._simulate import (
     stack_scenarios,
     step_reference,
 )
-from .controllers import (
-    MRAC,
-    PID,
-    AdaptiveNeuroController,
-    ModelBased,
-    SlidingMode,
-    load_shipped_network,
-)
+from ._conventions import DIRECTIONS, OPPOSITE_DIRECTIONS
+from .controllers import CONTROLLER_NAMES, make_controller
 
 __all__ = [
     "CONTROLLER_NAMES",
@@ -63,10 +56,6 @@ __all__ = [
     "run_comparison",
 ]
 
-#: `nn` is the paper's neuro-controller (PID data + Levenberg-Marquardt, the same weights as
-#: `nn_lm`); `nn_e2e` is trained end to end through the plant; `nn_adaptive` adapts `nn_e2e`'s
-#: output layer online.
-CONTROLLER_NAMES = ("pid", "nn", "nn_lm", "nn_e2e", "nn_adaptive", "smc", "mrac", "model")
 SCENARIO_NAMES = ("nominal", "stiffness_minus_30pct", "disturbance")
 METRIC_KEYS = (
     "rmse_m",
@@ -77,7 +66,7 @@ METRIC_KEYS = (
     "steady_state_error_m",
     "steady_state_error_rad",
 )
-OPPOSITE = {"radial": "ulnar", "ulnar": "radial", "extension": "flexion", "flexion": "extension"}
+OPPOSITE = OPPOSITE_DIRECTIONS  # old name
 
 #: The seed paper's Table 2 (simulation), as printed; `None` where it gives nothing.
 PAPER_TABLE2: dict[str, dict[str, Any]] = {
@@ -87,29 +76,6 @@ PAPER_TABLE2: dict[str, dict[str, Any]] = {
     "nn": {"rmse": "5.0e-2 m", "settling_time_s": 1.0, "steady_state_error": "1.9e-2 m"},
 }
 _PAPER_NAMES = {"smc": "SMC", "mrac": "MRAC", "model": "GVSC", "nn": "Neuro-controller"}
-
-
-def make_controller(name: str, params: WristParams | None = None, *, dt: float = 1e-3):
-    """The CLI's controllers by name: `pid` ([`PID`][], default design), `nn` / `nn_lm` (the
-    shipped Levenberg-Marquardt [`NeuroController`][]), `nn_e2e` (trained end to end),
-    `nn_adaptive` ([`AdaptiveNeuroController`][] on `nn_e2e`), `smc`, `mrac`, `model` (each with
-    its documented defaults, designed on `params`, default nominal)."""
-    params = WristParams() if params is None else params
-    if name == "pid":
-        return PID(params, dt=dt)
-    if name in ("nn", "nn_lm", "nn_e2e", "nn_adaptive"):
-        shipped = {"nn": "nn_lm", "nn_adaptive": "nn_e2e"}.get(name, name)
-        nn = load_shipped_network(shipped, params)
-        if nn.dt != dt:
-            raise ValueError(f"the shipped {name} network runs at dt = {nn.dt} s, not {dt} s")
-        return AdaptiveNeuroController(nn) if name == "nn_adaptive" else nn
-    if name == "smc":
-        return SlidingMode(params, dt=dt)
-    if name == "mrac":
-        return MRAC(params, dt=dt)
-    if name == "model":
-        return ModelBased(params, dt=dt)
-    raise ValueError(f"controller must be one of {CONTROLLER_NAMES}, got {name!r}")
 
 
 def _finite_or_none(x: float | None) -> float | None:

@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 from softwrist_rig.controller import ENCODINGS, MLPSpec, load_weights, save_weights
 
-from .controllers._neuro import NeuroController
+from ._conventions import FEATURE_SETS
+from .controllers import NeuroController, TanhMLP
 
 __all__ = [
     "FEATURE_NAMES",
@@ -51,10 +52,7 @@ __all__ = [
 ]
 
 #: NeuroController `features` -> MLPSpec feature names, in input order.
-FEATURE_NAMES: dict[str, tuple[str, ...]] = {
-    "error": ("error",),
-    "pid": ("error", "integral", "derivative"),
-}
+FEATURE_NAMES: dict[str, tuple[str, ...]] = dict(FEATURE_SETS)
 FORMATS = ENCODINGS
 
 
@@ -139,7 +137,6 @@ def spec_to_controller(spec: MLPSpec, params=None) -> NeuroController:
     exported file in the pure-JAX closed loop. **Raises** `ValueError` for other specs."""
     import equinox as eqx
     import jax
-    import jax.numpy as jnp
 
     from ._params import WristParams
 
@@ -156,11 +153,8 @@ def spec_to_controller(spec: MLPSpec, params=None) -> NeuroController:
     )  # fmt: skip
     if tuple(skel.layer_sizes) != tuple(spec.layer_sizes):
         raise ValueError(f"layer sizes {spec.layer_sizes} differ from the NeuroController's {skel.layer_sizes}")
-    new = tuple(
-        eqx.tree_at(lambda lin: (lin.weight, lin.bias), lin, (jnp.asarray(w), jnp.asarray(b)))
-        for lin, w, b in zip(skel.layers, spec.weights, spec.biases)
-    )
-    return eqx.tree_at(lambda c: c.layers, skel, new)
+    mlp = TanhMLP.from_arrays(spec.weights, spec.biases, spec.activations)
+    return eqx.tree_at(lambda c: c.mlp, skel, mlp)
 
 
 def export_controller(

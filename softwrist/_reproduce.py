@@ -193,9 +193,9 @@ def training(out: str, quick: bool = False) -> dict:
     closed-loop data set, Levenberg-Marquardt with trainlm's schedule, regression plots and the
     per-epoch gradient, mu and validation checks; for the paper's error-only input and for the
     (error, integral, derivative) input of the shipped network."""
-    from ._dataset import make_pid_dataset
-    from ._train import fit_lm
-    from ._train_lm import plot_training
+    from .training import make_pid_dataset
+    from .training import fit_lm
+    from .training import plot_training
 
     ds = make_pid_dataset(seed=0, n_episodes=16 if quick else 48)
     results = {"samples": int(ds.y.shape[0])}

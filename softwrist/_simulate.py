@@ -43,6 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._conventions import DIRECTIONS, direction_plane
 from ._params import WristParams
 from ._plant import WristPlant, currents_for
 from ._tendon import plane_to_motor
@@ -72,15 +73,6 @@ DEFAULT_DURATION = 5.0
 REFERENCE_OMEGA = 5.0
 REFERENCE_ZETA = 1.0
 
-#: direction name -> (plane, sign): plane 0 radial (+) / ulnar (-), plane 1 extension (+) /
-#: flexion (-), the plant's conventions.
-DIRECTIONS: dict[str, tuple[int, int]] = {
-    "radial": (0, 1),
-    "ulnar": (0, -1),
-    "extension": (1, 1),
-    "flexion": (1, -1),
-}
-
 #: The paper's eight motions (its Fig. 'Motion of wrist'; it shows no profiles, so these are
 #: ours): "<Direction>-1" is a step to the target angle at t = 0, held (the Table 2 test);
 #: "<Direction>-2" goes there and back: a minimum-jerk move out over 1 s from t = 0, a 1 s hold,
@@ -89,9 +81,7 @@ MOTIONS = tuple(f"{d.capitalize()}-{i}" for d in DIRECTIONS for i in (1, 2))
 
 
 def _direction(direction: str) -> tuple[int, int]:
-    if direction not in DIRECTIONS:
-        raise ValueError(f"direction must be one of {sorted(DIRECTIONS)}, got {direction!r}")
-    return DIRECTIONS[direction]
+    return direction_plane(direction)
 
 
 def _n_ticks(duration: float, dt: float) -> int:

@@ -22,12 +22,12 @@ def test_interface_and_projection():
     base = NeuroController(jax.random.PRNGKey(0))
     ctrl = AdaptiveNeuroController(base, gamma=1e4, theta_max=0.5)
     state = ctrl.init()
-    assert state.theta.shape == (2, 11) and state.model.shape == (2, 2)
+    assert state.law.theta.shape == (2, 11) and state.law.model.shape == (2, 2)
     step = eqx.filter_jit(AdaptiveNeuroController.step)
     for _ in range(50):
         u, state = step(ctrl, state, _obs([0.01, -0.01]))
     assert u.shape == (2,) and np.all(np.abs(np.asarray(u)) <= float(base.current_limit))
-    norms = np.linalg.norm(np.asarray(state.theta), axis=1)
+    norms = np.linalg.norm(np.asarray(state.law.theta), axis=1)
     assert np.all(norms <= 0.5 + 1e-12) and np.all(norms > 0.4)  # pushed to, and held on, the bound
     with pytest.raises(ValueError):
         AdaptiveNeuroController("nope")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from softwrist._dataset import PIDDataset, load_dataset, make_pid_dataset, save_dataset
+from softwrist.training import PIDDataset, load_dataset, make_pid_dataset, save_dataset
 
 KW = {"n_episodes": 4, "duration": 1.5, "stride": 20}
 

@@ -8,8 +8,7 @@ import pytest
 from jax.flatten_util import ravel_pytree
 
 from softwrist import WristParams
-from softwrist._dataset import make_pid_dataset
-from softwrist._train import E2EConfig, e2e_batch, e2e_loss, fit_adam, fit_lm, train_e2e
+from softwrist.training import E2EConfig, e2e_batch, e2e_loss, fit_adam, fit_lm, make_pid_dataset, train_e2e
 from softwrist.controllers import NeuroController
 
 TINY = {"batch": 2, "duration": 0.5, "amplitude_deg": (30.0, 30.0), "stiffness_spread": 0.0, "payload_max": 0.0}
@@ -56,12 +55,12 @@ def start(lm):
 def test_gradient_matches_finite_differences(start):
     params = WristParams()
     scen = e2e_batch(E2EConfig(**TINY), 0)
-    layers, frozen = eqx.partition(start.layers, eqx.is_inexact_array)
+    layers, frozen = eqx.partition(start.mlp, eqx.is_inexact_array)
     flat, unravel = ravel_pytree(layers)
 
     @eqx.filter_jit
     def loss(f):
-        c = eqx.tree_at(lambda m: m.layers, start, eqx.combine(unravel(f), frozen))
+        c = eqx.tree_at(lambda m: m.mlp, start, eqx.combine(unravel(f), frozen))
         return e2e_loss(c, params, scen, 1e-3)
 
     g = jax.grad(loss)(flat)
@@ -98,7 +97,7 @@ def test_resume_after_interruption_matches(start, tmp_path):
         train_e2e(start, config=cfg, checkpoint=ckpt, progress=kill)
     resumed, hist = train_e2e(start, config=cfg, checkpoint=ckpt)
     assert hist.resumed_from == 2 and hist.loss.shape == (4,)
-    a, b = ravel_pytree(eqx.filter(full.layers, eqx.is_inexact_array))[0], ravel_pytree(eqx.filter(resumed.layers, eqx.is_inexact_array))[0]
+    a, b = ravel_pytree(eqx.filter(full.mlp, eqx.is_inexact_array))[0], ravel_pytree(eqx.filter(resumed.mlp, eqx.is_inexact_array))[0]
     np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="another config"):
         train_e2e(start, config=E2EConfig(steps=5, checkpoint_every=2, learning_rate=1e-3, **TINY), checkpoint=ckpt)

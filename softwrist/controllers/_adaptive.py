@@ -36,6 +36,8 @@ add up to about `tanh(1) ~ 0.76` of the current limit.
 
 from __future__ import annotations
 
+from typing import final
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -43,27 +45,27 @@ from jaxtyping import Array, Float
 
 from ._neuro import NeuroController
 from .base import (
-    AbstractController,
+    AbstractFilteredController,
     ErrorFilterState,
     Observation,
     check_positive,
-    error_filter_init,
-    error_filter_update,
 )
 
-__all__ = ["SHIPPED_NETWORKS", "AdaptiveNeuroController", "AdaptiveNeuroState", "load_shipped_network"]
+__all__ = ["SHIPPED_NETWORKS", "AdaptiveLawState", "AdaptiveNeuroController", "load_shipped_network"]
 
 
-class AdaptiveNeuroState(eqx.Module):
-    """The feature filter, the last-layer correction `theta` (2 planes, 11 = 10 + bias) and the
-    reference-model state `model` (2 states `(y_m, y_m')`, 2 planes; m, m/s)."""
+class AdaptiveLawState(eqx.Module):
+    """The last-layer correction `theta` (2 planes, 11 = 10 + bias), the reference-model state
+    `model` (2 states `(y_m, y_m')`, 2 planes; m, m/s) and a flag `(2,)` that is 0 until the
+    first measurement (where the model starts)."""
 
-    error: ErrorFilterState
     theta: Float[Array, "2 11"]
     model: Float[Array, "2 2"]
+    started: Float[Array, "2"]
 
 
-class AdaptiveNeuroController(AbstractController):
+@final
+class AdaptiveNeuroController(AbstractFilteredController):
     """[`NeuroController`][] `base` plus the online last-layer correction (module docstring).
 
     **Arguments:** `base` (the trained network; its weights stay fixed), `gamma` (1/s, adaptation
@@ -75,7 +77,7 @@ class AdaptiveNeuroController(AbstractController):
     gamma: Float[Array, ""]
     theta_max: Float[Array, ""]
     model_phi: Float[Array, "2 2"]
-    model_gamma: Float[Array, 2]
+    model_gamma: Float[Array, "2"]
     dt: float = eqx.field(static=True)
 
     def __init__(
@@ -101,33 +103,39 @@ class AdaptiveNeuroController(AbstractController):
         self.model_phi = f[:2, :2]
         self.model_gamma = f[:2, 2]
 
-    def init(self) -> AdaptiveNeuroState:
-        return AdaptiveNeuroState(error=error_filter_init(), theta=jnp.zeros((2, 11)), model=jnp.zeros((2, 2)))
+    # the feature filter is the base network's
+    @property
+    def tau_d(self) -> Float[Array, ""]:
+        return self.base.tau_d
 
-    def _hidden(self, x: Float[Array, " n_in"]) -> Float[Array, 10]:
-        h = x
-        for layer in self.base.layers[:-1]:
-            h = jnp.tanh(layer(h))
-        return h
+    @property
+    def i_max(self) -> Float[Array, ""]:
+        return self.base.i_max
 
-    def step(self, state: AdaptiveNeuroState, obs: Observation):
+    @property
+    def current_limit(self) -> Float[Array, ""]:
+        return self.base.current_limit
+
+    def law_init(self) -> AdaptiveLawState:
+        return AdaptiveLawState(theta=jnp.zeros((2, 11)), model=jnp.zeros((2, 2)), started=jnp.zeros(2))
+
+    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state: AdaptiveLawState):
+        del output
         b = self.base
         # the model starts at the first measurement, at rest
         start = jnp.stack([obs.measurement, jnp.zeros(2)])
-        xm = jnp.where(state.error.started[None, :] > 0, state.model, start)
-        f = error_filter_update(state.error, obs.error, self.dt, b.tau_d, b.i_max)
-        h = jax.vmap(self._hidden)(b.feature_vector(f))  # (2, 10)
+        xm = jnp.where(law_state.started[None, :] > 0, law_state.model, start)
+        h = jax.vmap(b.mlp.hidden)(b.feature_vector(error))  # (2, 10)
         phi = jnp.concatenate([h, jnp.ones((2, 1), dtype=h.dtype)], axis=1)  # (2, 11)
-        last = b.layers[-1]
-        z = jax.vmap(lambda hp: last(hp)[0])(h) + jnp.sum(state.theta * phi, axis=1)
-        u = b.current_limit * jnp.tanh(z)
+        z = jax.vmap(lambda hp: b.mlp.head(hp)[0])(h) + jnp.sum(law_state.theta * phi, axis=1)
+        u = b.current_limit * b.mlp.output(z)
         e_n = (xm[0] - obs.measurement) / b.scales[0]
         norm = 1.0 + jnp.sum(phi * phi, axis=1)
-        theta = state.theta + self.dt * self.gamma * (e_n / norm)[:, None] * phi
+        theta = law_state.theta + self.dt * self.gamma * (e_n / norm)[:, None] * phi
         size = jnp.sqrt(jnp.sum(theta * theta, axis=1))
         theta = theta * jnp.minimum(1.0, self.theta_max / jnp.maximum(size, 1e-300))[:, None]
         xm = self.model_phi @ xm + self.model_gamma[:, None] * obs.reference[None, :]
-        return u, AdaptiveNeuroState(error=f, theta=theta, model=xm)
+        return u, AdaptiveLawState(theta=theta, model=xm, started=jnp.ones(2))
 
 
 #: The shipped trained networks (`softwrist/data/<name>.eqx`, `save_neuro_controller` format),

@@ -2,32 +2,29 @@
 
 from __future__ import annotations
 
+from typing import final
+
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._params import WristParams
 from .base import (
-    AbstractController,
+    AbstractFilteredController,
     ErrorFilterState,
     Observation,
+    as_scalar,
     check_dt,
     check_positive,
-    error_filter_init,
-    error_filter_update,
     nominal_model,
     pid_pole_placement,
     plane_commands_from_motor,
+    resolve_params,
 )
 
 
-class ModelBasedState(eqx.Module):
-    """The feedback's error filter."""
-
-    error: ErrorFilterState
-
-
-class ModelBased(AbstractController):
+@final
+class ModelBased(AbstractFilteredController):
     """Model-based control in the spirit of the paper's GVSC (its ref. [15], a geometric
     variable-strain model): the model's inverse statics give the feed-forward current, a PID on
     the deflection error corrects what the model gets wrong:
@@ -65,25 +62,20 @@ class ModelBased(AbstractController):
         integral_pole: float = 4.0,
         tau_d: float = 0.05,
     ):
-        params = WristParams() if params is None else params
+        params = resolve_params(params)
         self.dt = check_dt(dt)
-        for name, v in (("bandwidth", bandwidth), ("damping", damping), ("integral_pole", integral_pole), ("tau_d", tau_d)):
+        for name, v in (("bandwidth", bandwidth), ("damping", damping), ("integral_pole", integral_pole)):
             check_positive(name, v)
         self.model_params = params
         kp, ki, kd = pid_pole_placement(nominal_model(params), bandwidth, damping, integral_pole)
         self.kp, self.ki, self.kd = kp, ki, kd
-        self.tau_d = jnp.asarray(tau_d, dtype=float)
-        self.current_limit = jnp.asarray(params.current_limit, dtype=float)
+        self.tau_d = as_scalar("tau_d", tau_d)
+        self.current_limit = as_scalar("current_limit", params.current_limit)
         self.i_max = self.current_limit / jnp.maximum(ki, 1e-12)
 
-    def init(self) -> ModelBasedState:
-        return ModelBasedState(error=error_filter_init())
-
-    def step(self, state: ModelBasedState, obs: Observation):
+    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
         from .._plant import currents_for
 
-        f = error_filter_update(state.error, obs.error, self.dt, self.tau_d, self.i_max)
+        del output
         u_ff = plane_commands_from_motor(currents_for(self.model_params, obs.reference_angle))
-        u = u_ff + self.kp * f.previous + self.ki * f.integral + self.kd * f.derivative
-        u = jnp.clip(u, -self.current_limit, self.current_limit)
-        return u, ModelBasedState(error=f)
+        return u_ff + self.kp * error.previous + self.ki * error.integral + self.kd * error.derivative, law_state

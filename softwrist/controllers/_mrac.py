@@ -2,33 +2,35 @@
 
 from __future__ import annotations
 
+from typing import final
+
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._params import WristParams
 from .base import (
-    AbstractController,
+    AbstractFilteredController,
     ErrorFilterState,
     Observation,
+    as_scalar,
     check_dt,
     check_positive,
-    error_filter_init,
-    error_filter_update,
     nominal_model,
+    resolve_params,
 )
 
 
 class MRACState(eqx.Module):
-    """Reference-model state `x_m = (y_m, y_m')` (2 planes, 2), adaptive gains
-    `theta = (k_y, k_v, k_r)` (2 planes, 3) and the measurement's derivative filter."""
+    """Reference-model state `x_m = (y_m, y_m')` (2 planes, 2) and adaptive gains
+    `theta = (k_y, k_v, k_r)` (2 planes, 3)."""
 
     x_m: Float[Array, "2 2"]
     theta: Float[Array, "2 3"]
-    output: ErrorFilterState
 
 
-class MRAC(AbstractController):
+@final
+class MRAC(AbstractFilteredController):
     """State-feedback MRAC (Ioannou & Sun, *Robust Adaptive Control*, 1996, section 6.3;
     Lavretsky & Wise, *Robust and Adaptive Control*, 2013, chapter 9), per plane.
 
@@ -66,6 +68,7 @@ class MRAC(AbstractController):
     gamma: Float[Array, "3"]
     sigma: Float[Array, ""]
     tau_d: Float[Array, ""]
+    i_max: Float[Array, ""]
     current_limit: Float[Array, ""]
     dt: float = eqx.field(static=True)
 
@@ -81,9 +84,9 @@ class MRAC(AbstractController):
         sigma: float = 0.05,
         tau_d: float = 0.05,
     ):
-        params = WristParams() if params is None else params
+        params = resolve_params(params)
         self.dt = check_dt(dt)
-        for name, v in (("omega", omega), ("zeta", zeta), ("gamma", gamma), ("signal_scale", signal_scale), ("tau_d", tau_d)):
+        for name, v in (("omega", omega), ("zeta", zeta), ("gamma", gamma), ("signal_scale", signal_scale)):
             check_positive(name, v)
         check_positive("sigma", sigma, allow_zero=True)
         w, z = float(omega), float(zeta)
@@ -101,29 +104,25 @@ class MRAC(AbstractController):
         self.bound = jnp.abs(self.theta0) + 5.0
         self.gamma = gamma * jnp.array([1.0, 1.0 / w**2, 1.0]) / signal_scale**2
         self.sigma = jnp.asarray(sigma, dtype=float)
-        self.tau_d = jnp.asarray(tau_d, dtype=float)
-        self.current_limit = jnp.asarray(params.current_limit, dtype=float)
+        self.tau_d = as_scalar("tau_d", tau_d)
+        self.i_max = jnp.asarray(jnp.inf)  # MRAC integrates nothing of the error
+        self.current_limit = as_scalar("current_limit", params.current_limit)
 
-    def init(self) -> MRACState:
-        return MRACState(
-            x_m=jnp.zeros((2, 2)),
-            theta=jnp.broadcast_to(self.theta0, (2, 3)),
-            output=error_filter_init(),
-        )
+    def law_init(self) -> MRACState:
+        return MRACState(x_m=jnp.zeros((2, 2)), theta=jnp.broadcast_to(self.theta0, (2, 3)))
 
-    def step(self, state: MRACState, obs: Observation):
-        yf = error_filter_update(state.output, obs.measurement, self.dt, self.tau_d, jnp.inf)
-        y, dy, r = obs.measurement, yf.derivative, obs.reference
+    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state: MRACState):
+        del error
+        y, dy, r = obs.measurement, output.derivative, obs.reference
         omega = jnp.stack([y, dy, r], axis=-1)  # (2 planes, 3)
-        e = jnp.stack([y, dy], axis=-1) - state.x_m  # (2, 2)
+        e = jnp.stack([y, dy], axis=-1) - law_state.x_m  # (2, 2)
         epb = e @ self.pb  # (2,)
-        theta = state.theta
+        theta = law_state.theta
         g, th0, bnd = self.gamma[None, :], self.theta0[None, :], self.bound[None, :]
         dtheta = -g * omega * epb[:, None] - self.sigma * (theta - th0)
         theta_new = jnp.clip(theta + self.dt * dtheta, th0 - bnd, th0 + bnd)
         u = jnp.sum(theta * omega, axis=-1)
-        u = jnp.clip(u, -self.current_limit, self.current_limit)
         # reference model, exact for the held r would be nicer; explicit Euler is ample at
         # dt * w = 5e-3
-        x_m = state.x_m + self.dt * (state.x_m @ self.a_m.T + r[:, None] * self.b_m[None, :])
-        return u, MRACState(x_m=x_m, theta=theta_new, output=yf)
+        x_m = law_state.x_m + self.dt * (law_state.x_m @ self.a_m.T + r[:, None] * self.b_m[None, :])
+        return u, MRACState(x_m=x_m, theta=theta_new)

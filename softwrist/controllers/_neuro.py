@@ -22,14 +22,15 @@ largest motion), `I_s = I_max` (the integral's clamp, default the PID's `current
 **Weight file** (`save_neuro_controller` / `load_neuro_controller`): one file; its first line is
 a UTF-8 JSON object `{"format": "softwrist-neuro", "version": 1, "layers": [n_in, 5, 7, 10, 1],
 "features", "scales", "dt", "tau_d", "i_max", "current_limit", "note"}`, the rest is
-`equinox.tree_serialise_leaves` of the network (NumPy `.npy` records, no pickle). Written
-atomically (temporary file in the same directory, fsync, `os.replace`). A wrong format, version
+`equinox.tree_serialise_leaves` of the layers (weights, biases) followed by `scales`, `tau_d`,
+`i_max` and `current_limit` (NumPy `.npy` records, no pickle). Written
+atomically (`softwrist._atomic.atomic_open`). A wrong format, version
 or layer size raises `ValueError`.
 
 **Shipped weights** (`softwrist/data/`): `nn_lm.eqx`, the paper's scheme (features `"pid"`,
-trained by Levenberg-Marquardt on the PID closed-loop data set of `softwrist._dataset`), loaded by
+trained by Levenberg-Marquardt on the PID closed-loop data set of `softwrist.training`), loaded by
 default, and `nn_e2e.eqx`, the same network trained further end to end through the plant
-(`softwrist._train.train_e2e`). `softwrist train --method lm|e2e --out softwrist/data`
+(`softwrist.training.train_e2e`). `softwrist train --method lm|e2e --out softwrist/data`
 regenerates them.
 """
 
@@ -37,9 +38,8 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from importlib import resources
-from typing import Any
+from typing import Any, final
 
 import equinox as eqx
 import jax
@@ -47,31 +47,29 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, PRNGKeyArray
 
+from .._atomic import atomic_open
+from .._conventions import FEATURE_SETS
 from .._params import WristParams
+from ._mlp import TanhMLP
 from .base import (
-    AbstractController,
+    AbstractFilteredController,
     ErrorFilterState,
     Observation,
+    as_scalar,
     check_dt,
-    check_positive,
-    error_filter_init,
-    error_filter_update,
+    resolve_params,
 )
 
 NEURO_FORMAT = "softwrist-neuro"
 NEURO_VERSION = 1
 HIDDEN = (5, 7, 10)
-FEATURES = {"error": 1, "pid": 3}
+#: features name -> number of network inputs (see `softwrist._conventions.FEATURE_SETS`).
+FEATURES = {name: len(cols) for name, cols in FEATURE_SETS.items()}
 SHIPPED_WEIGHTS = "nn_lm.eqx"
 
 
-class NeuroState(eqx.Module):
-    """The feature filter (integral, derivative, previous error per plane)."""
-
-    error: ErrorFilterState
-
-
-class NeuroController(AbstractController):
+@final
+class NeuroController(AbstractFilteredController):
     """The MLP neuro-controller (module docstring). Build a random one with a `key`, or load a
     weight file with [`load_neuro_controller`][].
 
@@ -80,7 +78,7 @@ class NeuroController(AbstractController):
     in m, m s, m/s), `tau_d` (s), `i_max` (m s).
     """
 
-    layers: tuple[eqx.nn.Linear, ...]
+    mlp: TanhMLP
     scales: Float[Array, " n_in"]
     tau_d: Float[Array, ""]
     i_max: Float[Array, ""]
@@ -99,21 +97,19 @@ class NeuroController(AbstractController):
         tau_d: float = 0.05,
         i_max: float | None = None,
     ):
-        params = WristParams() if params is None else params
+        params = resolve_params(params)
         if features not in FEATURES:
             raise ValueError(f"features must be one of {sorted(FEATURES)}, got {features!r}")
         self.dt = check_dt(dt)
         self.features = features
-        check_positive("tau_d", tau_d)
-        self.current_limit = jnp.asarray(params.current_limit, dtype=float)
+        self.current_limit = as_scalar("current_limit", params.current_limit)
         if i_max is None:
             # the default PID's clamp, current_limit / Ki (Ki ~ 48 A/(m s) on the nominal plant)
             from ._pid import PID
 
             i_max = float(PID(params, dt=dt).i_max)
-        check_positive("i_max", i_max)
-        self.i_max = jnp.asarray(i_max, dtype=float)
-        self.tau_d = jnp.asarray(tau_d, dtype=float)
+        self.i_max = as_scalar("i_max", i_max)
+        self.tau_d = as_scalar("tau_d", tau_d)
         n_in = FEATURES[features]
         if scales is None:
             scales = [0.02, i_max, 0.1][:n_in]
@@ -121,22 +117,20 @@ class NeuroController(AbstractController):
         if scales.shape != (n_in,) or not np.all(np.isfinite(scales)) or np.any(scales <= 0):
             raise ValueError(f"scales must be {n_in} positive numbers for features={features!r}, got {scales}")
         self.scales = jnp.asarray(scales)
-        sizes = (n_in, *HIDDEN, 1)
-        keys = jax.random.split(key, len(sizes) - 1)
-        self.layers = tuple(
-            eqx.nn.Linear(i, o, key=k, dtype=jnp.result_type(float)) for i, o, k in zip(sizes[:-1], sizes[1:], keys)
-        )
+        self.mlp = TanhMLP.init((n_in, *HIDDEN, 1), key)
+
+    @property
+    def layers(self) -> tuple[eqx.nn.Linear, ...]:
+        """The network's layers (`self.mlp.layers`)."""
+        return self.mlp.layers
 
     @property
     def layer_sizes(self) -> list[int]:
-        return [self.layers[0].in_features] + [layer.out_features for layer in self.layers]
+        return self.mlp.sizes
 
     def network(self, x: Float[Array, " n_in"]) -> Float[Array, ""]:
         """The MLP on one plane's normalised features; returns the signed current (A)."""
-        h = x
-        for layer in self.layers[:-1]:
-            h = jnp.tanh(layer(h))
-        return self.current_limit * jnp.tanh(self.layers[-1](h)[0])
+        return self.current_limit * self.mlp(x)[0]
 
     def feature_vector(self, f: ErrorFilterState) -> Float[Array, "2 n_in"]:
         """Normalised features of both planes from the filter state (module docstring)."""
@@ -146,13 +140,9 @@ class NeuroController(AbstractController):
             raw = jnp.stack([f.previous, f.integral, f.derivative], axis=-1)
         return raw / self.scales[None, :]
 
-    def init(self) -> NeuroState:
-        return NeuroState(error=error_filter_init())
-
-    def step(self, state: NeuroState, obs: Observation):
-        f = error_filter_update(state.error, obs.error, self.dt, self.tau_d, self.i_max)
-        u = jax.vmap(self.network)(self.feature_vector(f))
-        return u, NeuroState(error=f)
+    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
+        del output, obs
+        return jax.vmap(self.network)(self.feature_vector(error)), law_state
 
 
 def _config(c: NeuroController, note: str) -> dict[str, Any]:
@@ -170,28 +160,20 @@ def _config(c: NeuroController, note: str) -> dict[str, Any]:
     }
 
 
+def _stored(c: NeuroController) -> tuple:
+    # the file's leaf order (version 1): the layers' weights and biases, then scales, tau_d,
+    # i_max and current_limit; spelled out so that it does not follow the class's field order
+    return (c.mlp, c.scales, c.tau_d, c.i_max, c.current_limit)
+
+
 def save_neuro_controller(path: str | os.PathLike[str], controller: NeuroController, *, note: str = "") -> None:
     """Write `controller` to `path` (format in the module docstring), atomically."""
     if not isinstance(controller, NeuroController):
         raise ValueError(f"controller must be a NeuroController, got {type(controller).__name__}")
-    path = os.fspath(path)
     header = json.dumps(_config(controller, note)) + "\n"
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".neuro-", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(header.encode("utf-8"))
-            eqx.tree_serialise_leaves(fh, controller)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would hide a shipped file from others
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    with atomic_open(path, "wb") as fh:
+        fh.write(header.encode("utf-8"))
+        eqx.tree_serialise_leaves(fh, _stored(controller))
 
 
 def load_neuro_controller(
@@ -231,6 +213,9 @@ def load_neuro_controller(
             scales=cfg["scales"], tau_d=float(cfg["tau_d"]), i_max=float(cfg["i_max"]),
         )
         try:
-            return eqx.tree_deserialise_leaves(fh, skeleton)
+            mlp, scales, tau_d, i_max, limit = eqx.tree_deserialise_leaves(fh, _stored(skeleton))
         except Exception as err:  # shape/dtype mismatch or truncated file
             raise ValueError(f"{path}: weights do not match the header's network ({err})") from err
+        return eqx.tree_at(
+            lambda c: (c.mlp, c.scales, c.tau_d, c.i_max, c.current_limit), skeleton, (mlp, scales, tau_d, i_max, limit)
+        )

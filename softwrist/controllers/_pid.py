@@ -2,23 +2,22 @@
 
 from __future__ import annotations
 
-import math
+from typing import final
 
 import equinox as eqx
-import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._params import WristParams
 from .base import (
-    AbstractController,
+    AbstractFilteredController,
     ErrorFilterState,
     Observation,
+    as_scalar,
     check_dt,
     check_positive,
-    error_filter_init,
-    error_filter_update,
     nominal_model,
     pid_pole_placement,
+    resolve_params,
 )
 
 #: The paper's gains (section 5.1, "crude tuning"), read as A/m, A/(m s), A s/m.
@@ -30,13 +29,8 @@ PID_INTEGRAL_POLE = 4.0
 PID_TAU_D = 0.05
 
 
-class PIDState(eqx.Module):
-    """Integral, filtered derivative and previous error of each plane (see `ErrorFilterState`)."""
-
-    error: ErrorFilterState
-
-
-class PID(AbstractController):
+@final
+class PID(AbstractFilteredController):
     """Discrete PID on the deflection error of each plane (parallel form):
 
         u_k = sat( Kp e_k + Ki I_k + Kd D_k ),   sat = clip to +-current_limit,
@@ -106,9 +100,7 @@ class PID(AbstractController):
         damping: float = PID_DAMPING,
         integral_pole: float = PID_INTEGRAL_POLE,
     ):
-        params = WristParams() if params is None else params
-        self.dt = check_dt(dt)
-        check_positive("tau_d", tau_d)
+        params = resolve_params(params)
         for name, v in (("bandwidth", bandwidth), ("damping", damping), ("integral_pole", integral_pole)):
             check_positive(name, v)
         if kp is None or ki is None or kd is None:
@@ -116,19 +108,14 @@ class PID(AbstractController):
             kp = dkp if kp is None else kp
             ki = dki if ki is None else ki
             kd = dkd if kd is None else kd
-        for name, v in (("kp", kp), ("ki", ki), ("kd", kd)):
-            if not math.isfinite(float(v)):
-                raise ValueError(f"{name} must be finite, got {v!r}")
-        if float(ki) < 0:
-            raise ValueError(f"ki must be >= 0, got {float(ki)!r}")
-        self.kp, self.ki, self.kd = (jnp.asarray(v, dtype=float) for v in (kp, ki, kd))
-        self.tau_d = jnp.asarray(tau_d, dtype=float)
-        self.current_limit = jnp.asarray(params.current_limit, dtype=float)
+        self.dt = check_dt(dt)
+        self.kp, self.kd = as_scalar("kp", kp), as_scalar("kd", kd)
+        self.ki = as_scalar("ki", ki, nonneg=True)
+        self.tau_d = as_scalar("tau_d", tau_d)
+        self.current_limit = as_scalar("current_limit", params.current_limit)
         if i_max is None:
             i_max = self.current_limit / self.ki if float(self.ki) > 0 else 1e3
-        else:
-            check_positive("i_max", i_max)
-        self.i_max = jnp.asarray(i_max, dtype=float)
+        self.i_max = as_scalar("i_max", i_max)
 
     @classmethod
     def paper(cls, params: WristParams | None = None, *, dt: float = 1e-3, tau_d: float = 0.01) -> "PID":
@@ -137,11 +124,6 @@ class PID(AbstractController):
         our plant (see the class docstring); kept for the record and the tests."""
         return cls(params, dt=dt, tau_d=tau_d, **PAPER_GAINS)
 
-    def init(self) -> PIDState:
-        return PIDState(error=error_filter_init())
-
-    def step(self, state: PIDState, obs: Observation) -> tuple[Float[Array, "2"], PIDState]:
-        f = error_filter_update(state.error, obs.error, self.dt, self.tau_d, self.i_max)
-        u = self.kp * f.previous + self.ki * f.integral + self.kd * f.derivative
-        u = jnp.clip(u, -self.current_limit, self.current_limit)
-        return u, PIDState(error=f)
+    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
+        del output, obs
+        return self.kp * error.previous + self.ki * error.integral + self.kd * error.derivative, law_state

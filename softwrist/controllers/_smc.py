@@ -2,32 +2,28 @@
 
 from __future__ import annotations
 
+from typing import final
+
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._params import WristParams
 from .base import (
-    AbstractController,
+    AbstractFilteredController,
     ErrorFilterState,
     Observation,
     SecondOrderModel,
+    as_scalar,
     check_dt,
     check_positive,
-    error_filter_init,
-    error_filter_update,
     nominal_model,
+    resolve_params,
 )
 
 
-class SlidingModeState(eqx.Module):
-    """Error filter (clamped integral of `e`) and measurement filter (filtered `y'`)."""
-
-    error: ErrorFilterState
-    output: ErrorFilterState
-
-
-class SlidingMode(AbstractController):
+@final
+class SlidingMode(AbstractFilteredController):
     """Sliding-mode controller with an integral sliding surface and a boundary layer
     (Slotine & Li, *Applied Nonlinear Control*, 1991, sections 7.1-7.2), per plane, on the
     nominal model `y'' + a1 y' + a0 y = b u` ([`nominal_model`][]):
@@ -70,30 +66,24 @@ class SlidingMode(AbstractController):
         tau_d: float = 0.05,
         i_max: float = 0.05,
     ):
-        params = WristParams() if params is None else params
+        params = resolve_params(params)
         self.dt = check_dt(dt)
-        for name, v in (("lam", lam), ("k", k), ("eta", eta), ("tau_d", tau_d), ("i_max", i_max)):
+        for name, v in (("lam", lam), ("k", k), ("eta", eta)):
             check_positive(name, v)
         self.model = nominal_model(params)
-        self.lam = jnp.asarray(lam, dtype=float)
-        self.k = jnp.asarray(k, dtype=float)
-        self.phi = jnp.asarray(k / eta, dtype=float)
-        self.tau_d = jnp.asarray(tau_d, dtype=float)
-        self.i_max = jnp.asarray(i_max, dtype=float)
-        self.current_limit = jnp.asarray(params.current_limit, dtype=float)
+        self.lam = as_scalar("lam", lam)
+        self.k = as_scalar("k", k)
+        self.phi = as_scalar("phi", k / eta)
+        self.tau_d = as_scalar("tau_d", tau_d)
+        self.i_max = as_scalar("i_max", i_max)
+        self.current_limit = as_scalar("current_limit", params.current_limit)
 
-    def init(self) -> SlidingModeState:
-        return SlidingModeState(error=error_filter_init(), output=error_filter_init())
-
-    def step(self, state: SlidingModeState, obs: Observation):
-        ef = error_filter_update(state.error, obs.error, self.dt, self.tau_d, self.i_max)
-        yf = error_filter_update(state.output, obs.measurement, self.dt, self.tau_d, jnp.inf)
+    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
         m, lam = self.model, self.lam
-        y, dy = obs.measurement, yf.derivative
+        y, dy = obs.measurement, output.derivative
         e = obs.error
         de = obs.reference_rate - dy
-        s = de + 2 * lam * e + lam**2 * ef.integral
+        s = de + 2 * lam * e + lam**2 * error.integral
         sat = jnp.clip(s / self.phi, -1.0, 1.0)
         u = (obs.reference_accel + m.a1 * dy + m.a0 * y + 2 * lam * de + lam**2 * e + self.k * sat) / m.b
-        u = jnp.clip(u, -self.current_limit, self.current_limit)
-        return u, SlidingModeState(error=ef, output=yf)
+        return u, law_state

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import abc
 import math
+from typing import Any
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -108,7 +109,7 @@ def error_filter_update(
     return ErrorFilterState(integral=i, derivative=d, previous=x, started=jnp.ones(2))
 
 
-def check_positive(name: str, value, *, allow_zero: bool = False) -> None:
+def check_positive(name: str, value, *, allow_zero: bool = False, allow_inf: bool = False) -> None:
     """Trace-time check of a plain Python / concrete value; `ValueError` naming it."""
     try:
         v = float(value)
@@ -117,15 +118,93 @@ def check_positive(name: str, value, *, allow_zero: bool = False) -> None:
         if hasattr(value, "shape") and getattr(value, "shape", None) not in ((), None):
             raise ValueError(f"{name} must be a scalar, got shape {value.shape}") from None
         return
-    if not math.isfinite(v) or (v < 0 if allow_zero else v <= 0):
+    if math.isnan(v) or (math.isinf(v) and not (allow_inf and v > 0)) or (v < 0 if allow_zero else v <= 0):
         bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+        what = "" if allow_inf else "finite and "
+        raise ValueError(f"{name} must be {what}{bound}, got {value!r}")
 
 
 def check_dt(dt) -> float:
     if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
         raise ValueError(f"dt must be a positive finite float (s), got {dt!r}")
     return float(dt)
+
+
+class FilteredState(eqx.Module):
+    """State of an [`AbstractFilteredController`][]: the filter of the error `e = y_d - y_o`
+    (`error`), the filter of the measurement `y_o` (`output`, for laws that use its rate) and
+    whatever the law itself carries (`law`, a PyTree; `None` for a static law)."""
+
+    error: ErrorFilterState
+    output: ErrorFilterState
+    law: Any
+
+
+class AbstractFilteredController(AbstractController):
+    """The shared skeleton of the filtered-feedback laws (PID, the neuro-controllers, SMC, MRAC,
+    model-based): every tick it advances the error filter (clamped integral `I_max`, filtered
+    derivative `tau_d`) and the measurement's rate filter (same `tau_d`, no clamp), calls the
+    law, and limits the command to `+-current_limit`. A final subclass defines its fields (with
+    the four below), `__init__`, `law_init()` and `law(error, output, obs, law_state)`.
+
+    Checked at construction: `dt` a positive finite float, `tau_d` and `current_limit` finite
+    and > 0, `i_max` > 0 (may be `inf`: no clamp).
+    """
+
+    tau_d: eqx.AbstractVar[Float[Array, ""]]
+    i_max: eqx.AbstractVar[Float[Array, ""]]
+    current_limit: eqx.AbstractVar[Float[Array, ""]]
+    dt: eqx.AbstractVar[float]
+
+    def __check_init__(self):
+        check_dt(self.dt)
+        check_positive("tau_d", self.tau_d)
+        check_positive("current_limit", self.current_limit)
+        check_positive("i_max", self.i_max, allow_inf=True)
+
+    def law_init(self) -> Any:
+        """The law's own state at rest (default: none)."""
+        return None
+
+    @abc.abstractmethod
+    def law(
+        self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state: Any
+    ) -> tuple[Float[Array, "2"], Any]:
+        """The command (A, (2,), before the limit) and the law's next state, from the updated
+        filters of the error (`error.previous` is `e_k`) and of the measurement."""
+
+    def init(self) -> FilteredState:
+        return FilteredState(error=error_filter_init(), output=error_filter_init(), law=self.law_init())
+
+    def step(self, state: FilteredState, obs: Observation) -> tuple[Float[Array, "2"], FilteredState]:
+        ef = error_filter_update(state.error, obs.error, self.dt, self.tau_d, self.i_max)
+        yf = error_filter_update(state.output, obs.measurement, self.dt, self.tau_d, jnp.inf)
+        u, law_state = self.law(ef, yf, obs, state.law)
+        u = jnp.clip(u, -self.current_limit, self.current_limit)
+        return u, FilteredState(error=ef, output=yf, law=law_state)
+
+
+def resolve_params(params: WristParams | None) -> WristParams:
+    """`params`, or the nominal `WristParams()` (every controller's default design point)."""
+    if params is None:
+        return WristParams()
+    if not isinstance(params, WristParams):
+        raise ValueError(f"params must be a WristParams, got {type(params).__name__}")
+    return params
+
+
+def as_scalar(name: str, value: ArrayLike, *, positive: bool = False, nonneg: bool = False) -> Float[Array, ""]:
+    """`value` as a float array after a trace-time check (finite; `> 0` / `>= 0` if asked)."""
+    if positive or nonneg:
+        check_positive(name, value, allow_zero=nonneg)
+    else:
+        try:
+            v = float(value)  # type: ignore[arg-type]
+        except TypeError:
+            v = 0.0  # traced: checked elsewhere
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+    return jnp.asarray(value, dtype=float)
 
 
 class SecondOrderModel(eqx.Module):
@@ -192,7 +271,9 @@ def plane_commands_from_motor(currents: Float[ArrayLike, "4"]) -> Float[Array, "
 
 __all__ = [
     "AbstractController",
+    "AbstractFilteredController",
     "ErrorFilterState",
+    "FilteredState",
     "Observation",
     "SecondOrderModel",
     "nominal_model",

@@ -1,17 +1,8 @@
-"""Training the neuro-controller: supervised on the PID data set (Levenberg-Marquardt or Adam),
-then end to end through the closed loop, with atomic checkpoints and resume.
-
-**Supervised** ([`fit_lm`][], [`fit_adam`][]). The network is the [`NeuroController`][]'s own MLP
-(`n_in -> 5 -> 7 -> 10 -> 1`, tanh, output `current_limit * tanh`), trained with
-`softwrist._train_lm.train_lm` / `train_adam` (trainlm schedule, 70/15/15 `dividerand` split,
-`max_fail = 6`) on the [`PIDDataset`][] pairs. Instead of MATLAB's `mapminmax` we use the
-controller's fixed physical scales (inputs divided by `scales`, targets by `current_limit`,
-`normalise=False`): the trained layers then *are* the controller's layers, with no scaling to fold
-in, and the output `tanh` keeps the command inside the motor rating. The recorded MSEs are
-therefore in units of `(u / current_limit)^2`; the regression R is scale-free.
+"""End-to-end training of the neuro-controller through the closed loop, with atomic checkpoints
+and resume.
 
 **End to end** ([`train_e2e`][]). From the supervised weights, the controller's layers are trained
-by backpropagating through whole closed-loop episodes (`softwrist._simulate.simulate_many`, one
+by backpropagating through whole closed-loop episodes (`softwrist.simulate_many`, one
 `lax.scan` over the exact plant per episode, `jax.vmap` over a batch) with optax Adam on
 `eqx.filter(layers, eqx.is_inexact_array)`. The loss of a batch is
 
@@ -28,7 +19,8 @@ the Adam update.
 
 **Checkpoints** ([`save_checkpoint`][], [`load_checkpoint`][]): one file, a UTF-8 JSON header line
 (`{"format": "softwrist-e2e-checkpoint", "version": 1, "step", "config", "losses"}`) followed by
-`equinox.tree_serialise_leaves` of `(controller, opt_state)` (NumPy records, no pickle), written
+`equinox.tree_serialise_leaves` of `(network, opt_state)` (version 2; version 1 stored the whole
+controller) (NumPy records, no pickle), written
 atomically (temporary file, fsync, `os.replace`). `train_e2e(checkpoint=path)` writes it every
 `checkpoint_every` steps and, when the file exists with the same config, resumes from it.
 """
@@ -49,115 +41,15 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ._atomic import atomic_open
-from ._dataset import PIDDataset
-from ._params import WristParams
-from ._simulate import DIRECTIONS, make_scenario, simulate_many, stack_scenarios, step_reference
-from ._train_lm import AdamHistory, LMHistory, time_to_r, train_adam, train_lm
-from .controllers import NeuroController
-from .controllers._neuro import FEATURES
-
-__all__ = [
-    "E2EConfig",
-    "E2EHistory",
-    "e2e_batch",
-    "e2e_loss",
-    "fit_adam",
-    "fit_lm",
-    "load_checkpoint",
-    "save_checkpoint",
-    "time_to_r",
-    "train_e2e",
-]
+from .._atomic import atomic_open
+from .._conventions import DIRECTIONS
+from .._params import WristParams
+from .._simulate import make_scenario, simulate_many, stack_scenarios, step_reference
+from ..controllers import NeuroController
 
 CHECKPOINT_FORMAT = "softwrist-e2e-checkpoint"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 TRACKING_SCALE = 1e-3  # m: errors in mm keep the loss O(1) for a ~15 mm step
-
-
-# --------------------------------------------------------------------------------------------
-# Supervised
-# --------------------------------------------------------------------------------------------
-
-
-@final
-class _PlaneNet(eqx.Module):
-    # the NeuroController's MLP on normalised features, output in units of current_limit
-    layers: tuple[eqx.nn.Linear, ...]
-
-    def __call__(self, x):
-        h = x
-        for layer in self.layers[:-1]:
-            h = jnp.tanh(layer(h))
-        return jnp.tanh(self.layers[-1](h))
-
-
-def _supervised_setup(dataset, features, seed, params, dt):
-    if not isinstance(dataset, PIDDataset):
-        raise ValueError(f"dataset must be a PIDDataset, got {type(dataset).__name__}")
-    if features not in FEATURES:
-        raise ValueError(f"features must be one of {sorted(FEATURES)}, got {features!r}")
-    pid = dataset.meta["pid"]
-    params = WristParams() if params is None else params
-    if dt is None:
-        dt = float(dataset.meta["settings"]["dt_s"])
-    ctrl = NeuroController(
-        jax.random.PRNGKey(seed), params, dt=dt, features=features, tau_d=pid["tau_d"], i_max=pid["i_max"]
-    )
-    x = dataset.inputs(features) / np.asarray(ctrl.scales)[None, :]
-    y = dataset.y[:, None] / float(ctrl.current_limit)
-    if np.any(np.abs(y) >= 1.0):
-        raise ValueError("targets reach the current limit; the tanh output cannot fit them")
-    return ctrl, _PlaneNet(ctrl.layers), x, y
-
-
-def fit_lm(
-    dataset: PIDDataset,
-    *,
-    features: str = "pid",
-    seed: int = 0,
-    params: WristParams | None = None,
-    dt: float | None = None,
-    progress: Callable[[dict[str, float]], None] | None = None,
-    **lm_kwargs: Any,
-) -> tuple[NeuroController, LMHistory]:
-    """Fit a [`NeuroController`][] to the PID pairs with the trainlm-like LM (module docstring).
-
-    **Arguments:** `dataset`; `features` (`"error"`, paper-faithful, or `"pid"`); `seed` (weight
-    initialisation `PRNGKey(seed)` and the division `PRNGKey(seed + 1)`); `params` (for
-    `current_limit`); `dt` (s, default the data set's); `progress` (per-epoch callback);
-    further keywords go to `train_lm` (`mu`, `max_epochs`, `max_fail`, `split`, ...).
-
-    **Returns:** `(controller, history)`; `history.r_all` etc. are the regression R of the
-    controller's network on the data set (best-validation epoch).
-    """
-    ctrl, net, x, y = _supervised_setup(dataset, features, seed, params, dt)
-    best, hist = train_lm(net, x, y, key=jax.random.PRNGKey(seed + 1), normalise=False, progress=progress,
-                          **lm_kwargs)  # fmt: skip
-    return eqx.tree_at(lambda c: c.layers, ctrl, best.model.layers), hist
-
-
-def fit_adam(
-    dataset: PIDDataset,
-    *,
-    features: str = "pid",
-    seed: int = 0,
-    params: WristParams | None = None,
-    dt: float | None = None,
-    progress: Callable[[dict[str, float]], None] | None = None,
-    **adam_kwargs: Any,
-) -> tuple[NeuroController, AdamHistory]:
-    """[`fit_lm`][] with the optax Adam baseline (`train_adam`; same division for the same
-    `seed`). Keywords go to `train_adam` (`learning_rate`, `epochs`, `batch_size`, `max_fail`)."""
-    ctrl, net, x, y = _supervised_setup(dataset, features, seed, params, dt)
-    best, hist = train_adam(net, x, y, key=jax.random.PRNGKey(seed + 1), normalise=False, progress=progress,
-                            **adam_kwargs)  # fmt: skip
-    return eqx.tree_at(lambda c: c.layers, ctrl, best.model.layers), hist
-
-
-# --------------------------------------------------------------------------------------------
-# End to end through the plant
-# --------------------------------------------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
@@ -247,7 +139,7 @@ def e2e_loss(controller, params: WristParams, scenarios, effort_weight) -> jax.A
 
 
 def _trainable(controller):
-    return controller.layers
+    return controller.mlp
 
 
 def _with(controller, layers):
@@ -284,7 +176,7 @@ def save_checkpoint(path, controller, opt_state, *, step: int, config: E2EConfig
     }  # fmt: skip
     with atomic_open(path, make_parents=True) as fh:
         fh.write((json.dumps(header) + "\n").encode("utf-8"))
-        eqx.tree_serialise_leaves(fh, (controller, opt_state))
+        eqx.tree_serialise_leaves(fh, (_trainable(controller), opt_state))
 
 
 def load_checkpoint(path, controller, opt_state):
@@ -302,10 +194,10 @@ def load_checkpoint(path, controller, opt_state):
         if header.get("version") != CHECKPOINT_VERSION:
             raise ValueError(f"{path}: checkpoint version {header.get('version')!r}, expected {CHECKPOINT_VERSION}")
         try:
-            controller, opt_state = eqx.tree_deserialise_leaves(fh, (controller, opt_state))
+            mlp, opt_state = eqx.tree_deserialise_leaves(fh, (_trainable(controller), opt_state))
         except Exception as err:
             raise ValueError(f"{path}: checkpoint arrays do not match this controller ({err})") from err
-    return controller, opt_state, header
+    return _with(controller, mlp), opt_state, header
 
 
 def train_e2e(

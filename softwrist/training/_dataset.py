@@ -47,9 +47,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._atomic import atomic_open
-from ._params import WristParams
-from ._simulate import (
+from .._atomic import atomic_open
+from .._conventions import OPPOSITE_DIRECTIONS as OPPOSITE
+from .._params import WristParams
+from .._simulate import (
     DIRECTIONS,
     make_scenario,
     motion_reference,
@@ -59,8 +60,8 @@ from ._simulate import (
     stack_scenarios,
     step_reference,
 )
-from .controllers import PID
-from .controllers.base import error_filter_init, error_filter_update
+from ..controllers import PID
+from ..controllers.base import error_filter_init, error_filter_update
 
 __all__ = ["PIDDataset", "load_dataset", "make_pid_dataset", "save_dataset"]
 
@@ -68,7 +69,6 @@ DATASET_FORMAT = "softwrist-pid-dataset"
 DATASET_VERSION = 1
 COLUMNS = ("error_m", "integral_m_s", "derivative_m_per_s")
 FEATURE_COLUMNS = {"error": (0,), "pid": (0, 1, 2)}
-OPPOSITE = {"radial": "ulnar", "ulnar": "radial", "extension": "flexion", "flexion": "extension"}
 
 
 @final

@@ -1,0 +1,88 @@
+"""Controllers by name: the one table that `compare`, the CLI, the sweeps and the tests read.
+
+`make_controller(name, params, dt=...)` builds a controller designed on `params` (default the
+nominal `WristParams()`); `CONTROLLER_NAMES` lists the names in the order the comparison prints
+them, and `controller_help(name)` says what each one is. A new controller registered here with
+`register_controller` is compared, swept and tested (`tests/helpers.py`) without further edits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+from .._params import WristParams
+from ._adaptive import AdaptiveNeuroController, load_shipped_network
+from ._model_based import ModelBased
+from ._mrac import MRAC
+from ._pid import PID
+from ._smc import SlidingMode
+from .base import AbstractController, resolve_params
+
+__all__ = ["CONTROLLER_NAMES", "controller_help", "controller_names", "make_controller", "register_controller"]
+
+
+class _Entry(NamedTuple):
+    factory: Callable[[WristParams, float], AbstractController]
+    help: str
+
+
+_REGISTRY: dict[str, _Entry] = {}
+
+
+def register_controller(name: str, factory: Callable[[WristParams, float], AbstractController], help: str) -> None:
+    """Add `name` -> `factory(params, dt)` to the registry (`ValueError` if taken)."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"controller name must be an identifier, got {name!r}")
+    if name in _REGISTRY:
+        raise ValueError(f"controller {name!r} is already registered")
+    _REGISTRY[name] = _Entry(factory, help)
+
+
+def _shipped(name: str, adaptive: bool = False):
+    def make(params: WristParams, dt: float) -> AbstractController:
+        nn = load_shipped_network(name, params)
+        if nn.dt != dt:
+            raise ValueError(f"the shipped {name} network runs at dt = {nn.dt} s, not {dt} s")
+        return AdaptiveNeuroController(nn) if adaptive else nn
+
+    return make
+
+
+register_controller("pid", lambda p, dt: PID(p, dt=dt), "PID, pole placement on the nominal model")
+register_controller("nn", _shipped("nn_lm"), "the paper's neuro-controller: PID data + Levenberg-Marquardt (= nn_lm)")
+register_controller("nn_lm", _shipped("nn_lm"), "shipped network trained by Levenberg-Marquardt on PID data")
+register_controller("nn_e2e", _shipped("nn_e2e"), "shipped network trained end to end through the plant")
+register_controller("nn_adaptive", _shipped("nn_e2e", adaptive=True), "nn_e2e with online last-layer adaptation")
+register_controller("smc", lambda p, dt: SlidingMode(p, dt=dt), "sliding mode, integral surface, boundary layer")
+register_controller("mrac", lambda p, dt: MRAC(p, dt=dt), "model-reference adaptive control (Lyapunov law)")
+register_controller("model", lambda p, dt: ModelBased(p, dt=dt), "model-based: inverse statics + feedback")
+
+
+def controller_names() -> tuple[str, ...]:
+    """Every registered name, in registration order (the built-ins are `CONTROLLER_NAMES`)."""
+    return tuple(_REGISTRY)
+
+
+#: the built-in controllers, in the order the comparison prints them.
+CONTROLLER_NAMES = controller_names()
+
+
+def controller_help(name: str) -> str:
+    """One line on what controller `name` is."""
+    return _entry(name).help
+
+
+def _entry(name: str) -> _Entry:
+    try:
+        return _REGISTRY[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"controller must be one of {controller_names()}, got {name!r}") from None
+
+
+def make_controller(name: str, params: WristParams | None = None, *, dt: float = 1e-3) -> AbstractController:
+    """Controller `name` (see `CONTROLLER_NAMES` / `controller_help`) designed on `params`
+    (default nominal) for the control period `dt` (s). **Raises** `ValueError` for an unknown
+    name or a shipped network made for another `dt`."""
+    entry = _entry(name)
+    return entry.factory(resolve_params(params), dt)
