@@ -199,7 +199,6 @@ BENCHMARKS = {
 
 def run_benchmarks(names=None, progress=None) -> dict:
     """Run the named benchmarks (default: all) in float64 and return their results."""
-    jax.config.update("jax_enable_x64", True)
     params = WristParams()
     table = {**BENCHMARKS, **_extra_benchmarks()}
     names = list(table) if names is None else list(names)
@@ -217,6 +216,6 @@ def run_benchmarks(names=None, progress=None) -> dict:
 def _extra_benchmarks() -> dict:
     """Benchmarks defined next to what they measure (imported lazily: the rig path needs
     OpenCV and softwrist_rig)."""
-    from ._hil import bench_rig_host_path
+    from .hil import bench_rig_host_path
 
     return {"rig_host_path": bench_rig_host_path}

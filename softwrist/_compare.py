@@ -1,16 +1,7 @@
-"""Episode metrics and the Table-2 comparison of the five controllers.
+"""The Table-2 comparison of every controller on the same scenarios.
 
-**Metrics** ([`episode_metrics`][]) of one episode, on the plane of motion, from
-[`softwrist.metrics.step_info`][] (MATLAB `stepinfo` definitions, 2 % band of the step size):
-`rmse_m` (RMS of `y_d - y` over the record, tip deflection, m), `tracking_rmse_m` (RMS of
-`y_m - y`, the second-order reference model of `softwrist._simulate`, m), `settling_time_s`,
-`rise_time_s` (10-90 %), `overshoot_pct`, `steady_state_error_m` (tip deflection) and
-`steady_state_error_rad` (bending angle; both `|reference - output|` averaged over the final
-5 % of the record). The settling band and the rise levels are placed on the *reference*
-(`y_final` = the final reference deflection, `y_init` = the first sample), so a response with a
-steady-state error above 2 % of the step never counts as settled. A response that never settles or never reaches 90 % has
-`settling_time_s` / `rise_time_s` = `None` (JSON `null`); a reference that returns to its
-start (the "-2" motions) has `None` for settling, rise and overshoot; no value is ever NaN.
+**Metrics**: [`softwrist.episode_metrics`][] (`softwrist._episode`), the one step-metric
+function of simulation and rig alike; every cell also says the episode's `status`.
 
 **Scenarios** ([`comparison_scenarios`][]): `nominal` (the step), `stiffness_minus_30pct`
 (every spring at 0.7 times its stiffness; the controllers keep their nominal models: the
@@ -28,13 +19,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
 
-from ._metrics import step_info
+from ._episode import METRIC_KEYS, episode_metrics
 from ._params import WristParams
 from ._simulate import (
     DEFAULT_DURATION,
-    SimulationResult,
     make_scenario,
     pulse_wrench,
     simulate_many,
@@ -57,15 +46,6 @@ __all__ = [
 ]
 
 SCENARIO_NAMES = ("nominal", "stiffness_minus_30pct", "disturbance")
-METRIC_KEYS = (
-    "rmse_m",
-    "tracking_rmse_m",
-    "settling_time_s",
-    "rise_time_s",
-    "overshoot_pct",
-    "steady_state_error_m",
-    "steady_state_error_rad",
-)
 OPPOSITE = OPPOSITE_DIRECTIONS  # old name
 
 #: The seed paper's Table 2 (simulation), as printed; `None` where it gives nothing.
@@ -76,48 +56,6 @@ PAPER_TABLE2: dict[str, dict[str, Any]] = {
     "nn": {"rmse": "5.0e-2 m", "settling_time_s": 1.0, "steady_state_error": "1.9e-2 m"},
 }
 _PAPER_NAMES = {"smc": "SMC", "mrac": "MRAC", "model": "GVSC", "nn": "Neuro-controller"}
-
-
-def _finite_or_none(x: float | None) -> float | None:
-    if x is None or not math.isfinite(x):
-        return None
-    return float(x)
-
-
-def episode_metrics(result: SimulationResult, plane: int) -> dict[str, float | None]:
-    """The `METRIC_KEYS` of one (unbatched) episode in `plane` (0 or 1); see the module
-    docstring. **Raises** `ValueError` for a batched result or a bad plane."""
-    if plane not in (0, 1):
-        raise ValueError(f"plane must be 0 or 1, got {plane!r}")
-    t = np.asarray(result.time)
-    if t.ndim != 1:
-        raise ValueError(f"episode_metrics takes one episode, got time of shape {t.shape}")
-    y = np.asarray(result.tip_deflection)[:, plane]
-    r = np.asarray(result.reference_deflection)[:, plane]
-    ym = np.asarray(result.reference_model)[:, plane]
-    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(np.asarray(result.angles)))):
-        return {k: None for k in METRIC_KEYS}
-    window = t >= t[-1] - 0.05 * (t[-1] - t[0])
-    final = abs(float(np.mean(r[window]) - np.mean(y[window])))
-    if abs(float(r[-1]) - float(y[0])) <= 1e-12:
-        # no net step (a there-and-back motion): the step metrics are undefined
-        rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
-        info = {"rmse": rms(r - y), "tracking_rmse": rms(ym - y), "settling_time": None,
-                "rise_time": None, "overshoot": None}
-    else:
-        info = step_info(t, y, r, y_init=float(y[0]), y_final=float(r[-1]), reference_model=ym)
-    ang = np.asarray(result.angles)[:, plane]
-    ref_ang = np.asarray(result.reference)[:, plane]
-    ss_rad = abs(float(np.mean(ref_ang[window]) - np.mean(ang[window])))
-    return {
-        "rmse_m": float(info["rmse"]),
-        "tracking_rmse_m": _finite_or_none(info["tracking_rmse"]),
-        "settling_time_s": _finite_or_none(info["settling_time"]),
-        "rise_time_s": _finite_or_none(info["rise_time"]),
-        "overshoot_pct": _finite_or_none(info["overshoot"]),
-        "steady_state_error_m": float(final),
-        "steady_state_error_rad": ss_rad,
-    }
 
 
 def comparison_scenarios(
@@ -174,8 +112,7 @@ def run_comparison(
     for name in names:
         res = simulate_many(params, make_controller(name, params), scen)
         for i, s in enumerate(SCENARIO_NAMES):
-            one = SimulationResult(**{f: np.asarray(getattr(res, f))[i] for f in SimulationResult.__dataclass_fields__})
-            out[s][name] = episode_metrics(one, plane)
+            out[s][name] = episode_metrics(res.member(i), plane)
     return out
 
 

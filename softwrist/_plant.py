@@ -475,7 +475,7 @@ class WristPlant(eqx.Module):
         bq = bq.at[0].add(e[:, 0, 0] * state.q + e[:, 0, 1] * state.v)
         bv = bv.at[0].add(e[:, 1, 0] * state.q + e[:, 1, 1] * state.v)
         q, v = _blocked_affine_recurrence(e, bq, bv)
-        times = state.time + self.dt * jnp.arange(1, n + 1)
+        times = state.time + self.dt * jnp.arange(1, n + 1, dtype=state.time.dtype)
         return WristState(q=q, v=v, tension=tension, time=times)
 
     def vector_field(self, t, state: WristState, args) -> WristState:

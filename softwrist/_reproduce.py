@@ -14,8 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ._atomic import atomic_open
-
-DIRECTIONS = {"radial": (0, 1.0), "ulnar": (0, -1.0), "extension": (1, 1.0), "flexion": (1, -1.0)}
+from ._conventions import DIRECTIONS
 
 
 def _atomic_json(path, obj):
@@ -114,7 +113,8 @@ def comparison(out: str, quick: bool = False) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ._compare import CONTROLLER_NAMES, comparison_scenarios, format_table, make_controller, run_comparison
+    from ._compare import comparison_scenarios, format_table, run_comparison
+    from .controllers import CONTROLLER_NAMES, make_controller
     from ._params import WristParams
     from ._simulate import simulate
 
@@ -159,7 +159,7 @@ def motions(out: str, quick: bool = False) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ._compare import make_controller
+    from .controllers import make_controller
     from ._params import WristParams
     from ._simulate import MOTIONS, make_scenario, motion_reference, simulate_many, stack_scenarios
 

@@ -10,7 +10,11 @@ delay), (3) runs the controller, (4) maps its signed plane currents to the four 
 
 **Rig-like mode** ([`rig_scenario`][] / `rig=True` in [`make_scenario`][]): the paper's rig
 closes the loop through a depth camera, ROS and MATLAB; we model it as a 100 Hz controller
-(`RIG_DT = 0.01` s), a measurement delay of `RIG_DELAY_TICKS = 3` ticks (30 ms: one 30 fps camera
+(`#: bending beyond this (rad, either plane, any tick) marks an episode `diverged`: 80 deg, past
+#: every motion of the paper (45 deg) and where the small-strain plant stops being a model of the
+#: wrist (the tendons would leave their eyelets well before).
+DIVERGED_ANGLE_RAD = math.radians(80.0)
+RIG_DT = 0.01` s), a measurement delay of `RIG_DELAY_TICKS = 3` ticks (30 ms: one 30 fps camera
 frame plus transport; an estimate, the paper gives none) kept in a ring buffer in the scan carry,
 and Gaussian noise of `RIG_NOISE_STD = 2e-4` m on the tip deflection (ArUco marker position
 noise of a few tenths of a millimetre at arm's length; estimate). Noise comes from the
@@ -51,7 +55,10 @@ from .controllers.base import AbstractController, Observation
 
 __all__ = [
     "DIRECTIONS",
+    "DIVERGED_ANGLE_RAD",
     "MOTIONS",
+    "RESULTS",
+    "SimulationFailed",
     "Scenario",
     "SimulationResult",
     "make_scenario",
@@ -62,10 +69,16 @@ __all__ = [
     "rig_scenario",
     "simulate",
     "simulate_many",
+    "simulate_open_loop",
     "sinusoid_reference",
+    "status_names",
     "step_reference",
 ]
 
+#: bending beyond this (rad, either plane, any tick) marks an episode `diverged`: 80 deg, past
+#: every motion of the paper (45 deg) and where the small-strain plant stops being a model of the
+#: wrist (the tendons would leave their eyelets well before).
+DIVERGED_ANGLE_RAD = math.radians(80.0)
 RIG_DT = 0.01
 RIG_DELAY_TICKS = 3
 RIG_NOISE_STD = 2e-4
@@ -300,6 +313,26 @@ def rig_scenario(reference: ArrayLike, **kwargs) -> Scenario:
     return make_scenario(reference, **kwargs)
 
 
+class RESULTS(eqx.Enumeration):
+    """How an episode ended (optimistix-style status; batched under `vmap`)."""
+
+    successful = ""
+    diverged = "the wrist bent beyond DIVERGED_ANGLE_RAD (80 deg): the loop went unstable"
+    nonfinite = "a simulated value became NaN or inf"
+
+
+def status_names(status) -> str | list[str]:
+    """The name (`"successful"`, `"diverged"`, `"nonfinite"`) of a status, or a list of names for
+    a batched one."""
+    names = list(RESULTS._name_to_item)
+    v = np.asarray(status._value)
+    return names[int(v)] if v.ndim == 0 else [names[int(i)] for i in v.reshape(-1)]
+
+
+class SimulationFailed(RuntimeError):
+    """`simulate(..., throw=True)` on an episode that did not end `successful`."""
+
+
 class SimulationResult(eqx.Module):
     """An episode's record, sampled at the controller ticks `t_k` (values at `t_k`).
 
@@ -312,6 +345,8 @@ class SimulationResult(eqx.Module):
     - `plane_current` (T, 2) A: the controller's signed command per plane.
     - `currents` (T, 4) A: motor currents applied (after clipping to `[0, current_limit]`).
     - `tensions` (T, 4) N: tendon tensions.
+    - `status`: a [`RESULTS`][] item: `successful`, `diverged` (beyond `DIVERGED_ANGLE_RAD`) or
+      `nonfinite`.
     """
 
     time: Float[Array, " T"]
@@ -324,6 +359,11 @@ class SimulationResult(eqx.Module):
     plane_current: Float[Array, "T 2"]
     currents: Float[Array, "T 4"]
     tensions: Float[Array, "T 4"]
+    status: RESULTS
+
+    def member(self, i: int) -> "SimulationResult":
+        """Member `i` of a batched result, as NumPy-backed arrays."""
+        return jax.tree.map(lambda x: np.asarray(x)[i], self)
 
 
 def reference_deflection(params: WristParams, angles: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
@@ -406,6 +446,9 @@ def _simulate(
     carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32))
     xs = (obs_ref, obs_rate, obs_acc, r_ang, scenario.wrench, noise)
     _, (angles, tip, meas, u, currents, tensions) = jax.lax.scan(tick, carry0, xs)
+    finite = jnp.all(jnp.isfinite(angles)) & jnp.all(jnp.isfinite(tip)) & jnp.all(jnp.isfinite(currents))
+    bent = jnp.max(jnp.abs(jnp.where(jnp.isfinite(angles), angles, 0.0))) > DIVERGED_ANGLE_RAD
+    status = RESULTS.where(finite, RESULTS.where(bent, RESULTS.diverged, RESULTS.successful), RESULTS.nonfinite)
     return SimulationResult(
         time=dt * jnp.arange(n, dtype=r.dtype),
         reference=r_ang,
@@ -417,7 +460,22 @@ def _simulate(
         plane_current=u,
         currents=currents,
         tensions=tensions,
+        status=status,
     )
+
+
+def _raise_on_failure(result: SimulationResult) -> None:
+    names = status_names(result.status)
+    names = [names] if isinstance(names, str) else names
+    bad = [(i, n) for i, n in enumerate(names) if n != "successful"]
+    if bad:
+        i, name = bad[0]
+        where = f"member {i} " if len(names) > 1 else ""
+        raise SimulationFailed(
+            f"{len(bad)} of {len(names)} episode(s) did not succeed; {where}{name}: "
+            f"{RESULTS._index_to_message[list(RESULTS._name_to_item).index(name)]} "
+            "(pass throw=False to get the status per episode instead)"
+        )
 
 
 def _check_args(params, controller, scenario, substeps):
@@ -448,6 +506,7 @@ def simulate(
     *,
     substeps: int = 1,
     nominal_params: WristParams | None = None,
+    throw: bool = True,
 ) -> SimulationResult:
     """Run one closed-loop episode (one `lax.scan`, jitted; see the module docstring).
 
@@ -461,12 +520,17 @@ def simulate(
     - `substeps`: plant steps per controller tick (static int, default 1).
     - `nominal_params`: the parameters whose static map gives the reference deflection (default
       `params` without the scenario's perturbations, i.e. the nominal plant).
+    - `throw`: raise [`SimulationFailed`][] if the episode diverged or went non-finite (default);
+      with `False` the result carries its `status` instead.
 
     **Returns:** a [`SimulationResult`][] of `T` ticks. For a batch of scenarios (equal `T` and
     `delay`) use [`simulate_many`][] or `jax.vmap` over `scenario` yourself.
     """
     _check_args(params, controller, scenario, substeps)
-    return _simulate_jit(params, controller, scenario, substeps, nominal_params)
+    result = _simulate_jit(params, controller, scenario, substeps, nominal_params)
+    if throw:
+        _raise_on_failure(result)
+    return result
 
 
 def simulate_many(
@@ -476,12 +540,17 @@ def simulate_many(
     *,
     substeps: int = 1,
     nominal_params: WristParams | None = None,
+    throw: bool = False,
 ) -> SimulationResult:
     """[`simulate`][] vmapped over a batch of scenarios (leaves with a leading batch axis, e.g.
     `jax.tree.map(lambda *x: jnp.stack(x), s1, s2)`), one compilation for the batch.
-    **Returns:** a [`SimulationResult`][] whose leaves have a leading batch axis."""
+    Failures are values: each member's `status` says how it ended (`throw=True` raises if any
+    member failed). **Returns:** a [`SimulationResult`][] whose leaves have a leading batch axis."""
     _check_args(params, controller, scenarios, substeps)
-    return _simulate_many_jit(params, controller, scenarios, substeps, nominal_params)
+    result = _simulate_many_jit(params, controller, scenarios, substeps, nominal_params)
+    if throw:
+        _raise_on_failure(result)
+    return result
 
 
 def stack_scenarios(scenarios: list[Scenario]) -> Scenario:
@@ -493,3 +562,42 @@ def stack_scenarios(scenarios: list[Scenario]) -> Scenario:
     if len(delays) != 1 or len(shapes) != 1:
         raise ValueError(f"scenarios must share delay and length; got delays {delays}, shapes {shapes}")
     return jax.tree.map(lambda *x: jnp.stack(x), *scenarios)
+
+
+def simulate_open_loop(
+    params: WristParams,
+    direction: str,
+    current: float,
+    duration: float,
+    *,
+    dt: float = 1e-3,
+) -> dict[str, np.ndarray]:
+    """Open loop: hold `current` (A) on each motor of `direction`'s tendon pair for `duration`
+    (s), from rest, with the plant's exact step of `dt` (s).
+
+    **Returns** a dict of NumPy arrays sampled *after* each step (`time` (T,) = `dt, 2 dt, ...`
+    s): `reference` (T, 2) rad (zeros), `angles` (T, 2) rad, `tip_deflection` (T, 2) m,
+    `currents` (T, 4) A, `tensions` (T, 4) N.
+    """
+    plane, sign = direction_plane(direction)
+    if not (isinstance(current, (int, float)) and math.isfinite(current)):
+        raise ValueError(f"current must be a finite number of amperes, got {current!r}")
+    n = _n_ticks(duration, dt)
+    command = jnp.zeros(2).at[plane].set(sign * current)
+    currents = jnp.broadcast_to(plane_to_motor(command), (n, 4))
+    out = _open_loop_jit(params, currents, dt)
+    return dict(
+        time=np.arange(1, n + 1) * dt,
+        reference=np.zeros((n, 2)),
+        angles=np.asarray(out.angles),
+        tip_deflection=np.asarray(out.tip_deflection),
+        currents=np.asarray(currents),
+        tensions=np.asarray(out.tension),
+    )
+
+
+@eqx.filter_jit
+def _open_loop_jit(params, currents, dt):
+    plant = WristPlant(params, dt=dt)
+    states = plant.rollout(plant.init(), currents)
+    return jax.vmap(plant.observe)(states)

@@ -15,9 +15,11 @@ DEFAULT_CONTROLLERS = ("pid", "nn_lm", "nn_e2e", "nn_adaptive", "smc", "mrac", "
 
 def sweep(scales, controllers=DEFAULT_CONTROLLERS, *, duration=5.0, direction="ulnar", angle_deg=30.0):
     """Metrics `{controller: [metrics per scale]}` (keys as `softwrist compare`)."""
-    from ._compare import episode_metrics, make_controller
+    from ._conventions import DIRECTIONS
+    from ._episode import episode_metrics
     from ._params import WristParams
-    from ._simulate import DIRECTIONS, SimulationResult, make_scenario, simulate_many, stack_scenarios, step_reference
+    from ._simulate import make_scenario, simulate_many, stack_scenarios, step_reference
+    from .controllers import make_controller
 
     params = WristParams()
     plane = DIRECTIONS[direction][0]
@@ -26,13 +28,7 @@ def sweep(scales, controllers=DEFAULT_CONTROLLERS, *, duration=5.0, direction="u
     out = {}
     for name in controllers:
         res = simulate_many(params, make_controller(name, params), batch)
-        out[name] = [
-            episode_metrics(
-                SimulationResult(**{f: np.asarray(getattr(res, f))[i] for f in SimulationResult.__dataclass_fields__}),
-                plane,
-            )
-            for i in range(len(scales))
-        ]
+        out[name] = [episode_metrics(res.member(i), plane) for i in range(len(scales))]
     return out
 
 
@@ -57,3 +53,9 @@ def plot(scales, results, path):
     with atomic_open(path) as f:
         fig.savefig(f, format="png", dpi=120, bbox_inches="tight")
     plt.close(fig)
+
+
+# the public names (softwrist.stiffness_sweep, ...)
+STIFFNESS_SWEEP_CONTROLLERS = DEFAULT_CONTROLLERS
+stiffness_sweep = sweep
+plot_stiffness_sweep = plot

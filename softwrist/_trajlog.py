@@ -42,12 +42,15 @@ import dataclasses
 import json
 import os
 import re
-import tempfile
 import zipfile
+import zlib
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
+# the atomic writer is a leaf module too (it imports nothing of ours): the log stays on the ground floor
+from ._atomic import atomic_open
 
 __all__ = [
     "TRAJECTORY_FORMAT",
@@ -72,7 +75,17 @@ _CORE: dict[str, tuple[int | None, str, list[str] | None]] = {
     "currents": (4, "A", _TENDONS),
     "tensions": (4, "N", _TENDONS),
 }
+# the closed-loop extras a simulation record carries (name -> unit)
+_SIM_UNITS = {"reference_deflection": "m", "reference_model": "m", "measurement": "m", "plane_current": "A"}
+_SIM_FIELDS = ("time", "reference", "angles", "tip_deflection", "currents", "tensions", *_SIM_UNITS)
+# what a rig run keeps besides the core columns
+_RIG_UNITS = {"reference_deflection": "m", "error": "m", "plane_command": "A", "targets": "steps", "tick_cost": "s"}
+_RIG_EXTRAS = (*_RIG_UNITS, "target_valid", "flags")
 _HEADER_MEMBER = "header"
+# what a damaged zip archive raises from numpy/zipfile/zlib besides ValueError (measured by
+# fuzzing: a flipped byte in a member's compressed stream, its header or the central directory)
+_ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, OSError, EOFError, KeyError, NotImplementedError,
+               UnicodeDecodeError, OverflowError, MemoryError, TypeError, RuntimeError)
 _HEADER_KEYS = ("format", "version", "source", "units", "columns", "nonfinite", "metadata")
 _EXTRA_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _NUMERIC_KINDS = "biuf"
@@ -163,6 +176,77 @@ class Trajectory:
         extras = {name: _frozen(_check_extra(name, a)) for name, a in self.extras.items()}
         object.__setattr__(self, "extras", extras)
 
+    # ----------------------------------------------------------------- the one set of builders
+    @classmethod
+    def from_simulation(cls, result: Any, *, metadata: Mapping | None = None) -> "Trajectory":
+        """The record of one closed-loop episode: a `softwrist.SimulationResult` (unbatched;
+        this module imports nothing of softwrist, so it reads the result's fields by name).
+        Extras: `reference_deflection`, `reference_model`, `measurement` (m), `plane_current`
+        (A). Put the episode's status into `metadata` (`softwrist.status_names`)."""
+        arr = {name: np.asarray(getattr(result, name)) for name in _SIM_FIELDS}
+        meta = dict(metadata or {})
+        return cls(
+            time=arr["time"], reference=arr["reference"], angles=arr["angles"],
+            tip_deflection=arr["tip_deflection"], currents=arr["currents"], tensions=arr["tensions"],
+            header={"source": "simulation", "units": dict(_SIM_UNITS), "metadata": meta},
+            extras={name: arr[name] for name in _SIM_UNITS},
+        )  # fmt: skip
+
+    @classmethod
+    def from_open_loop(cls, record: Mapping[str, np.ndarray], *, metadata: Mapping | None = None) -> "Trajectory":
+        """The record of an open-loop run (`softwrist.simulate_open_loop`'s dict)."""
+        return cls(
+            **{name: record[name] for name in _CORE},
+            header={"source": "simulation", "metadata": {"mode": "open_loop", **dict(metadata or {})}},
+        )
+
+    @classmethod
+    def from_rig_run(
+        cls,
+        arrays: Mapping[str, np.ndarray],
+        runtime_header: Mapping[str, Any],
+        *,
+        source: str = "rig",
+        metadata: Mapping | None = None,
+        truth: Mapping[str, np.ndarray] | None = None,
+        extras: Mapping[str, np.ndarray] | None = None,
+        units: Mapping[str, str] | None = None,
+    ) -> "Trajectory":
+        """The record of a rig run (`softwrist_rig.runtime.RigRuntime.run`'s `(arrays, header)`).
+
+        On the rig the angles and tip deflection are the camera's measurement (NaN on ticks
+        where the marker was lost). In the hardware-in-the-loop run (`source="hil"`) `truth`
+        gives the plant's own `time`, `angles`, `tip_deflection` and `tensions`, which then take
+        the core columns, and the measurement moves to the extras `measured_angles` /
+        `measured_tip_deflection`. `reference_deflection` (m) is always kept, so
+        `softwrist.episode_metrics` measures settling against the same reference as in
+        simulation."""
+        n = len(arrays["time"])
+        if n == 0:
+            raise ValueError("the run recorded no ticks")
+        t = np.asarray(arrays["time"], dtype=np.float64)
+        if n > 1 and not np.all(np.diff(t) > 0):  # the clock never stands still, but be safe
+            t = np.arange(n) * float(runtime_header["dt"])
+        core = {
+            "time": t, "reference": arrays["reference"], "angles": arrays["angles"],
+            "tip_deflection": arrays["tip_deflection"], "currents": arrays["currents"],
+            "tensions": arrays["tensions"],
+        }  # fmt: skip
+        ex = {k: arrays[k] for k in _RIG_EXTRAS if k in arrays}
+        un = {k: v for k, v in _RIG_UNITS.items() if k in ex}
+        if truth is not None:
+            ex["measured_angles"], ex["measured_tip_deflection"] = core["angles"], core["tip_deflection"]
+            un.update(measured_angles="rad", measured_tip_deflection="m")
+            for name in ("angles", "tip_deflection", "tensions"):
+                core[name] = np.asarray(truth[name])[:n]
+            tt = np.asarray(truth["time"], dtype=np.float64)[:n]
+            if np.all(np.diff(tt) > 0):
+                core["time"] = tt
+        ex.update(extras or {})
+        un.update(units or {})
+        meta = {**dict(metadata or {}), "runtime": dict(runtime_header)}
+        return cls(**core, header={"source": source, "metadata": meta, "units": un}, extras=ex)
+
     @property
     def num_samples(self) -> int:
         """Number of samples `T`."""
@@ -228,23 +312,6 @@ def _nonfinite_fields(traj: Trajectory) -> list[str]:
     return sorted(n for n in _CORE if not np.all(np.isfinite(getattr(traj, n))))
 
 
-def _file_mode(path: str) -> int:
-    """Mode for the new file: the old file's if it exists, else 0o666 minus the umask."""
-    try:
-        return os.stat(path).st_mode & 0o777
-    except FileNotFoundError:
-        pass
-    umask = 0o022
-    try:  # Linux exposes the umask without the racy os.umask() set-and-restore.
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("Umask:"):
-                    umask = int(line.split()[1], 8)
-    except OSError:
-        pass
-    return 0o666 & ~umask
-
-
 def save_trajectory(
     path: str | os.PathLike[str],
     traj: Trajectory,
@@ -286,34 +353,8 @@ def save_trajectory(
     arrays.update(traj.extras)
     arrays[_HEADER_MEMBER] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
 
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    mode = _file_mode(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    # Make the rename itself durable; not every platform lets a directory be opened.
-    try:
-        dir_fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(dir_fd)
-    except OSError:
-        pass
-    finally:
-        os.close(dir_fd)
+    with atomic_open(path, "wb") as f:
+        np.savez_compressed(f, **arrays)
 
 
 def _read_header(path: str, raw: np.ndarray) -> dict[str, Any]:
@@ -378,8 +419,8 @@ def load_trajectory(path: str | os.PathLike[str]) -> Trajectory:
         archive = np.load(path, allow_pickle=False)
     except ValueError as e:  # numpy refuses pickled (or unrecognisable) files this way
         raise ValueError(f"{path}: refused, not an .npz archive without pickle ({e}).") from e
-    except (zipfile.BadZipFile, OSError, EOFError) as e:
-        raise ValueError(f"{path}: not a readable .npz archive ({e}).") from e
+    except _ZIP_ERRORS as e:
+        raise ValueError(f"{path}: not a readable .npz archive ({type(e).__name__}: {e}).") from e
     if not isinstance(archive, np.lib.npyio.NpzFile):
         raise ValueError(f"{path}: a single .npy array, not a .npz archive.")  # noqa: TRY004
     with archive:
@@ -389,8 +430,8 @@ def load_trajectory(path: str | os.PathLike[str]) -> Trajectory:
                 value = archive[name]
             except ValueError as e:  # object arrays need pickle; numpy refuses them here
                 raise ValueError(f"{path}: array {name!r} refused, needs pickle ({e}).") from e
-            except (zipfile.BadZipFile, OSError, EOFError) as e:
-                raise ValueError(f"{path}: array {name!r} is corrupt ({e}).") from e
+            except _ZIP_ERRORS as e:
+                raise ValueError(f"{path}: array {name!r} is corrupt ({type(e).__name__}: {e}).") from e
             if not isinstance(value, np.ndarray):  # NpzFile hands back raw bytes for non-.npy
                 raise ValueError(f"{path}: member {name!r} is not a .npy array.")  # noqa: TRY004
             arrays[name] = value

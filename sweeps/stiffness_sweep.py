@@ -18,14 +18,13 @@ import os
 import jax
 import numpy as np
 
-from softwrist._atomic import atomic_open
-from softwrist._sweep import DEFAULT_CONTROLLERS, plot, sweep
+import softwrist as sw
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scales", nargs=3, type=float, default=[0.5, 1.5, 11], metavar=("MIN", "MAX", "N"))
-    p.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS))
+    p.add_argument("--controllers", nargs="+", default=list(sw.STIFFNESS_SWEEP_CONTROLLERS))
     p.add_argument("--duration", type=float, default=5.0)
     p.add_argument("--out", default="paper_figs")
     args = p.parse_args(argv)
@@ -34,10 +33,10 @@ def main(argv=None) -> int:
         p.error(f"--scales needs 0 < MIN <= MAX and an integer N >= 1, got {args.scales}")
     jax.config.update("jax_enable_x64", True)
     scales = np.linspace(lo, hi, int(n))
-    results = sweep(scales, args.controllers, duration=args.duration)
+    results = sw.stiffness_sweep(scales, args.controllers, duration=args.duration)
     os.makedirs(args.out, exist_ok=True)
-    plot(scales, results, os.path.join(args.out, "stiffness_sweep.png"))
-    with atomic_open(os.path.join(args.out, "stiffness_sweep.json"), "w") as f:
+    sw.plot_stiffness_sweep(scales, results, os.path.join(args.out, "stiffness_sweep.png"))
+    with sw.atomic_open(os.path.join(args.out, "stiffness_sweep.json"), "w") as f:
         json.dump({"scales": scales.tolist(), "results": results}, f, indent=2, allow_nan=False)
     for name, rows in results.items():
         worst = max(r["steady_state_error_rad"] for r in rows)

@@ -59,3 +59,20 @@ def test_reproduce_quick(tmp_path):
 def test_reproduce_unknown_part(tmp_path, capsys):
     assert main(["reproduce", "--parts", "tabel2", "--out", str(tmp_path)]) == 2
     assert "tabel2" in capsys.readouterr().err
+
+
+def test_output_paths_are_checked_before_the_work(tmp_path, capsys):
+    # issue 11: `simulate --save /nonexistent/x` used to fail after the whole simulation
+    missing = tmp_path / "no" / "such" / "folder" / "x.npz"
+    for argv in (["simulate", "--save", str(missing)], ["simulate", "--current", "0.1", "--save", str(missing)],
+                 ["rig", "sim", "--log", str(missing)], ["bench", "--out", str(missing)]):  # fmt: skip
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "does not exist" in err and err.count("\n") == 1, err
+
+
+def test_stale_checkpoint_is_a_one_line_error(tmp_path, capsys):
+    (tmp_path / "nn_lm.eqx").write_bytes(b"not a network\n")
+    assert main(["train", "--method", "e2e", "--quick", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "not a softwrist neuro-controller file" in err and err.count("\n") == 1, err

@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 from softwrist_rig.controller import load_weights, random_spec, save_weights
 
-from softwrist._cli_rig import parse_reference
+from softwrist.cli.rig import parse_reference
 from softwrist.cli import main as _standalone
-from softwrist._hil import hil_available
-from softwrist._trajlog import load_trajectory
+from softwrist.hil import hil_available
+from helpers import camera_matrix
+
+from softwrist import load_trajectory
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +73,6 @@ def test_rig_run_dry_run_synthetic_writes_a_log(tmp_path, capsys, weights_100hz)
         (["--camera", "synthetic", "--dry-run", "--port", "/dev/null"], "exclude each other"),
         (["--camera", "0", "--dry-run"], "--calibration FILE is required with a real camera"),
         (["--camera", "synthetic", "--dry-run", "--rate", "50"], "--rate 50 Hz does not match the weights' dt = 0.01 s"),
-        (["--camera", "synthetic", "--dry-run", "--zero-frames", "0"], "--zero-frames must be >= 1"),
     ],
 )
 def test_rig_run_argument_errors(capsys, weights_100hz, extra, message):
@@ -85,7 +86,16 @@ def test_rig_run_argument_errors(capsys, weights_100hz, extra, message):
         (["rig", "run", "--weights", "w.json", "--camera", "usb"], "--camera must be a cv2.VideoCapture index"),
         (["rig", "run", "--weights", "w.json", "--reference", "step:up:3"], "unknown direction 'up'"),
         (["rig", "run", "--weights", "w.json", "--reference", "sine:radial:20"], "bad --reference"),
-        (["rig", "run", "--weights", "w.json", "--duration", "nan"], "--duration must be finite"),
+        (["rig", "run", "--weights", "w.json", "--duration", "nan"], "--duration must lie in (0, 3600]"),
+        (["rig", "run", "--weights", "w.json", "--zero-frames", "0"], "--zero-frames must lie in [1, 10000]"),
+        # issue 11: these printed a traceback before
+        (["rig", "run", "--weights", "w.json", "--duration", "1e308"], "--duration must lie in"),
+        (["rig", "run", "--weights", "w.json", "--duration", "1e12"], "--duration must lie in"),
+        (["rig", "sim", "--rate", "1e308"], "--rate must lie in (0, 1000]"),
+        (["rig", "run", "--weights", "w.json", "--reference", "sine:radial:30:1e308"], "HZ must lie in (0, 20]"),
+        (["rig", "run", "--weights", "w.json", "--marker-id", "-1"], "--marker-id must lie in [0, 249]"),
+        (["train", "--seed", "-1"], "--seed must lie in [0, 2147483647]"),
+        (["simulate", "--duration", "1e308"], "--duration must lie in (0, 600]"),
         (["rig", "run", "--dry-run"], "the following arguments are required: --weights"),
         (["rig", "sim", "--direction", "up"], "invalid choice: 'up'"),
         (["rig", "calibrate", "--images", "x", "--pattern", "circles"], "invalid choice: 'circles'"),
@@ -118,7 +128,7 @@ def test_rig_calibrate_chessboard(tmp_path, capsys):
     from softwrist_rig.calibration import load_calibration
     from softwrist_rig.synthetic import render_chessboard
 
-    k = np.array([[615.0, 0.0, 320.0], [0.0, 615.0, 240.0], [0.0, 0.0, 1.0]])
+    k = camera_matrix()
     d = np.zeros(5)
     pattern, sq = (9, 6), 0.025
     centre = np.array([4 * sq, 2.5 * sq, 0.0])

@@ -6,16 +6,18 @@ import json
 import numpy as np
 import pytest
 
-from softwrist._compare import (
+from softwrist import (
     CONTROLLER_NAMES,
     METRIC_KEYS,
+    RESULTS,
     SCENARIO_NAMES,
+    SimulationResult,
+    Trajectory,
     episode_metrics,
     format_table,
     run_comparison,
 )
-from softwrist._metrics import step_info
-from softwrist._simulate import SimulationResult
+from softwrist.metrics import step_info
 
 
 def test_episode_metrics_cross_check():
@@ -28,10 +30,12 @@ def test_episode_metrics_cross_check():
         time=t, reference=np.stack([r * 30, 0 * t], -1), reference_deflection=np.stack([r, 0 * t], -1),
         reference_model=np.stack([ym, 0 * t], -1), angles=np.stack([y * 30, 0 * t], -1),
         tip_deflection=np.stack([y, 0 * t], -1), measurement=z, plane_current=z,
-        currents=np.zeros((t.size, 4)), tensions=np.zeros((t.size, 4)),
+        currents=np.zeros((t.size, 4)), tensions=np.zeros((t.size, 4)), status=RESULTS.successful,
     )
     m = episode_metrics(res, 0)
-    assert set(m) == set(METRIC_KEYS)
+    assert set(m) == set(METRIC_KEYS) | {"status"} and m["status"] == "successful"
+    # the same episode as a trajectory record (what a log or a rig run gives) measures the same
+    assert episode_metrics(Trajectory.from_simulation(res), 0) == m
     ref = step_info(t, y, r, y_init=0.0, y_final=-0.01, reference_model=ym)
     assert m["rmse_m"] == pytest.approx(ref["rmse"]) and m["tracking_rmse_m"] == pytest.approx(ref["tracking_rmse"])
     assert m["settling_time_s"] == pytest.approx(np.log(50) / 3, rel=1e-3)  # 2 % of a first-order lag
@@ -47,7 +51,7 @@ def test_comparison_short_pid_json_and_table():
     out = run_comparison(duration=1.0, controllers=("pid",))
     assert list(out) == list(SCENARIO_NAMES)
     for s in SCENARIO_NAMES:
-        assert list(out[s]) == ["pid"] and list(out[s]["pid"]) == list(METRIC_KEYS)
+        assert list(out[s]) == ["pid"] and list(out[s]["pid"]) == [*METRIC_KEYS, "status"]
     json.dumps(out, allow_nan=False)  # never NaN or inf; None for "never settled"
     table = format_table(out)
     assert "| RMSE (m) |" in table and "seed paper's Table 2" in table and "GVSC" in table
@@ -64,3 +68,17 @@ def test_full_comparison_deterministic():
         m = a["nominal"][name]
         assert m["settling_time_s"] is not None and m["settling_time_s"] < 3.0
         assert m["steady_state_error_rad"] <= 1e-3
+
+
+def test_failed_episode_is_a_status_not_a_nan():
+    t = np.linspace(0.0, 1.0, 101)
+    z = np.zeros((t.size, 2))
+    y = np.stack([np.where(t > 0.5, np.nan, 0.01 * t), 0 * t], -1)
+    kw = dict(time=t, reference=z + 0.5, reference_deflection=z + 0.01, reference_model=z, angles=y,
+              tip_deflection=y, measurement=z, plane_current=z, currents=np.zeros((t.size, 4)),
+              tensions=np.zeros((t.size, 4)))  # fmt: skip
+    m = episode_metrics(SimulationResult(**kw, status=RESULTS.nonfinite), 0)
+    assert m["status"] == "nonfinite" and all(m[k] is None for k in METRIC_KEYS)
+    # a record claiming success while holding NaN is refused, not turned into None
+    with pytest.raises(ValueError, match="NaN"):
+        episode_metrics(SimulationResult(**kw, status=RESULTS.successful), 0)

@@ -9,11 +9,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from helpers import CONTROLLERS
+
 import softwrist as sw
-from softwrist._compare import OPPOSITE, episode_metrics, make_controller
+from softwrist import DIRECTIONS, episode_metrics, make_controller
+from softwrist import OPPOSITE_DIRECTIONS as OPPOSITE
 from softwrist._simulate import (
-    DIRECTIONS,
-    SimulationResult,
     make_scenario,
     pulse_wrench,
     simulate_many,
@@ -43,17 +44,17 @@ def _batch():
 
 
 def _member(res, i):
-    return SimulationResult(**{f: np.asarray(getattr(res, f))[i] for f in SimulationResult.__dataclass_fields__})
+    return res.member(i)
 
 
 @pytest.fixture(scope="module")
 def runs():
     params = sw.WristParams()
     batch = _batch()
-    return {name: simulate_many(params, make_controller(name, params), batch) for name in ("pid", "nn", "smc", "mrac", "model")}
+    return {name: simulate_many(params, make_controller(name, params), batch) for name in CONTROLLERS}
 
 
-@pytest.mark.parametrize("name", ["pid", "nn", "smc", "mrac", "model"])
+@pytest.mark.parametrize("name", CONTROLLERS)
 def test_stabilises_all_directions(runs, name):
     res = runs[name]
     for i, d in enumerate(DIRS):
@@ -64,17 +65,33 @@ def test_stabilises_all_directions(runs, name):
         # the other plane stays put (the fitted network's small output at zero error moves it
         # by ~3e-5 rad before its integral takes it back)
         other = 1 - DIRECTIONS[d][0]
-        assert np.max(np.abs(np.asarray(res.angles)[i, :, other])) < 1e-4
+        idle = np.asarray(res.angles)[i, :, other]
+        if name in ("nn_e2e", "nn_adaptive"):
+            # the end-to-end networks drive the step pair to the current limit; the four motors
+            # are shared by both planes and clip at [0, limit], so the idle plane's command is
+            # clipped too: measured 1.49 deg (nn_e2e) and 1.38 deg (nn_adaptive) at ~0.2 s, gone
+            # by the end
+            assert np.max(np.abs(idle)) < np.radians(2.0) and abs(idle[-1]) < 1e-6
+        else:
+            assert np.max(np.abs(idle)) < 1e-4
         assert np.all(np.abs(np.asarray(res.plane_current)[i]) <= 1.5 + 1e-12)
     # symmetric plant and (odd) controllers: radial mirrors ulnar; the fitted network is not
     # exactly odd (nonzero output at zero error), so only approximately for nn
-    if name == "nn":
+    if name in ("nn_e2e", "nn_adaptive"):
+        # trained end to end, these networks are far from odd: the radial and ulnar transients
+        # differ by up to 0.050 rad (measured, nn_e2e); once settled they mirror again
+        a, b = np.asarray(res.angles)[0, :, 0], -np.asarray(res.angles)[1, :, 0]
+        settled = np.asarray(res.time)[0] > 3.0
+        np.testing.assert_allclose(a[settled], b[settled], atol=1e-5)
+        assert np.max(np.abs(a - b)) < 0.1
+        return
+    if name.startswith("nn"):
         np.testing.assert_allclose(np.asarray(res.angles)[0, :, 0], -np.asarray(res.angles)[1, :, 0], atol=1e-4)
         return
     np.testing.assert_allclose(np.asarray(res.angles)[0, :, 0], -np.asarray(res.angles)[1, :, 0], atol=1e-9)
 
 
-@pytest.mark.parametrize("name", ["pid", "nn", "smc", "mrac", "model"])
+@pytest.mark.parametrize("name", CONTROLLERS)
 def test_disturbance_rejection(runs, name):
     r = _member(runs[name], 4)
     y, ref, t = r.tip_deflection[:, 0], r.reference_deflection[:, 0], r.time

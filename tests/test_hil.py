@@ -1,4 +1,4 @@
-"""softwrist._hil: tendon model, the spec controller, the tanh-PID, and the closed HIL loop with
+"""softwrist.hil: tendon model, the spec controller, the tanh-PID, and the closed HIL loop with
 the real firmware in simavr (skipped, with the reason, where simavr/avr-gcc are missing)."""
 
 import math
@@ -10,9 +10,9 @@ import pytest
 from softwrist_rig.controller import MLPController, random_spec
 from softwrist_rig.stepper import TendonStepperMap
 
-from softwrist import _hil
+from softwrist import Trajectory, episode_metrics
 from softwrist._export import controller_to_spec
-from softwrist._hil import (
+from softwrist.hil import (
     HILDiverged,
     HILUnavailable,
     SpecController,
@@ -74,8 +74,7 @@ def test_tanh_pid_is_the_pid_near_zero_and_settles_in_pure_simulation():
     np.testing.assert_allclose(spec.forward(x), kp * 1e-4 + ki * 2e-5 + kd * 1e-3, rtol=1e-6)
     ref = step_reference("radial", 30.0, duration=5.0, dt=spec.dt)
     r = simulate(WristParams(), SpecController(spec), make_scenario(ref), substeps=20)
-    m = _hil.step_metrics(np.asarray(r.time), np.asarray(r.tip_deflection), np.asarray(r.angles),
-                          np.asarray(r.reference_deflection), np.asarray(r.reference), 0)  # fmt: skip
+    m = episode_metrics(Trajectory.from_simulation(r), 0)
     assert m["settling_time_s"] < 3.6 and m["overshoot_pct"] < 5.0
     assert m["steady_state_error_rad"] < math.radians(0.1)
 
@@ -111,7 +110,9 @@ def test_hil_step_settles(tmp_path):
     try:
         r = run_hil(duration=5.0, angle_deg=30.0, direction="radial", log=str(log))
     except HILDiverged as e:
-        if e.overruns > 0:  # real-time HIL on an overloaded host measures the host, not the loop
+        # real-time HIL on an overloaded host measures the host, not the loop: skip only when
+        # many ticks overran, never for one overrun that happens to coincide with a divergence
+        if e.overruns > 0.05 * max(e.n_ticks, 1):
             pytest.skip(f"host too loaded for real-time HIL: {e}")
         raise
     rt = r["runtime"]

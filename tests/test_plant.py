@@ -369,7 +369,7 @@ def test_plane_commands_map_to_paper_pairs():
     }
     for command, motors in cases.items():
         np.testing.assert_array_equal(np.asarray(sw.plane_to_motor(jnp.asarray(command))), motors)
-        moment = sw.moments_from_tension(P, sw.tension_from_current(P, 0.2 * jnp.asarray(motors)))
+        moment = sw.moments_from_tension(P, sw.tension_from_current(P, 0.2 * jnp.asarray(motors, float)))
         assert np.sign(float(moment[0])) == np.sign(command[0])
         assert np.sign(float(moment[1])) == np.sign(command[1])
         out = _static_outputs(P, 0.2 * jnp.asarray(motors, float), None)

@@ -14,12 +14,10 @@ from .base import (
     ErrorFilterState,
     Observation,
     as_scalar,
-    check_dt,
-    check_positive,
     nominal_model,
     pid_pole_placement,
     plane_commands_from_motor,
-    resolve_params,
+    design_point,
 )
 
 
@@ -62,10 +60,7 @@ class ModelBased(AbstractFilteredController):
         integral_pole: float = 4.0,
         tau_d: float = 0.05,
     ):
-        params = resolve_params(params)
-        self.dt = check_dt(dt)
-        for name, v in (("bandwidth", bandwidth), ("damping", damping), ("integral_pole", integral_pole)):
-            check_positive(name, v)
+        params, self.dt = design_point(params, dt, bandwidth=bandwidth, damping=damping, integral_pole=integral_pole)
         self.model_params = params
         kp, ki, kd = pid_pole_placement(nominal_model(params), bandwidth, damping, integral_pole)
         self.kp, self.ki, self.kd = kp, ki, kd

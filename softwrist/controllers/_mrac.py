@@ -14,10 +14,9 @@ from .base import (
     ErrorFilterState,
     Observation,
     as_scalar,
-    check_dt,
     check_positive,
     nominal_model,
-    resolve_params,
+    design_point,
 )
 
 
@@ -84,10 +83,7 @@ class MRAC(AbstractFilteredController):
         sigma: float = 0.05,
         tau_d: float = 0.05,
     ):
-        params = resolve_params(params)
-        self.dt = check_dt(dt)
-        for name, v in (("omega", omega), ("zeta", zeta), ("gamma", gamma), ("signal_scale", signal_scale)):
-            check_positive(name, v)
+        params, self.dt = design_point(params, dt, omega=omega, zeta=zeta, gamma=gamma, signal_scale=signal_scale)
         check_positive("sigma", sigma, allow_zero=True)
         w, z = float(omega), float(zeta)
         self.a_m = jnp.array([[0.0, 1.0], [-(w**2), -2 * z * w]])

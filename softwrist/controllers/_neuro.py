@@ -36,7 +36,9 @@ regenerates them.
 
 from __future__ import annotations
 
+import functools
 import json
+import math
 import os
 from importlib import resources
 from typing import Any, final
@@ -160,6 +162,16 @@ def _config(c: NeuroController, note: str) -> dict[str, Any]:
     }
 
 
+def _skeleton(base: WristParams, features: str, scales, *, current_limit, dt, tau_d, i_max) -> NeuroController:
+    base = base.replace(current_limit=np.asarray(current_limit))
+    return NeuroController(jax.random.PRNGKey(0), base, dt=dt, features=features, scales=scales, tau_d=tau_d, i_max=i_max)
+
+
+@functools.lru_cache(maxsize=16)
+def _default_skeleton(features: str, scales: tuple[float, ...], **numbers: float) -> NeuroController:
+    return _skeleton(WristParams(), features, list(scales), **numbers)
+
+
 def _stored(c: NeuroController) -> tuple:
     # the file's leaf order (version 1): the layers' weights and biases, then scales, tau_d,
     # i_max and current_limit; spelled out so that it does not follow the class's field order
@@ -207,11 +219,22 @@ def load_neuro_controller(
         if cfg.get("layers") != want:
             raise ValueError(f"{path}: layer sizes {cfg.get('layers')!r}, expected {want} (the paper's 5-7-10 network)")
         base = WristParams() if params is None else params
-        base = base.replace(current_limit=np.asarray(float(cfg["current_limit"])))
-        skeleton = NeuroController(
-            jax.random.PRNGKey(0), base, dt=float(cfg["dt"]), features=features,
-            scales=cfg["scales"], tau_d=float(cfg["tau_d"]), i_max=float(cfg["i_max"]),
-        )
+        numbers = {}
+        for key in ("current_limit", "dt", "tau_d", "i_max"):
+            v = cfg.get(key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{path}: header {key!r} must be a positive finite number, got {v!r}")
+            numbers[key] = float(v)
+        scales = cfg.get("scales")
+        if not (isinstance(scales, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in scales)):
+            raise ValueError(f"{path}: header 'scales' must be a list of numbers, got {scales!r}")
+        try:
+            if params is None:  # the common case; a skeleton costs ~10 ms of eager JAX
+                skeleton = _default_skeleton(features, tuple(float(x) for x in scales), **numbers)
+            else:
+                skeleton = _skeleton(base, features, scales, **numbers)
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from None
         try:
             mlp, scales, tau_d, i_max, limit = eqx.tree_deserialise_leaves(fh, _stored(skeleton))
         except Exception as err:  # shape/dtype mismatch or truncated file

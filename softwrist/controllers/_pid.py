@@ -13,11 +13,9 @@ from .base import (
     ErrorFilterState,
     Observation,
     as_scalar,
-    check_dt,
-    check_positive,
     nominal_model,
     pid_pole_placement,
-    resolve_params,
+    design_point,
 )
 
 #: The paper's gains (section 5.1, "crude tuning"), read as A/m, A/(m s), A s/m.
@@ -100,15 +98,12 @@ class PID(AbstractFilteredController):
         damping: float = PID_DAMPING,
         integral_pole: float = PID_INTEGRAL_POLE,
     ):
-        params = resolve_params(params)
-        for name, v in (("bandwidth", bandwidth), ("damping", damping), ("integral_pole", integral_pole)):
-            check_positive(name, v)
+        params, self.dt = design_point(params, dt, bandwidth=bandwidth, damping=damping, integral_pole=integral_pole)
         if kp is None or ki is None or kd is None:
             dkp, dki, dkd = pid_pole_placement(nominal_model(params), bandwidth, damping, integral_pole)
             kp = dkp if kp is None else kp
             ki = dki if ki is None else ki
             kd = dkd if kd is None else kd
-        self.dt = check_dt(dt)
         self.kp, self.kd = as_scalar("kp", kp), as_scalar("kd", kd)
         self.ki = as_scalar("ki", ki, nonneg=True)
         self.tau_d = as_scalar("tau_d", tau_d)

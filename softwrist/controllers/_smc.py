@@ -15,10 +15,8 @@ from .base import (
     Observation,
     SecondOrderModel,
     as_scalar,
-    check_dt,
-    check_positive,
     nominal_model,
-    resolve_params,
+    design_point,
 )
 
 
@@ -66,10 +64,7 @@ class SlidingMode(AbstractFilteredController):
         tau_d: float = 0.05,
         i_max: float = 0.05,
     ):
-        params = resolve_params(params)
-        self.dt = check_dt(dt)
-        for name, v in (("lam", lam), ("k", k), ("eta", eta)):
-            check_positive(name, v)
+        params, self.dt = design_point(params, dt, lam=lam, k=k, eta=eta)
         self.model = nominal_model(params)
         self.lam = as_scalar("lam", lam)
         self.k = as_scalar("k", k)

@@ -193,6 +193,15 @@ def resolve_params(params: WristParams | None) -> WristParams:
     return params
 
 
+def design_point(params: WristParams | None, dt, **positive: float) -> tuple[WristParams, float]:
+    """The shared first lines of every controller's `__init__`: the design parameters (default
+    nominal), the checked control period `dt` (s) and a positivity check of each named design
+    constant. **Returns** `(params, dt)`."""
+    for name, v in positive.items():
+        check_positive(name, v)
+    return resolve_params(params), check_dt(dt)
+
+
 def as_scalar(name: str, value: ArrayLike, *, positive: bool = False, nonneg: bool = False) -> Float[Array, ""]:
     """`value` as a float array after a trace-time check (finite; `> 0` / `>= 0` if asked)."""
     if positive or nonneg:
@@ -276,6 +285,7 @@ __all__ = [
     "FilteredState",
     "Observation",
     "SecondOrderModel",
+    "design_point",
     "nominal_model",
     "pid_pole_placement",
     "plane_commands_from_motor",

@@ -31,7 +31,8 @@ def _adam_epoch(model, opt_state, learning_rate, key, data: _Data, batch_size: i
     def update(carry, batch):
         p, s = carry
         g = jax.grad(loss)(p, *batch)
-        upd, s = optimiser.update(g, s, p)
+        with jax.numpy_dtype_promotion("standard"):  # optax mixes its int32 step count with floats
+            upd, s = optimiser.update(g, s, p)
         gnorm = optax.tree.norm(g)
         return (optax.apply_updates(p, upd), s), gnorm
 

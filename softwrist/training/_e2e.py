@@ -163,7 +163,8 @@ def _e2e_step(controller, opt_state, params, scenarios, hyper):
         return e2e_loss(_with(controller, eqx.combine(lay, frozen)), params, scenarios, effort_weight)
 
     loss, grads = eqx.filter_value_and_grad(loss_fn)(layers)
-    updates, opt_state = optimiser.update(grads, opt_state, layers)
+    with jax.numpy_dtype_promotion("standard"):  # optax mixes its int32 step count with floats
+        updates, opt_state = optimiser.update(grads, opt_state, layers)
     new_layers = eqx.apply_updates(_trainable(controller), updates)
     return _with(controller, new_layers), opt_state, loss
 

@@ -52,6 +52,12 @@ def _supervised_setup(dataset, features, seed, params, dt):
     return ctrl, ctrl.mlp, x, y
 
 
+def _fit(trainer, dataset, features, seed, params, dt, progress, kwargs):
+    ctrl, net, x, y = _supervised_setup(dataset, features, seed, params, dt)
+    best, hist = trainer(net, x, y, key=jax.random.PRNGKey(seed + 1), normalise=False, progress=progress, **kwargs)
+    return eqx.tree_at(lambda c: c.mlp, ctrl, best.model), hist
+
+
 def fit_lm(
     dataset: PIDDataset,
     *,
@@ -72,10 +78,7 @@ def fit_lm(
     **Returns:** `(controller, history)`; `history.r_all` etc. are the regression R of the
     controller's network on the data set (best-validation epoch).
     """
-    ctrl, net, x, y = _supervised_setup(dataset, features, seed, params, dt)
-    best, hist = train_lm(net, x, y, key=jax.random.PRNGKey(seed + 1), normalise=False, progress=progress,
-                          **lm_kwargs)  # fmt: skip
-    return eqx.tree_at(lambda c: c.mlp, ctrl, best.model), hist
+    return _fit(train_lm, dataset, features, seed, params, dt, progress, lm_kwargs)
 
 
 def fit_adam(
@@ -90,7 +93,4 @@ def fit_adam(
 ) -> tuple[NeuroController, AdamHistory]:
     """[`fit_lm`][] with the optax Adam baseline (`train_adam`; same division for the same
     `seed`). Keywords go to `train_adam` (`learning_rate`, `epochs`, `batch_size`, `max_fail`)."""
-    ctrl, net, x, y = _supervised_setup(dataset, features, seed, params, dt)
-    best, hist = train_adam(net, x, y, key=jax.random.PRNGKey(seed + 1), normalise=False, progress=progress,
-                            **adam_kwargs)  # fmt: skip
-    return eqx.tree_at(lambda c: c.mlp, ctrl, best.model), hist
+    return _fit(train_adam, dataset, features, seed, params, dt, progress, adam_kwargs)

@@ -1,5 +1,4 @@
-"""`softwrist train`: reproduce the shipped neuro-controller weights (argument set-up and runner
-for `cli.py`).
+"""`softwrist train`: reproduce the shipped neuro-controller weights.
 
 - `--method lm` (default): PID data set (`softwrist.training.make_pid_dataset`, `--seed`) ->
   trainlm-like Levenberg-Marquardt (`softwrist.training.fit_lm`) -> `<out>/nn_lm.eqx`.
@@ -23,10 +22,19 @@ import os
 import sys
 import time
 
-__all__ = ["add_train_arguments", "run_train"]
+from ._common import CLIError, integer, writable_folder
+
+__all__ = ["register", "run"]
 
 
-def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+def register(sub) -> argparse.ArgumentParser:
+    parser = sub.add_parser("train", help="train the neuro-controller (lm, adam, e2e)")
+    add_arguments(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of `softwrist train`."""
     parser.add_argument("--method", choices=("lm", "adam", "e2e"), default="lm", help="training method (default lm)")
     parser.add_argument("--features", choices=("pid", "error"), default="pid",
@@ -34,8 +42,8 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="tiny run for CI (seconds)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--out", default=".", metavar="DIR", help="output directory (default .)")
-    parser.add_argument("--seed", type=int, default=0, help="data set and initialisation seed (default 0)")
-    parser.add_argument("--steps", type=int, default=None, help="e2e Adam steps (default 300; --quick 10)")
+    parser.add_argument("--seed", type=integer("--seed", 0, 2**31 - 1), default=0, help="data set and initialisation seed (default 0)")
+    parser.add_argument("--steps", type=integer("--steps", 1, 10**7), default=None, help="e2e Adam steps (default 300; --quick 10)")
     parser.add_argument("--save-dataset", action="store_true", help="also write <out>/pid_dataset.npz/.json")
 
 
@@ -46,33 +54,24 @@ def _bar(total, desc, enabled):
 
 
 def _nominal_metrics(controller):
-    from ._compare import episode_metrics
-    from ._params import WristParams
-    from ._simulate import make_scenario, simulate, step_reference
+    from .._compare import episode_metrics
+    from .._params import WristParams
+    from .._simulate import make_scenario, simulate, step_reference
 
     res = simulate(WristParams(), controller, make_scenario(step_reference("ulnar", 30.0)))
     return episode_metrics(res, 0)
 
 
-def run_train(args: argparse.Namespace) -> int:
-    """Train and write the weights; print a summary (or JSON). Returns 0, or 2 on a bad argument."""
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    from .training import make_pid_dataset, save_dataset
-    from .training import E2EConfig, fit_adam, fit_lm, train_e2e
-    from .controllers import load_neuro_controller, save_neuro_controller
+def run(args: argparse.Namespace) -> int:
+    """Train and write the weights; print a summary (or JSON)."""
+    from ..controllers import load_neuro_controller, save_neuro_controller
+    from ..training import E2EConfig, fit_adam, fit_lm, make_pid_dataset, save_dataset, train_e2e
 
     bar_on = not args.json and sys.stderr.isatty()
-    try:
-        if args.steps is not None and args.steps < 1:
-            raise ValueError(f"--steps must be >= 1, got {args.steps}")
-        if args.method == "e2e" and args.features != "pid":
-            raise ValueError("--method e2e trains the 'pid'-feature network (error alone cannot remove steady-state error)")
-        os.makedirs(args.out, exist_ok=True)
-    except (ValueError, OSError) as err:
-        print(f"softwrist train: error: {err}", file=sys.stderr)
-        return 2
+    if args.method == "e2e" and args.features != "pid":
+        raise CLIError("--method e2e trains the 'pid'-feature network (error alone cannot remove steady-state error)")
+    writable_folder(args.out, "--out")
+    os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
     ds_kw = {"n_episodes": 12, "duration": 2.0} if args.quick else {}
     lm_kw = {"max_epochs": 50} if args.quick else {}

@@ -1,9 +1,6 @@
-"""Command line of the rig side: `softwrist export`, `softwrist rig run|calibrate|sim`.
+"""`softwrist rig run|calibrate|sim`: the physical rig, its camera calibration, and the
+hardware-in-the-loop simulation (firmware in simavr around the JAX plant).
 
-`softwrist.cli` wires these in with `add_export_arguments(sub)` and `add_rig_arguments(sub)`;
-each parser sets `func` (takes the parsed args, returns an exit code).
-
-    softwrist export --format json --out weights.json [--weights neuro.eqx] [--dt 0.02]
     softwrist rig run --weights weights.json --dry-run --camera synthetic --duration 1 --log run.npz
     softwrist rig run --port /dev/ttyACM0 --camera 0 --calibration cam.json --weights weights.json \
                       --reference step:radial:30 --duration 10 --log run.npz
@@ -26,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from ._cli_util import finite_positive
+from .._conventions import DIRECTIONS as _PLANE
+from ._common import CLIError, bounded, finite_positive, integer, writable_output
 
-DIRECTION_NAMES = ("radial", "ulnar", "extension", "flexion")
-_PLANE = {"radial": (0, 1.0), "ulnar": (0, -1.0), "extension": (1, 1.0), "flexion": (1, -1.0)}
+DIRECTION_NAMES = tuple(_PLANE)
 
 
 # ------------------------------------------------------------------------------- parsing helpers
@@ -67,8 +64,8 @@ def parse_reference(text: str) -> dict[str, Any]:
         raise argparse.ArgumentTypeError(f"bad --reference {text!r}: DEG and HZ must be numbers") from None
     if not all(math.isfinite(v) for v in nums) or not 0 <= nums[0] < 80:
         raise argparse.ArgumentTypeError(f"bad --reference {text!r}: DEG must lie in [0, 80)")
-    if kind == "sine" and not nums[1] > 0:
-        raise argparse.ArgumentTypeError(f"bad --reference {text!r}: HZ must be > 0")
+    if kind == "sine" and not 0 < nums[1] <= 20:
+        raise argparse.ArgumentTypeError(f"bad --reference {text!r}: HZ must lie in (0, 20] (the wrist's bandwidth is a few Hz)")
     out = {"kind": kind, "direction": parts[1], "angle_deg": nums[0]}
     if kind == "sine":
         out["frequency_hz"] = nums[1]
@@ -95,9 +92,8 @@ def _reference_deflection():
     import jax
     import jax.numpy as jnp
 
-    jax.config.update("jax_enable_x64", True)
-    from ._params import WristParams
-    from ._simulate import reference_deflection
+    from .._params import WristParams
+    from .._simulate import reference_deflection
 
     params = WristParams()
     fn = jax.jit(lambda a: reference_deflection(params, a))
@@ -116,57 +112,12 @@ def _reference_deflection():
 
 
 def _fail(prog: str, message: str, code: int = 2) -> int:
-    print(f"{prog}: error: {message}", file=sys.stderr)
-    return code
-
-
-# ----------------------------------------------------------------------------------- export
-def add_export_arguments(sub) -> argparse.ArgumentParser:
-    """`softwrist export`: NeuroController weights -> softwrist-mlp file for the rig."""
-    p = sub.add_parser(
-        "export",
-        help="write the neuro-controller's weights in the rig's softwrist-mlp format",
-        description="Convert a softwrist NeuroController weight file (default: the shipped "
-        "nn_lm.eqx) into a softwrist-mlp file (rig/WEIGHTS.md) for the rig runtime or the AVR.",
-    )
-    p.add_argument("--format", choices=("json", "npz", "c-header"), required=True)
-    p.add_argument("--out", metavar="FILE", required=True, help="output file")
-    p.add_argument("--weights", metavar="SRC", help="softwrist-neuro file (default: shipped weights)")
-    p.add_argument(
-        "--dt", type=_positive("--dt"), default=None,
-        help="export for another control period, s (e.g. 0.01 for the 100 Hz rig loop); default "
-        "the controller's own; see softwrist._export, 'Re-timing'",
-    )  # fmt: skip
-    p.add_argument("--note", default="", help="free text stored in the file's metadata")
-    p.set_defaults(func=run_export)
-    return p
-
-
-def run_export(args) -> int:
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    from ._export import export_controller
-    from .controllers import load_neuro_controller
-
-    try:
-        ctrl = load_neuro_controller(args.weights)
-    except (OSError, ValueError) as e:
-        return _fail("softwrist export", f"cannot read --weights: {e}")
-    meta = {"note": args.note, "weights": args.weights or "shipped:nn_lm.eqx"}
-    try:
-        path = export_controller(ctrl, args.out, args.format, dt=args.dt, metadata=meta)
-    except (OSError, ValueError) as e:
-        return _fail("softwrist export", str(e))
-    from softwrist_rig.controller import load_weights
-
-    spec = load_weights(path)
-    print(f"wrote {path} ({args.format}, layers {list(spec.layer_sizes)}, dt {spec.dt:g} s, sha256 {spec.sha256[:16]}...)")
-    return 0
+    del prog  # main() names the command
+    raise CLIError(message, code)
 
 
 # -------------------------------------------------------------------------------------- rig
-def add_rig_arguments(sub) -> argparse.ArgumentParser:
+def register(sub) -> argparse.ArgumentParser:
     """`softwrist rig {run, calibrate, sim}`."""
     rig = sub.add_parser("rig", help="run the physical rig, calibrate its camera, or simulate it (HIL)")
     rs = rig.add_subparsers(dest="rig_command", metavar="RIG_COMMAND")
@@ -182,25 +133,25 @@ def add_rig_arguments(sub) -> argparse.ArgumentParser:
     p.add_argument("--dry-run", action="store_true", help="no serial port: record what would be sent")
     p.add_argument("--camera", type=_camera, default=0, help="cv2.VideoCapture index, or 'synthetic'")
     p.add_argument("--calibration", metavar="FILE", help="camera intrinsics JSON (required with a real camera)")
-    p.add_argument("--rate", type=_positive("--rate"), help="loop rate, Hz (default 1 / the weights' dt)")
+    p.add_argument("--rate", type=bounded("--rate", 0.0, 2000.0, lo_open=True), help="loop rate, Hz, in (0, 2000] (default 1 / the weights' dt)")
     p.add_argument("--reference", type=parse_reference, default=parse_reference("zero"),
                    help="zero | step:DIRECTION:DEG | sine:DIRECTION:DEG:HZ (default zero)")  # fmt: skip
-    p.add_argument("--duration", type=_positive("--duration"), default=5.0, help="s (default 5)")
+    p.add_argument("--duration", type=bounded("--duration", 0.0, 3600.0, lo_open=True), default=5.0, help="s, in (0, 3600] (default 5)")
     p.add_argument("--log", metavar="FILE", help="write the trajectory log (.npz, source 'rig')")
     p.add_argument("--rig-config", metavar="FILE", help="rig config JSON (tendon_stepper section)")
-    p.add_argument("--marker-length", type=_positive("--marker-length"), default=0.028, help="m (default 0.028)")
-    p.add_argument("--marker-id", type=int, default=0)
+    p.add_argument("--marker-length", type=bounded("--marker-length", 0.0, 1.0, lo_open=True), default=0.028, help="m (default 0.028)")
+    p.add_argument("--marker-id", type=integer("--marker-id", 0, 249), default=0, help="ArUco id, 0-249 (default 0)")
     p.add_argument("--tracker", choices=("default", "subpix", "roi", "roi-subpix"), default="roi",
                    help="roi = window round the last detection, same poses (default)")  # fmt: skip
-    p.add_argument("--zero-frames", type=int, default=30, help="frames averaged for the straight pose")
+    p.add_argument("--zero-frames", type=integer("--zero-frames", 1, 10000), default=30, help="frames averaged for the straight pose")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run_rig_run)
 
     c = rs.add_parser("calibrate", help="camera intrinsics from chessboard or ChArUco images")
     c.add_argument("--images", metavar="GLOB", required=True, help="image files, e.g. 'calib/*.png'")
     c.add_argument("--pattern", choices=("chessboard", "charuco"), required=True)
-    c.add_argument("--cols", type=int, required=True, help="chessboard: inner corners across; charuco: squares across")
-    c.add_argument("--rows", type=int, required=True, help="chessboard: inner corners down; charuco: squares down")
+    c.add_argument("--cols", type=integer("--cols", 2, 1000), required=True, help="chessboard: inner corners across; charuco: squares across")
+    c.add_argument("--rows", type=integer("--rows", 2, 1000), required=True, help="chessboard: inner corners down; charuco: squares down")
     c.add_argument("--square", type=_positive("--square"), required=True, help="square side, m")
     c.add_argument("--marker", type=_positive("--marker"), help="charuco: marker side, m")
     c.add_argument("--dictionary", default="DICT_4X4_50", help="charuco: ArUco dictionary")
@@ -212,11 +163,11 @@ def add_rig_arguments(sub) -> argparse.ArgumentParser:
         description="Closed-loop step through the rig's host software and the real firmware in "
         "simavr around the JAX plant (softwrist._hil); prints HIL and pure-simulation metrics.",
     )  # fmt: skip
-    s.add_argument("--duration", type=_positive("--duration"), default=5.0, help="s (default 5)")
-    s.add_argument("--angle", type=float, default=30.0, help="step size, deg (default 30)")
+    s.add_argument("--duration", type=bounded("--duration", 0.0, 120.0, lo_open=True), default=5.0, help="s, in (0, 120] (default 5)")
+    s.add_argument("--angle", type=bounded("--angle", 0.0, 80.0, hi_open=True), default=30.0, help="step size, deg, in [0, 80) (default 30)")
     s.add_argument("--direction", choices=DIRECTION_NAMES, default="radial")
     s.add_argument("--weights", metavar="FILE", help="softwrist-mlp file (default: the 50 Hz tanh-PID)")
-    s.add_argument("--rate", type=_positive("--rate"), default=50.0, help="Hz (default 50; see softwrist._hil)")
+    s.add_argument("--rate", type=bounded("--rate", 0.0, 1000.0, lo_open=True), default=50.0, help="Hz, in (0, 1000] (default 50; see softwrist.hil)")
     s.add_argument("--calibration", metavar="FILE", help="camera intrinsics JSON (default: built-in)")
     s.add_argument("--tracker", choices=("default", "subpix", "roi", "roi-subpix"), default="roi")
     s.add_argument("--log", metavar="FILE", help="write the trajectory log (.npz, source 'hil')")
@@ -227,7 +178,7 @@ def add_rig_arguments(sub) -> argparse.ArgumentParser:
 
 
 def _save_rig_log(path, arrays, header, meta) -> None:
-    from ._trajlog import Trajectory, save_trajectory
+    from .._trajlog import Trajectory, save_trajectory
 
     n = len(arrays["time"])
     t = arrays["time"]
@@ -251,6 +202,7 @@ def _save_rig_log(path, arrays, header, meta) -> None:
 
 def run_rig_run(args) -> int:
     prog = "softwrist rig run"
+    writable_output(args.log, "--log")
     if not args.dry_run and not args.port:
         return _fail(prog, "give --port PORT (the rig's serial port) or --dry-run")
     if args.dry_run and args.port:
@@ -265,7 +217,7 @@ def run_rig_run(args) -> int:
     from softwrist_rig.stepper import TendonStepperMap, load_rig_config
     from softwrist_rig.tracking import WristPoseEstimator
 
-    from ._hil import DEFAULT_INTRINSICS, MARKER_OFFSET_M, ZERO_POSE, make_tracker
+    from ..hil import DEFAULT_INTRINSICS, MARKER_OFFSET_M, ZERO_POSE, make_tracker
 
     try:
         spec = load_weights(args.weights)
@@ -351,6 +303,7 @@ def _run_meta(args, spec) -> dict:
 
 def run_rig_calibrate(args) -> int:
     prog = "softwrist rig calibrate"
+    writable_output(args.out, "--out")
     import cv2
     from softwrist_rig.calibration import calibrate_charuco, calibrate_chessboard, save_calibration
 
@@ -382,7 +335,9 @@ def run_rig_calibrate(args) -> int:
 
 
 def run_rig_sim(args) -> int:
-    from ._hil import HILUnavailable, run_hil
+    from ..hil import HILUnavailable, run_hil
+
+    writable_output(args.log, "--log")
 
     try:
         report = run_hil(

@@ -1,0 +1,101 @@
+"""The one step-metric function, for simulation, hardware-in-the-loop and rig records alike.
+
+[`episode_metrics`][] of one episode, on the plane of motion, from [`softwrist.metrics.step_info`][]
+(MATLAB `stepinfo` definitions, 2 % band of the step size): `rmse_m` (RMS of `y_d - y` over the
+record, tip deflection, m), `tracking_rmse_m` (RMS of `y_m - y`, the second-order reference model
+of `softwrist._simulate`, m; `None` for records without it, e.g. a rig log), `settling_time_s`,
+`rise_time_s` (10-90 %), `overshoot_pct`, `steady_state_error_m` (tip deflection) and
+`steady_state_error_rad` (bending angle; both `|reference - output|` averaged over the final 5 %
+of the record), and `status`. The settling band and the rise levels are placed on the
+*reference* (`y_final` = the final reference deflection, `y_init` = the first sample), so a
+response with a steady-state error above 2 % of the step never counts as settled. A response
+that never settles or never reaches 90 % has `settling_time_s` / `rise_time_s` = `None` (JSON
+`null`); a reference that returns to its start (the "-2" motions) has `None` for settling, rise
+and overshoot. An episode whose `status` is not `successful` (diverged or non-finite) has `None`
+for every metric and says so in `status`; a record that holds NaN or inf without saying so is a
+`ValueError`: no NaN turns silently into `None`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._metrics import step_info
+from ._simulate import SimulationResult, status_names
+from ._trajlog import Trajectory
+
+__all__ = ["METRIC_KEYS", "episode_metrics"]
+
+METRIC_KEYS = (
+    "rmse_m",
+    "tracking_rmse_m",
+    "settling_time_s",
+    "rise_time_s",
+    "overshoot_pct",
+    "steady_state_error_m",
+    "steady_state_error_rad",
+)
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    if x is None or not math.isfinite(x):
+        return None
+    return float(x)
+
+
+def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[str, float | str | None]:
+    """The `METRIC_KEYS` and `status` of one (unbatched) episode in `plane` (0 or 1); see the
+    module docstring. `record` is a `SimulationResult` or a `Trajectory` carrying the extra
+    `reference_deflection` (every record softwrist writes does). **Raises** `ValueError` for a
+    batched result, a bad plane, a record without `reference_deflection`, or non-finite values in
+    a record whose status does not account for them."""
+    if plane not in (0, 1):
+        raise ValueError(f"plane must be 0 or 1, got {plane!r}")
+    if isinstance(record, SimulationResult):
+        if np.asarray(record.time).ndim != 1:
+            raise ValueError(f"episode_metrics takes one episode, got time of shape {np.shape(record.time)}")
+        status = status_names(record.status)
+        record = Trajectory.from_simulation(record)
+    elif isinstance(record, Trajectory):
+        status = str(record.header.get("metadata", {}).get("status", "successful"))
+    else:
+        raise ValueError(f"record must be a SimulationResult or a Trajectory, got {type(record).__name__}")
+    if "reference_deflection" not in record.extras:
+        raise ValueError("the record has no `reference_deflection` extra (m), which the metrics are measured against")
+    if status != "successful":
+        return {**{k: None for k in METRIC_KEYS}, "status": status}
+    t = record.time
+    y = record.tip_deflection[:, plane]
+    r = np.asarray(record.extras["reference_deflection"], dtype=float)[:, plane]
+    ym = record.extras.get("reference_model")
+    ym = None if ym is None else np.asarray(ym, dtype=float)[:, plane]
+    ang = record.angles[:, plane]
+    for name, a in (("tip_deflection", y), ("angles", ang), ("reference_deflection", r)):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"the record's `{name}` holds NaN or inf but its status is {status!r}")
+    window = t >= t[-1] - 0.05 * (t[-1] - t[0])
+    final = abs(float(np.mean(r[window]) - np.mean(y[window])))
+
+    def rms(e):
+        return float(np.sqrt(np.mean(e**2)))
+
+    if abs(float(r[-1]) - float(y[0])) <= 1e-12:
+        # no net step (a there-and-back motion): the step metrics are undefined
+        info = {"rmse": rms(r - y), "tracking_rmse": None if ym is None else rms(ym - y),
+                "settling_time": None, "rise_time": None, "overshoot": None}  # fmt: skip
+    else:
+        info = step_info(t, y, r, y_init=float(y[0]), y_final=float(r[-1]), reference_model=ym)
+    ref_ang = record.reference[:, plane]
+    ss_rad = abs(float(np.mean(ref_ang[window]) - np.mean(ang[window])))
+    return {
+        "rmse_m": float(info["rmse"]),
+        "tracking_rmse_m": _finite_or_none(info.get("tracking_rmse")),
+        "settling_time_s": _finite_or_none(info["settling_time"]),
+        "rise_time_s": _finite_or_none(info["rise_time"]),
+        "overshoot_pct": _finite_or_none(info["overshoot"]),
+        "steady_state_error_m": float(final),
+        "steady_state_error_rad": ss_rad,
+        "status": status,
+    }

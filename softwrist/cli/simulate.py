@@ -1,0 +1,165 @@
+"""`softwrist simulate`: one episode of the built-in wrist, open loop (`--current`) or closed loop
+(`--controller`), printing its metrics; `--save` writes the trajectory log.
+
+`--json` prints the metric keys of `softwrist.METRIC_KEYS` (closed loop; never-settled times are
+JSON `null`, never NaN) or the final pose (open loop). `--disturbance N` is the amplitude (N) of
+a force pulse on the hand, against the motion, 0.3 s long from t = 2 s (`softwrist.pulse_wrench`);
+0 (the default) means none. Actuation: the paper's current-driven motors (`WristParams`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ._common import CLIError, bounded, finite, integer, print_json, writable_output
+
+__all__ = ["register", "run"]
+
+#: longest episode a command accepts (s): 10 min of 1 kHz ticks, a few hundred MB of record
+MAX_DURATION_S = 600.0
+
+
+def add_episode_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments `simulate` and `compare` share."""
+    from .._conventions import DIRECTIONS
+
+    p.add_argument("--direction", choices=sorted(DIRECTIONS), default="ulnar", help="direction of motion (default ulnar)")
+    p.add_argument("--angle", type=bounded("--angle", 0.0, 80.0, hi_open=True), default=30.0,
+                   help="target bending angle, deg, in [0, 80) (default 30)")  # fmt: skip
+    p.add_argument("--stiffness-scale", type=bounded("--stiffness-scale", 0.0, 100.0, lo_open=True), default=1.0,
+                   help="factor on every spring's stiffness, in (0, 100] (default 1)")  # fmt: skip
+    p.add_argument("--duration", type=bounded("--duration", 0.0, MAX_DURATION_S, lo_open=True), default=5.0,
+                   help=f"episode length, s, in (0, {MAX_DURATION_S:g}] (default 5)")  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def register(sub) -> argparse.ArgumentParser:
+    from .._simulate import MOTIONS
+    from ..controllers import CONTROLLER_NAMES
+
+    p = sub.add_parser(
+        "simulate",
+        help="simulate the wrist (open loop with --current, else closed loop)",
+        description="Simulate the built-in wrist. With --current: open loop, a held current on "
+        "one tendon pair. Otherwise closed loop with --controller, printing step metrics.",
+    )
+    add_episode_arguments(p)
+    p.add_argument(
+        "--current", type=finite("--current"), default=None,
+        help="open loop: hold this current (A) on each motor of the direction's tendon pair "
+        "(given: open loop; absent: closed loop with --controller)",
+    )  # fmt: skip
+    p.add_argument("--controller", choices=CONTROLLER_NAMES, default="pid", help="controller (default pid)")
+    p.add_argument("--disturbance", type=bounded("--disturbance", -50.0, 50.0), default=0.0, metavar="N",
+                   help="force pulse on the hand against the motion, N, 0.3 s from t = 2 s (default 0: none)")  # fmt: skip
+    p.add_argument("--motion", choices=MOTIONS, default=None, help="one of the paper's eight motions instead of a step")
+    p.add_argument("--payload", type=bounded("--payload", 0.0, 5.0), default=0.0, help="mass added to the hand, kg (default 0)")
+    p.add_argument("--rig", action="store_true", help="rig-like loop: 100 Hz, 30 ms delay, 0.2 mm noise")
+    p.add_argument("--prefilter", action="store_true", help="feed the controller the reference-model output")
+    p.add_argument("--seed", type=integer("--seed", 0, 2**32 - 1), default=0, help="noise seed (default 0)")
+    p.add_argument("--save", metavar="FILE", default=None, help="write the trajectory log (npz + JSON header)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    writable_output(args.save, "--save")
+    if args.current is not None:
+        return _run_open_loop(args)
+    return _run_closed_loop(args)
+
+
+def _run_open_loop(args) -> int:
+    from .._params import WristParams
+    from .._simulate import simulate_open_loop
+    from .._trajlog import Trajectory, save_trajectory
+
+    t0 = time.perf_counter()
+    base = WristParams()
+    params = base.replace(spring_stiffness=np.asarray(base.spring_stiffness) * args.stiffness_scale)
+    rec = simulate_open_loop(params, args.direction, args.current, args.duration)
+    result = {
+        "mode": "open_loop",
+        "direction": args.direction,
+        "current_A": args.current,
+        "duration_s": args.duration,
+        "stiffness_scale": args.stiffness_scale,
+        "final_angles_rad": rec["angles"][-1].tolist(),
+        "final_angles_deg": np.rad2deg(rec["angles"][-1]).tolist(),
+        "final_tip_deflection_m": rec["tip_deflection"][-1].tolist(),
+        "seconds": time.perf_counter() - t0,
+    }
+    if args.save:
+        meta = {k: v for k, v in result.items() if k != "seconds"}
+        save_trajectory(args.save, Trajectory.from_open_loop(rec, metadata=meta))
+        result["saved"] = args.save
+    if args.json:
+        print_json(result, indent=None)
+        return 0
+    a, d = result["final_angles_deg"], result["final_tip_deflection_m"]
+    print(f"open loop, {args.current:g} A on the {args.direction} pair for {args.duration:g} s")
+    print(f"final bending angle: plane 0 (radial+) {a[0]:+.3f} deg, plane 1 (extension+) {a[1]:+.3f} deg")
+    print(f"final tip deflection: y {d[0] * 1e3:+.3f} mm, z {d[1] * 1e3:+.3f} mm")
+    if args.save:
+        print(f"trajectory written to {args.save}")
+    return 0
+
+
+def _run_closed_loop(args) -> int:
+    from .._compare import episode_metrics
+    from .._conventions import DIRECTIONS, OPPOSITE_DIRECTIONS
+    from .._params import WristParams
+    from .._simulate import (
+        RIG_DELAY_TICKS,
+        RIG_DT,
+        RIG_NOISE_STD,
+        make_scenario,
+        motion_reference,
+        pulse_wrench,
+        simulate,
+        step_reference,
+    )
+    from .._trajlog import Trajectory, save_trajectory
+    from ..controllers import make_controller
+
+    params = WristParams()
+    dt = RIG_DT if args.rig else 1e-3
+    if args.motion is not None:
+        ref = motion_reference(args.motion, args.angle, duration=args.duration, dt=dt)
+        direction = args.motion.split("-")[0].lower()
+    else:
+        ref = step_reference(args.direction, args.angle, duration=args.duration, dt=dt)
+        direction = args.direction
+    plane = DIRECTIONS[direction][0]
+    n = ref.shape[0]
+    push = OPPOSITE_DIRECTIONS[direction]
+    wrench = pulse_wrench(n, dt, force=args.disturbance, direction=push) if args.disturbance else None
+    scen = make_scenario(
+        ref, wrench=wrench, stiffness_scale=args.stiffness_scale, payload=args.payload,
+        noise_std=RIG_NOISE_STD if args.rig else 0.0, delay=RIG_DELAY_TICKS if args.rig else 0,
+        prefilter=args.prefilter, seed=args.seed,
+    )  # fmt: skip
+    if args.controller.startswith("nn") and args.rig:
+        raise CLIError("--rig with --controller nn needs weights fitted at 100 Hz (not shipped yet)")
+    ctrl = make_controller(args.controller, params, dt=dt)
+    res = simulate(params, ctrl, scen, throw=False)
+    metrics = episode_metrics(res, plane)
+    if args.save:
+        meta = {
+            "controller": args.controller, "direction": direction, "angle_deg": args.angle,
+            "motion": args.motion, "stiffness_scale": args.stiffness_scale,
+            "disturbance_N": args.disturbance, "payload_kg": args.payload, "rig": args.rig,
+            "prefilter": args.prefilter, "seed": args.seed, "dt_s": dt, "metrics": metrics,
+        }  # fmt: skip
+        save_trajectory(args.save, Trajectory.from_simulation(res, metadata=meta), allow_nonfinite=True)
+    if args.json:
+        print_json(metrics)
+    else:
+        print(f"controller {args.controller}, {direction} {args.angle:g} deg, {args.duration:g} s")
+        for k, v in metrics.items():
+            shown = v if isinstance(v, str) else ("never" if k.endswith("_time_s") else "n/a") if v is None else f"{v:.4g}"
+            print(f"  {k:24s} {shown}")
+    return 0

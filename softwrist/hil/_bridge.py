@@ -1,0 +1,141 @@
+"""The bridge between the real firmware and the JAX plant: stepper positions -> tendon tension ->
+plant, with an explicit state, and the emulated camera that renders the plant's marker.
+
+**Tendon model (step counts -> tension).** The inverse of `TendonStepperMap`'s series-spring
+model: per motor ``x = direction (p - zero_steps) / steps_per_mm`` (mm of tendon wound in) and
+``T = clip(tendon_stiffness (x - pretension_offset_mm), 0, max_tension)`` (N). Once the
+firmware has reached a target, ``T`` is the commanded tension to within half a step (0.03 N
+with the defaults); on the way the tension follows the firmware's motion profile: at most
+3000 steps/s (177 N/s) and 20000 steps/s^2. That replaces the plant's first-order current lag
+(`motor_time_constant`, 10 ms): a position-controlled stepper winding a tendon through a spring
+has no current loop, so the plant is fed the tension directly (its lag state is set to the
+held tension each substep, which makes the exact discretisation a zero-order hold of it). The
+coupling of tendon path length to the bend (a 15 mm offset shortens a tendon by ~4 mm at
+30 deg) is *not* modelled: the lumped `tendon_stiffness` is meant to be calibrated on the rig
+at the working pose (rig/WEIGHTS.md).
+"""
+
+from __future__ import annotations
+
+from typing import final
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+from softwrist_rig.stepper import TendonStepperMap
+
+from .._params import WristParams
+from .._plant import WristOutputs, WristPlant, WristState
+
+__all__ = ["BridgeState", "EmulatedWrist", "PLANT_DT", "tension_from_steps"]
+
+PLANT_DT = 1e-3
+
+
+def tension_from_steps(stepper: TendonStepperMap, positions) -> np.ndarray:
+    """Tendon tensions (4,) N from stepper positions (4,) steps: the inverse of
+    `stepper.steps_from_tension` (module docstring), clipped to `[0, stepper.max_tension]`."""
+    p = np.asarray(positions, dtype=np.float64)
+    if p.shape != (4,):
+        raise ValueError(f"positions must have shape (4,) (motors 1, 2, 4, 5), got {p.shape}")
+    x_mm = np.asarray(stepper.direction) * (p - np.asarray(stepper.zero_steps)) / stepper.steps_per_mm
+    t = stepper.tendon_stiffness * (x_mm - stepper.pretension_offset_mm)
+    return np.clip(t, 0.0, stepper.max_tension)
+
+
+class BridgeState(eqx.Module):
+    """The plant state, the tension (4,) N applied at the end of the last advance, and the
+    firmware uptime (ms; -1 before the first status) and plant time (s) it has reached."""
+
+    plant: WristState
+    tension: Float[Array, "4"]
+    uptime_ms: int
+    time: float
+
+
+@final
+class EmulatedWrist(eqx.Module):
+    """The JAX plant driven by tendon tension from the firmware's step positions (module
+    docstring): `init() -> state`, `step(state, tension, uptime_ms) -> (state, outputs)`, the
+    tension (4,) N from the firmware's positions by [`tension_from_steps`][]."""
+
+    plant: WristPlant
+    amps_per_newton: Float[Array, ""]
+
+    def __init__(self, params: WristParams):
+        self.plant = WristPlant(params, dt=PLANT_DT)
+        self.amps_per_newton = jnp.asarray(params.pulley_radius / params.torque_constant)
+
+    def init(self) -> BridgeState:
+        return BridgeState(plant=self.plant.init(), tension=jnp.zeros(4), uptime_ms=-1, time=0.0)
+
+    def step(self, state: BridgeState, tension, uptime_ms: int) -> tuple[BridgeState, WristOutputs]:
+        """Advance the plant to the firmware's `uptime_ms`, the tension going linearly from the
+        last one to `tension` (4,) N over the elapsed 1 ms substeps."""
+        tension = jnp.asarray(tension, dtype=float)
+        n = 0 if state.uptime_ms < 0 else int(np.clip(uptime_ms - state.uptime_ms, 0, 1000))
+        plant, out = _advance(self, state.plant, state.tension, tension, jnp.asarray(n, jnp.int32))
+        return BridgeState(plant=plant, tension=tension, uptime_ms=int(uptime_ms), time=state.time + n * PLANT_DT), out
+
+    def _advance(self, state, t_from, t_to, n):
+        p = self.plant.params
+
+        def sub(j, s):
+            frac = (j + 1).astype(t_from.dtype) / jnp.maximum(n, 1).astype(t_from.dtype)
+            t = t_from + frac * (t_to - t_from)
+            s = eqx.tree_at(lambda x: x.tension, s, t)  # no current lag: hold t exactly
+            return self.plant.step(s, t * self.amps_per_newton - p.pretension_current)
+
+        state = jax.lax.fori_loop(0, n, sub, state)
+        return state, self.plant.observe(state)
+
+    def warm_up(self) -> None:
+        """Compile the advance before the real-time loop starts."""
+        z = jnp.zeros(4)
+        _advance(self, self.plant.init(), z, z, jnp.asarray(2, jnp.int32))
+
+
+@eqx.filter_jit
+def _advance(model: EmulatedWrist, state, t_from, t_to, n):
+    return model._advance(state, t_from, t_to, n)
+
+
+class EmulatedCamera:
+    """The camera of the HIL run: each `read()` asks the firmware for its step positions, advances
+    the [`EmulatedWrist`][]'s explicit state to the firmware's clock, records the plant's true
+    output and renders the marker where the plant has put it (`softwrist_rig.runtime`'s
+    `SyntheticCamera`). `read()` returns `(ok, frame)` like `cv2.VideoCapture`.
+
+    **Arguments:** `wrist`, `stepper` (the tendon map), `link` (a `RigLink`), `render(angles (2,)
+    rad, tip displacement (3,) m) -> (rvec, tvec)` (the marker pose), `camera_factory(pose_fn) ->
+    SyntheticCamera`, `diverged_rad` (a bend beyond it raises `diverged_error`).
+    """
+
+    def __init__(self, wrist: EmulatedWrist, stepper: TendonStepperMap, link, pose_of, camera_factory,
+                 *, diverged_rad: float, diverged_error):  # fmt: skip
+        self.wrist, self.stepper, self.link = wrist, stepper, link
+        self.state = wrist.init()
+        self._pose_of, self._diverged_rad, self._diverged_error = pose_of, diverged_rad, diverged_error
+        self.record: dict[str, list] = {k: [] for k in ("time", "uptime_ms", "positions", "angles", "tip_deflection", "tensions")}
+        self._camera = camera_factory(self._pose)
+
+    def _pose(self):
+        st = self.link.status()  # a lost link raises here: RigRuntime STOPs
+        tension = tension_from_steps(self.stepper, st.positions)
+        self.state, out = self.wrist.step(self.state, tension, st.uptime_ms)
+        angles = np.asarray(out.angles)
+        for k, v in (("time", self.state.time), ("uptime_ms", st.uptime_ms), ("positions", st.positions),
+                     ("angles", angles), ("tip_deflection", np.asarray(out.tip_deflection)), ("tensions", tension)):  # fmt: skip
+            self.record[k].append(v)
+        if np.max(np.abs(angles)) >= self._diverged_rad:
+            raise self._diverged_error(f"the wrist bent to {np.degrees(angles)} deg", 0, 0)
+        return self._pose_of(out)
+
+    def read(self):
+        return self._camera.read()
+
+    def truth(self, n: int) -> dict[str, np.ndarray]:
+        """The first `n` recorded ticks as arrays."""
+        return {k: np.asarray(v[:n]) for k, v in self.record.items()}

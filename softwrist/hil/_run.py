@@ -1,0 +1,268 @@
+"""Hardware-in-the-loop simulation: the rig's host software and real firmware around the JAX plant.
+
+One control tick (default 50 Hz, see "Rate" below), with the pieces that run on the rig in
+**bold**::
+
+    firmware STATUS  -> step counts p_k (4,), uptime (ms)         **RigLink over the simavr pty**
+    p_{k-1} -> p_k   -> tendon model -> tensions (4,) N, linear in time over the tick
+    JAX WristPlant   <- those tensions, held per 1 ms substep, for uptime_k - uptime_{k-1} ms
+    plant state      -> disc-5 angles + position -> marker pose (marker_pose_from_wrist)
+    SyntheticCamera  -> 640x480 frame with the default (or given) intrinsics
+    **MarkerTracker -> WristPoseEstimator -> MLPController -> plane_to_motor -> TendonStepperMap**
+    **RigLink.set_targets -> the Arduino firmware in simavr (accel/speed-limited steppers)**
+
+The host side is `softwrist_rig.runtime.RigRuntime` unchanged: this module only supplies a
+camera whose `read()` advances the plant to the firmware's present and renders it.
+
+**Tendon model** (step counts -> tension): see `softwrist.hil._bridge`. HIL differs from the
+pure simulation by the camera (rendering, detection, pose noise), the stepper's rate limits and
+step quantisation, the serial transport (one tick of delay between a frame and its targets) and
+real-time jitter.
+
+**Rate.** The HIL reads the firmware's position with a STATUS request every tick, on top of
+the SET_TARGETS the rig sends anyway. At 115200 baud these 82 wire bytes take 7.1 ms; measured
+in simavr, STATUS costs 5.5 ms and SET_TARGETS 4.8 ms (medians), so 100 Hz (10 ms) does not
+fit and the default is 50 Hz (the real rig, which needs no STATUS, can run 100 Hz). The
+controller must have been made for the rate: the default is the tanh-PID below; a
+NeuroController fitted at 1 kHz and re-timed to 50 Hz is not stable (neither is the default
+1 kHz PID design run at 50 Hz: the non-collocated second mode at 16.5 Hz is near Nyquist).
+
+**Controller** (`softwrist.hil._controllers`): default the 50 Hz tanh-PID. **Scene**
+(`softwrist.hil._scene`): the camera, the marker and the tracker. **Metrics**: the run becomes one
+record (`Trajectory.from_rig_run`, the plant's truth in the core columns) and
+`softwrist.episode_metrics` measures it exactly as `softwrist compare` measures a simulation.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from softwrist_rig.controller import MLPController, MLPSpec, load_weights
+from softwrist_rig.runtime import SyntheticCamera, marker_pose_from_wrist
+from softwrist_rig.stepper import TendonStepperMap
+from softwrist_rig.tracking import WristPoseEstimator
+
+from .._conventions import direction_plane
+from .._episode import episode_metrics
+from .._params import WristParams
+from .._simulate import DIVERGED_ANGLE_RAD, make_scenario, reference_deflection, simulate, step_reference
+from .._trajlog import Trajectory, save_trajectory
+from ._bridge import PLANT_DT, EmulatedCamera, EmulatedWrist
+from ._controllers import HIL_RATE_HZ, SpecController, tanh_pid_spec
+from ._scene import MARKER_ID, MARKER_LENGTH_M, MARKER_OFFSET_M, ZERO_FRAMES, scene
+
+__all__ = ["HILDiverged", "HILUnavailable", "hil_available", "run_hil"]
+
+
+class HILUnavailable(RuntimeError):
+    """simavr / avr-gcc / the rig sources are missing, so the firmware cannot be emulated."""
+
+
+class HILDiverged(RuntimeError):
+    """The simulated wrist bent past 80 deg: the loop went unstable. `overruns` counts the ticks
+    that started a whole period late; on an overloaded host (simavr itself needs a core to keep
+    real time) these add delay the controller was not designed for."""
+
+    def __init__(self, message: str, overruns: int, n_ticks: int):
+        super().__init__(message)
+        self.overruns = overruns
+        self.n_ticks = n_ticks
+
+
+#: the same bending limit as `softwrist.DIVERGED_ANGLE_RAD`
+DIVERGED_RAD = DIVERGED_ANGLE_RAD
+
+
+def hil_available() -> str | None:
+    """`None` if the emulator can be built and run here, else the reason (human-readable)."""
+    try:
+        from softwrist_rig.emulator import EmulatorError, missing_tools, rig_dir
+    except ImportError as e:  # pragma: no cover - pyserial missing
+        return f"softwrist_rig.emulator cannot be imported: {e}"
+    missing = missing_tools()
+    if missing:
+        return "missing " + "; ".join(missing) + " (run rig/install-system-deps.sh)"
+    try:
+        rig_dir()
+    except EmulatorError as e:
+        return str(e)
+    return None
+
+
+
+def run_hil(
+    *,
+    duration: float = 5.0,
+    angle_deg: float = 30.0,
+    direction: str = "radial",
+    spec: MLPSpec | None = None,
+    weights: str | None = None,
+    rate_hz: float = HIL_RATE_HZ,
+    calibration: str | None = None,
+    tracker: str = "roi",
+    log: str | None = None,
+    params: WristParams | None = None,
+    seed: int = 0,
+    compare: bool = True,
+) -> dict[str, Any]:
+    """Closed-loop step in hardware-in-the-loop (module docstring), and the same controller and
+    reference in the pure JAX simulation (`softwrist._simulate.simulate`, 1 ms substeps).
+
+    **Arguments:** `duration` s; `angle_deg` and `direction` (`radial`, `ulnar`, `extension`,
+    `flexion`): a step at t = 0; `spec` or `weights` (a softwrist-mlp file; default
+    [`tanh_pid_spec`][] for `rate_hz`); `rate_hz` (must equal 1 / the spec's dt); `calibration`
+    JSON; `tracker` (see [`scene`][]); `log`: write a trajectory log (source "hil"); `params`:
+    the plant; `seed`: camera noise; `compare`: also run the pure simulation.
+
+    **Returns** a JSON-able dict: `hil` and `simulation` metrics (see [`step_metrics`][]),
+    `runtime` (stop reason, dropped frames, overruns, tick cost), `wall_s`, `log`.
+
+    **Raises** [`HILUnavailable`][] when simavr/avr-gcc are missing, `ValueError` for bad
+    arguments.
+    """
+    why = hil_available()
+    if why is not None:
+        raise HILUnavailable(f"softwrist rig sim needs the firmware emulator: {why}")
+    from softwrist_rig.emulator import Emulator, EmulatorError
+    from softwrist_rig.runtime import RigRuntime
+
+    wall0 = time.perf_counter()
+    plane, _ = direction_plane(direction)
+    if not (math.isfinite(duration) and 0 < duration <= 120):
+        raise ValueError(f"duration must be in (0, 120] s, got {duration}")
+    params = WristParams() if params is None else params
+    if spec is None:
+        spec = load_weights(weights) if weights is not None else tanh_pid_spec(params, 1.0 / rate_hz)
+    dt = 1.0 / rate_hz
+    if abs(spec.dt - dt) > 1e-9 * dt:
+        raise ValueError(
+            f"the controller was made for dt = {spec.dt} s but the HIL runs at {rate_hz} Hz; "
+            f"export it for this rate (softwrist export --dt {dt:g}) or pass --rate {1 / spec.dt:g}"
+        )
+    ref_angles = step_reference(direction, angle_deg, duration=duration, dt=dt)  # (T, 2)
+    target = ref_angles[-1]
+    ref_defl_target = np.asarray(reference_deflection(params, jnp.asarray(target)))
+    zero_defl = np.asarray(reference_deflection(params, jnp.zeros(2)))
+
+    def ref_fn(t: float) -> np.ndarray:
+        return target if t >= 0.0 else np.zeros(2)
+
+    def ref_defl_fn(angles: np.ndarray) -> np.ndarray:
+        # the step reference has two values; anything else is computed (and is not expected)
+        if np.array_equal(angles, target):
+            return ref_defl_target
+        if not np.any(angles):
+            return zero_defl
+        return np.asarray(reference_deflection(params, jnp.asarray(angles)))
+
+    k, d, truth, trk = scene(calibration, tracker)
+    wrist = EmulatedWrist(params)
+    wrist.warm_up()  # compile before the clock runs
+    state0 = wrist.plant.init()
+    straight = wrist.plant.observe(eqx.tree_at(lambda s_: s_.q, state0, jnp.zeros_like(state0.q)))
+    tip0 = np.asarray(straight.tip_position)
+
+    def marker_pose(out) -> tuple[np.ndarray, np.ndarray]:
+        return marker_pose_from_wrist(truth, np.asarray(out.angles), np.asarray(out.tip_position) - tip0)
+
+    stepper = TendonStepperMap(
+        torque_constant=float(params.torque_constant), pulley_radius=float(params.pulley_radius),
+        current_limit=float(params.current_limit), pretension_current=float(params.pretension_current),
+    )  # fmt: skip
+    # zero pose recorded from frames of the straight wrist, as on the rig
+    pose_straight = marker_pose(straight)
+    cam0 = SyntheticCamera(k, d, MARKER_LENGTH_M, lambda: pose_straight, marker_id=MARKER_ID, seed=seed + 1)
+    zero = [trk.estimate(cam0.read()[1]) for _ in range(ZERO_FRAMES)]
+    if all(z is None for z in zero):
+        raise RuntimeError("the tracker found no marker in the straight-wrist frames (check the calibration)")
+    estimator = WristPoseEstimator.from_zero_poses(zero, marker_offset_m=MARKER_OFFSET_M)
+
+    try:
+        emu = Emulator(limit_s=duration + 30.0).start()
+    except EmulatorError as e:
+        raise HILUnavailable(f"the firmware emulator did not start: {e}") from e
+    link = None
+    try:
+        link = emu.link()
+        link.handshake()
+        camera = EmulatedCamera(
+            wrist, stepper, link, marker_pose,
+            lambda pose_fn: SyntheticCamera(k, d, MARKER_LENGTH_M, pose_fn, marker_id=MARKER_ID, seed=seed),
+            diverged_rad=DIVERGED_RAD, diverged_error=HILDiverged,
+        )  # fmt: skip
+        runtime = RigRuntime(
+            link, camera, trk, estimator, MLPController(spec), stepper, rate_hz=rate_hz,
+            reference=ref_fn, reference_deflection=ref_defl_fn,
+        )  # fmt: skip
+        try:
+            arrays, header = runtime.run(duration_s=duration)
+        except HILDiverged as e:  # RigRuntime has sent STOP
+            h = runtime.last_result.header
+            raise HILDiverged(
+                f"HIL loop diverged after {h['n_ticks']} ticks ({e}); {h['overruns']} ticks overran "
+                f"the {1e3 * dt:g} ms period (median tick {1e3 * (h['tick_cost_median_s'] or 0):.1f} ms): "
+                "is the host overloaded? simavr needs a free core to keep real time",
+                h["overruns"], h["n_ticks"],
+            ) from None
+    finally:
+        try:
+            if link is not None:
+                link.close()
+        except Exception:  # noqa: BLE001, S110 - closing is best effort; the emulator goes next
+            pass
+        emu.close()
+
+    n = min(len(camera.record["time"]), header["n_ticks"])
+    if n < 2:
+        raise RuntimeError(f"HIL run ended after {n} ticks ({header['stop_reason']}: {header['error']})")
+    arrays = {key: np.asarray(v)[:n] for key, v in arrays.items()}
+    plant_truth = camera.truth(n)
+    extras = {
+        "plant_time": plant_truth["time"],
+        "firmware_uptime_ms": np.asarray(plant_truth["uptime_ms"], np.int64),
+        "step_positions": np.asarray(plant_truth["positions"], np.int64),
+        "step_targets": arrays["targets"],
+        "commanded_tensions": arrays["tensions"],
+    }
+    units = {"plant_time": "s", "firmware_uptime_ms": "ms", "step_positions": "steps", "step_targets": "steps",
+             "commanded_tensions": "N"}  # fmt: skip
+    report: dict[str, Any] = {
+        "direction": direction, "angle_deg": angle_deg, "duration_s": duration, "rate_hz": rate_hz,
+        "controller_sha256": spec.sha256, "controller_metadata": spec.metadata, "tracker": tracker,
+        "runtime": {k_: header[k_] for k_ in ("stop_reason", "error", "n_ticks", "dropped_frames",
+                                                 "overruns", "tick_cost_median_s", "tick_cost_max_s", "stop_sent")},
+    }  # fmt: skip
+    meta = {**{k_: v for k_, v in report.items() if k_ != "runtime"},
+            "tendon_model": "tension = clip(k_s (x - offset), 0, T_max), x = dir (p - zero)/steps_per_mm"}  # fmt: skip
+    record = Trajectory.from_rig_run(arrays, header, source="hil", metadata=meta, truth=plant_truth,
+                                     extras=extras, units=units)  # fmt: skip
+    report["hil"] = _metrics(record, plane)
+    if compare:
+        report["simulation"] = _pure_simulation(params, spec, ref_angles, plane)
+    if log is not None:
+        save_trajectory(log, record, allow_nonfinite=True)
+        report["log"] = str(Path(log))
+    report["wall_s"] = time.perf_counter() - wall0
+    return report
+
+
+def _metrics(record, plane: int) -> dict[str, Any]:
+    """`episode_metrics` plus the final bending angle (deg) of the plane."""
+    window = record.time >= record.time[-1] - 0.05 * (record.time[-1] - record.time[0])
+    final = math.degrees(float(np.mean(record.angles[window, plane])))
+    return {**episode_metrics(record, plane), "final_angle_deg": final}
+
+
+def _pure_simulation(params: WristParams, spec: MLPSpec, ref_angles: np.ndarray, plane: int) -> dict:
+    """The same controller (as [`SpecController`][]) and reference in `simulate`, 1 ms plant
+    substeps, no delay or noise."""
+    ctrl = SpecController(spec)
+    substeps = max(1, round(spec.dt / PLANT_DT))
+    r = simulate(params, ctrl, make_scenario(ref_angles), substeps=substeps, throw=False)
+    return _metrics(Trajectory.from_simulation(r), plane)
