@@ -1,0 +1,774 @@
+"""Neuro-controller weights: the ``softwrist-mlp`` specification and its three file encodings.
+
+The controller is a small MLP that maps one bending plane's feature vector to that plane's
+signed motor-current command (A); the same weights serve both planes (paper section 4: 3 hidden
+layers of 5, 7, 10 tansig neurons).  Features are computed per plane from the tip-deflection
+error ``e_k`` (m, reference minus measurement), every tick of length ``dt`` (s)::
+
+    I_k = clip(I_{k-1} + e_k dt, -I_max, I_max)                     (I_{-1} = 0)
+    D_k = a D_{k-1} + (1 - a) (e_k - e_{k-1}) / dt,  a = exp(-dt / tau_d)   (D_{-1} = 0, e_{-1} = e_0)
+    x_k = [e_k / s_e, I_k / s_I, D_k / s_D]  restricted to ``features``
+    u_k = output_scale * act_L(W_L ... act_1(W_1 x_k + b_1) ... + b_L)
+
+The format (``rig/WEIGHTS.md``) is versioned and self-describing, with a SHA-256 over a
+canonical byte encoding of its content, in three encodings: ``json`` (exact float64 via
+``repr``), ``npz`` (no pickle) and ``c-header`` (float32 C99 for avr-gcc, with the exact JSON
+embedded in a comment so the file also loads back exactly).
+
+Nothing here imports JAX or ``softwrist``; the training side writes the same format.  The
+numpy runtime that evaluates a spec is :mod:`softwrist_rig.controller`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import re
+import struct
+import zipfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ._atomic import atomic_open
+from ._conventions import FEATURE_ORDER
+
+__all__ = [
+    "ACTIVATIONS",
+    "ENCODINGS",
+    "FEATURES",
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "PLANE_MAPPING",
+    "MLPSpec",
+    "canonical_bytes",
+    "encode",
+    "load_weights",
+    "random_spec",
+    "save_weights",
+    "spec_hash",
+]
+
+FORMAT_NAME = "softwrist-mlp"
+FORMAT_VERSION = 1
+#: Feature names, in the order of the equations above (the rig's copy of the convention).
+FEATURES = FEATURE_ORDER
+#: Supported activation names (per layer; the last one is scaled by ``output_scale``).
+ACTIVATIONS = ("tanh", "identity")
+#: Default plane -> motor note, as the rig and the plant (softwrist._tendon) wire it.
+PLANE_MAPPING = (
+    "same weights for both planes; plane 0 = radial(+)/ulnar(-), plane 1 = extension(+)/"
+    "flexion(-); motors (1, 2, 4, 5): plane 0 > 0 pulls 1+2, < 0 pulls 4+5; plane 1 > 0 pulls "
+    "1+4, < 0 pulls 2+5; each motor of the active pair gets |u| (A), contributions add"
+)
+ENCODINGS = ("json", "npz", "c-header")
+
+_TOP_KEYS = (
+    "format",
+    "version",
+    "layers",
+    "output_scale",
+    "features",
+    "input_scales",
+    "dt",
+    "tau_d",
+    "integral_limit",
+    "plane_mapping",
+    "metadata",
+    "sha256",
+)
+_SCALARS = ("output_scale", "dt", "tau_d", "integral_limit")
+_C_BEGIN = "softwrist-mlp-json-begin"
+_C_END = "softwrist-mlp-json-end"
+
+
+# ---------------------------------------------------------------------------------------------
+# The specification
+
+
+def _float_array(x, name: str, ndim: int) -> np.ndarray:
+    try:
+        a = np.array(x, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be numeric, got {x!r:.80}") from e
+    if a.ndim != ndim:
+        raise ValueError(f"{name} must be {ndim}-D, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        bad = "NaN" if np.any(np.isnan(a)) else "inf"
+        raise ValueError(f"{name} contains {bad} (all values must be finite)")
+    a.setflags(write=False)
+    return a
+
+
+def _positive(x, name: str) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be a number, got {x!r:.80}") from e
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    if v <= 0:
+        raise ValueError(f"{name} must be > 0, got {v}")
+    return v
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MLPSpec:
+    """Weights and feature definition of the plane controller (immutable, float64).
+
+    **Fields:**
+
+    - `weights`: per layer, an (out, in) array; layer 0 takes `len(features)` inputs.
+    - `biases`: per layer, an (out,) array.
+    - `activations`: per layer, a name from :data:`ACTIVATIONS`.
+    - `output_scale`: A; the last layer's activation is multiplied by it (the current limit).
+    - `features`: names from :data:`FEATURES`, in input order (n_in = their number).
+    - `input_scales`: (n_in,) divisors of the features: error in m, integral in m s,
+      derivative in m/s.
+    - `dt`: control period, s.  `tau_d`: derivative filter time constant, s.
+    - `integral_limit`: I_max, m s (anti-windup clip of the integral).
+    - `plane_mapping`: free-text note on how plane commands reach the motors.
+    - `metadata`: free JSON-serialisable dict (provenance: training run, git commit, date...).
+
+    Raises ``ValueError`` naming the field or layer when anything is inconsistent.
+    """
+
+    weights: tuple[np.ndarray, ...]
+    biases: tuple[np.ndarray, ...]
+    activations: tuple[str, ...]
+    output_scale: float
+    features: tuple[str, ...]
+    input_scales: np.ndarray
+    dt: float
+    tau_d: float
+    integral_limit: float
+    plane_mapping: str = PLANE_MAPPING
+    metadata: Mapping = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        feats = tuple(self.features)
+        if not feats:
+            raise ValueError("features must name at least one input")
+        for f in feats:
+            if f not in FEATURES:
+                raise ValueError(f"unknown feature {f!r}; choose from {FEATURES}")
+        if len(set(feats)) != len(feats):
+            raise ValueError(f"features must not repeat, got {feats}")
+        n_in = len(feats)
+        ws, bs, acts = list(self.weights), list(self.biases), list(self.activations)
+        if not ws:
+            raise ValueError("the network needs at least one layer")
+        if not len(ws) == len(bs) == len(acts):
+            raise ValueError(
+                f"{len(ws)} weight matrices, {len(bs)} bias vectors and {len(acts)} activations: "
+                "need one of each per layer"
+            )
+        weights, biases = [], []
+        n_prev = n_in
+        for i, (w, b, act) in enumerate(zip(ws, bs, acts)):
+            w = _float_array(w, f"layer {i} weight", 2)
+            b = _float_array(b, f"layer {i} bias", 1)
+            if w.shape[1] != n_prev:
+                src = f"the {n_in} features" if i == 0 else f"the {n_prev} outputs of layer {i - 1}"
+                raise ValueError(
+                    f"layer {i}: weight shape {w.shape} (out, in) does not take {src} "
+                    f"(expected ({w.shape[0]}, {n_prev}))"
+                )
+            if b.shape != (w.shape[0],):
+                raise ValueError(
+                    f"layer {i}: bias shape {b.shape} does not match weight shape {w.shape} "
+                    f"(expected ({w.shape[0]},))"
+                )
+            if w.shape[0] == 0:
+                raise ValueError(f"layer {i} has no outputs")
+            if act not in ACTIVATIONS:
+                raise ValueError(
+                    f"layer {i}: unknown activation {act!r}; choose from {ACTIVATIONS}"
+                )
+            weights.append(w)
+            biases.append(b)
+            n_prev = w.shape[0]
+        if n_prev != 1:
+            raise ValueError(f"the last layer must have 1 output (one plane command), got {n_prev}")
+        scales = _float_array(self.input_scales, "input_scales", 1)
+        if scales.shape != (n_in,):
+            raise ValueError(
+                f"input_scales must have shape ({n_in},) for features {feats}, got {scales.shape}"
+            )
+        if np.any(scales <= 0):
+            raise ValueError(f"input_scales must be > 0, got {scales}")
+        if not isinstance(self.plane_mapping, str):
+            raise ValueError("plane_mapping must be a string")  # noqa: TRY004 - malformed file content is a value error
+        try:
+            meta = json.loads(json.dumps(dict(self.metadata), allow_nan=False))
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"metadata must be a JSON-serialisable dict without NaN: {e}") from e
+        set_ = object.__setattr__
+        set_(self, "weights", tuple(weights))
+        set_(self, "biases", tuple(biases))
+        set_(self, "activations", tuple(str(a) for a in acts))
+        set_(self, "features", feats)
+        set_(self, "input_scales", scales)
+        set_(self, "output_scale", _positive(self.output_scale, "output_scale"))
+        set_(self, "dt", _positive(self.dt, "dt"))
+        set_(self, "tau_d", _positive(self.tau_d, "tau_d"))
+        set_(self, "integral_limit", _positive(self.integral_limit, "integral_limit"))
+        set_(self, "metadata", meta)
+
+    @property
+    def n_in(self) -> int:
+        return len(self.features)
+
+    @property
+    def layer_sizes(self) -> tuple[int, ...]:
+        """(n_in, n_1, ..., 1)."""
+        return (self.n_in, *(w.shape[0] for w in self.weights))
+
+    @property
+    def derivative_alpha(self) -> float:
+        """Filter pole ``a = exp(-dt / tau_d)`` of the derivative feature."""
+        return math.exp(-self.dt / self.tau_d)
+
+    @property
+    def sha256(self) -> str:
+        return spec_hash(self)
+
+    def forward(self, x) -> np.ndarray:
+        """Network output in A for inputs `x`: (n_in,) -> (), or (N, n_in) -> (N,); float64."""
+        x = np.asarray(x, dtype=np.float64)
+        h = x
+        for w, b, act in zip(self.weights, self.biases, self.activations):
+            h = _act(act, h @ w.T + b)
+        return self.output_scale * h[..., 0]
+
+    def replace(self, **changes) -> MLPSpec:
+        return dataclasses.replace(self, **changes)
+
+
+def _act(name: str, z: np.ndarray) -> np.ndarray:
+    return np.tanh(z) if name == "tanh" else z
+
+
+def random_spec(
+    n_in: int = 3,
+    hidden: Sequence[int] = (5, 7, 10),
+    *,
+    seed: int = 0,
+    output_scale: float = 1.5,
+    input_scales: Sequence[float] | None = None,
+    dt: float = 0.01,
+    tau_d: float = 0.02,
+    integral_limit: float = 0.05,
+    metadata: Mapping | None = None,
+) -> MLPSpec:
+    """A spec with Glorot-uniform random weights (tests, examples).
+
+    Defaults: 1.5 A output (the plant's ``current_limit``), 100 Hz, tau_d = 2 dt, I_max = 0.05 m s;
+    input scales 0.01 m, 0.01 m s, 0.1 m/s (a 10 mm error is one unit).
+    """
+    if n_in not in (1, 2, 3):
+        raise ValueError(f"n_in must be 1, 2 or 3, got {n_in}")
+    rng = np.random.default_rng(seed)
+    sizes = (n_in, *hidden, 1)
+    ws, bs = [], []
+    for a, b in itertools.pairwise(sizes):
+        lim = math.sqrt(6.0 / (a + b))
+        ws.append(rng.uniform(-lim, lim, (b, a)))
+        bs.append(rng.uniform(-0.1, 0.1, b))
+    scales = (0.01, 0.01, 0.1)[:n_in] if input_scales is None else input_scales
+    return MLPSpec(
+        weights=tuple(ws),
+        biases=tuple(bs),
+        activations=("tanh",) * len(ws),
+        output_scale=output_scale,
+        features=FEATURES[:n_in],
+        input_scales=np.asarray(scales, dtype=np.float64),
+        dt=dt,
+        tau_d=tau_d,
+        integral_limit=integral_limit,
+        metadata={"source": "random_spec", "seed": seed} if metadata is None else metadata,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Canonical bytes and hash (rig/WEIGHTS.md, "Hash")
+
+
+def _enc_name(name: str) -> bytes:
+    raw = name.encode("utf-8")
+    return struct.pack("<I", len(raw)) + raw
+
+
+def _enc_array(name: str, a) -> bytes:
+    a = np.asarray(a, dtype="<f8")  # not ascontiguousarray: it makes scalars 1-D
+    return (
+        _enc_name(name)
+        + b"f"
+        + struct.pack("<I", a.ndim)
+        + b"".join(struct.pack("<I", n) for n in a.shape)
+        + a.tobytes(order="C")
+    )
+
+
+def _enc_str(name: str, s: str) -> bytes:
+    return _enc_name(name) + b"s" + _enc_name(s)
+
+
+def canonical_bytes(spec: MLPSpec) -> bytes:
+    """The byte string hashed by :func:`spec_hash` (definition in rig/WEIGHTS.md)."""
+    parts = [b"softwrist-mlp\x00", struct.pack("<I", FORMAT_VERSION)]
+    parts.append(struct.pack("<I", len(spec.weights)))
+    for i, (w, b, act) in enumerate(zip(spec.weights, spec.biases, spec.activations)):
+        parts.append(_enc_array(f"layers.{i}.weight", w))
+        parts.append(_enc_array(f"layers.{i}.bias", b))
+        parts.append(_enc_str(f"layers.{i}.activation", act))
+    parts.append(_enc_array("output_scale", spec.output_scale))
+    parts.append(struct.pack("<I", len(spec.features)))
+    for j, f in enumerate(spec.features):
+        parts.append(_enc_str(f"features.{j}", f))
+    parts.append(_enc_array("input_scales", spec.input_scales))
+    parts.append(_enc_array("dt", spec.dt))
+    parts.append(_enc_array("tau_d", spec.tau_d))
+    parts.append(_enc_array("integral_limit", spec.integral_limit))
+    return b"".join(parts)
+
+
+def spec_hash(spec: MLPSpec) -> str:
+    """Lower-case hex SHA-256 of :func:`canonical_bytes`."""
+    return hashlib.sha256(canonical_bytes(spec)).hexdigest()
+
+
+# ---------------------------------------------------------------------------------------------
+# Encodings
+
+
+def _header_dict(spec: MLPSpec) -> dict:
+    """The JSON document of a spec (floats are Python floats: ``json`` writes them with repr)."""
+    return {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "layers": [
+            {"weight": w.tolist(), "bias": b.tolist(), "activation": a}
+            for w, b, a in zip(spec.weights, spec.biases, spec.activations)
+        ],
+        "output_scale": spec.output_scale,
+        "features": list(spec.features),
+        "input_scales": spec.input_scales.tolist(),
+        "dt": spec.dt,
+        "tau_d": spec.tau_d,
+        "integral_limit": spec.integral_limit,
+        "plane_mapping": spec.plane_mapping,
+        "metadata": spec.metadata,
+        "sha256": spec_hash(spec),
+    }
+
+
+def _to_json(spec: MLPSpec) -> bytes:
+    # json.dumps writes floats with float.__repr__, the shortest string that round-trips float64.
+    return (json.dumps(_header_dict(spec), indent=1, allow_nan=False) + "\n").encode("utf-8")
+
+
+def _to_npz(spec: MLPSpec) -> bytes:
+    arrays = {}
+    for i, (w, b) in enumerate(zip(spec.weights, spec.biases)):
+        arrays[f"layers.{i}.weight"] = np.asarray(w, "<f8")
+        arrays[f"layers.{i}.bias"] = np.asarray(b, "<f8")
+    arrays["input_scales"] = np.asarray(spec.input_scales, "<f8")
+    for k in _SCALARS:
+        arrays[k] = np.asarray(getattr(spec, k), "<f8")
+    head = _header_dict(spec)
+    for k in ("layers", "input_scales", *_SCALARS):
+        del head[k]
+    head["activations"] = list(spec.activations)
+    head["n_layers"] = len(spec.weights)
+    arrays["header"] = np.frombuffer(json.dumps(head, allow_nan=False).encode("utf-8"), np.uint8)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _c_float(v) -> str:
+    f = float(np.float32(v))
+    if not math.isfinite(f):
+        raise ValueError(f"value {v!r} overflows float32 and cannot go into a C header")
+    return f"{f:.8e}f"  # 9 significant digits: exact for float32
+
+
+def _c_array(name: str, a: np.ndarray) -> str:
+    flat = np.asarray(a, np.float64).ravel()
+    body = ",\n".join(
+        "    " + ", ".join(_c_float(v) for v in flat[i : i + 6]) for i in range(0, flat.size, 6)
+    )
+    return f"static SWMLP_CONST float {name}[{flat.size}] = {{\n{body}\n}};\n"
+
+
+_C_FEATURE_EXPR = {"error": "e", "integral": "s->integral", "derivative": "s->deriv"}
+
+
+def _to_c_header(spec: MLPSpec) -> bytes:
+    h = spec_hash(spec)
+    sizes = spec.layer_sizes
+    # The exact float64 document, so load_weights reads the header back without float32 loss.
+    # "*/" cannot occur: JSON may escape "/" as "\/", which we do for every "/".
+    doc = json.dumps(_header_dict(spec), allow_nan=False).replace("/", "\\/")
+    out = [
+        "/* Generated by softwrist_rig.controller.save_weights -- do not edit.\n",
+        f" * format {FORMAT_NAME} v{FORMAT_VERSION}, sha256 {h}\n",
+        f" * layers {' -> '.join(map(str, sizes))}, activations {', '.join(spec.activations)},\n",
+        f" * features {', '.join(spec.features)}; output_scale {spec.output_scale!r} A.\n",
+        " * Float32 arithmetic (avr-gcc: double is float); see rig/WEIGHTS.md for the\n",
+        " * equations and the measured tolerance against the float64 runtime.\n",
+        " * Define SWMLP_NO_PROGMEM to keep the tables in RAM on AVR.\n",
+        " */\n",
+        f"/* {_C_BEGIN}\n{doc}\n{_C_END} */\n",
+        "#ifndef SOFTWRIST_MLP_H\n#define SOFTWRIST_MLP_H\n\n",
+        "#include <math.h>\n#include <stdint.h>\n\n",
+        "#if defined(__AVR__) && !defined(SWMLP_NO_PROGMEM)\n",
+        "#include <avr/pgmspace.h>\n",
+        "#define SWMLP_CONST const PROGMEM\n",
+        "#define SWMLP_RD(p) pgm_read_float(p)\n",
+        "#else\n",
+        "#define SWMLP_CONST const\n",
+        "#define SWMLP_RD(p) (*(p))\n",
+        "#endif\n\n",
+        f'#define SWMLP_FORMAT "{FORMAT_NAME}"\n',
+        f"#define SWMLP_FORMAT_VERSION {FORMAT_VERSION}\n",
+        f'#define SWMLP_SHA256 "{h}"\n',
+        f"#define SWMLP_N_IN {spec.n_in}\n",
+        f"#define SWMLP_N_LAYERS {len(spec.weights)}\n",
+        f"#define SWMLP_MAX_WIDTH {max(sizes)}\n",
+        f"#define SWMLP_OUTPUT_SCALE {_c_float(spec.output_scale)} /* A */\n",
+        f"#define SWMLP_DT {_c_float(spec.dt)} /* s */\n",
+        f"#define SWMLP_D_ALPHA {_c_float(spec.derivative_alpha)} /* exp(-dt/tau_d) */\n",
+        f"#define SWMLP_I_MAX {_c_float(spec.integral_limit)} /* m s */\n\n",
+    ]
+    for j, (f, s) in enumerate(zip(spec.features, spec.input_scales)):
+        out.append(f"#define SWMLP_SCALE_{j} {_c_float(s)} /* {f} */\n")
+    out.append("\n")
+    for i, (w, b) in enumerate(zip(spec.weights, spec.biases)):
+        out.append(f"/* layer {i}: ({w.shape[0]}, {w.shape[1]}) row-major (out, in) */\n")
+        out.append(_c_array(f"swmlp_w{i}", w))
+        out.append(_c_array(f"swmlp_b{i}", b))
+    out.append(
+        """
+/* y[o] = act(b[o] + sum_i W[o][i] x[i]); act: 1 = tanh, 0 = identity. */
+static inline void swmlp_dense(const float *w, const float *b, const float *x, float *y,
+                               uint8_t n_out, uint8_t n_in, uint8_t act)
+{
+    for (uint8_t o = 0; o < n_out; ++o) {
+        float acc = SWMLP_RD(b + o);
+        for (uint8_t i = 0; i < n_in; ++i)
+            acc += SWMLP_RD(w + (uint16_t)o * n_in + i) * x[i];
+        y[o] = act ? tanhf(acc) : acc;
+    }
+}
+
+/* Network output (A) for one plane's scaled feature vector x (SWMLP_N_IN). */
+static inline float swmlp_forward(const float *x)
+{
+    float a[SWMLP_MAX_WIDTH], b[SWMLP_MAX_WIDTH];
+"""
+    )
+    src = "x"
+    for i, (w, act) in enumerate(zip(spec.weights, spec.activations)):
+        dst = "a" if i % 2 == 0 else "b"
+        out.append(
+            f"    swmlp_dense(swmlp_w{i}, swmlp_b{i}, {src}, {dst}, {w.shape[0]}, {w.shape[1]}, "
+            f"{1 if act == 'tanh' else 0});\n"
+        )
+        src = dst
+    out.append(f"    return SWMLP_OUTPUT_SCALE * {src}[0];\n}}\n")
+    feats = "\n".join(
+        f"    x[{j}] = {_C_FEATURE_EXPR[f]} / SWMLP_SCALE_{j};" for j, f in enumerate(spec.features)
+    )
+    out.append(
+        """
+/* Feature state of one plane. */
+typedef struct {
+    float e_prev;   /* m */
+    float integral; /* m s */
+    float deriv;    /* m/s */
+    uint8_t started;
+} swmlp_plane_t;
+
+static inline void swmlp_plane_init(swmlp_plane_t *s)
+{
+    s->e_prev = 0.0f;
+    s->integral = 0.0f;
+    s->deriv = 0.0f;
+    s->started = 0;
+}
+
+/* Update the state with the error e (m) and write the scaled features x (SWMLP_N_IN). */
+static inline void swmlp_features(swmlp_plane_t *s, float e, float *x)
+{
+    float e_prev = s->started ? s->e_prev : e;
+    float i = s->integral + e * SWMLP_DT;
+    if (i > SWMLP_I_MAX) i = SWMLP_I_MAX;
+    if (i < -SWMLP_I_MAX) i = -SWMLP_I_MAX;
+    s->integral = i;
+    s->deriv = SWMLP_D_ALPHA * s->deriv + (1.0f - SWMLP_D_ALPHA) * (e - e_prev) / SWMLP_DT;
+    s->e_prev = e;
+    s->started = 1;
+"""
+        + feats
+        + """
+}
+
+/* One control tick of one plane: error e (m) -> signed current command (A). */
+static inline float swmlp_step(swmlp_plane_t *s, float e)
+{
+    float x[SWMLP_N_IN];
+    swmlp_features(s, e, x);
+    return swmlp_forward(x);
+}
+
+#endif /* SOFTWRIST_MLP_H */
+"""
+    )
+    return "".join(out).encode("ascii")
+
+
+# ---------------------------------------------------------------------------------------------
+# Decoding
+
+
+def _refuse_constant(name: str):
+    raise ValueError(f"weights file contains {name} (all values must be finite)")
+
+
+def _parse_json(text: str) -> dict:
+    try:
+        doc = json.loads(text, parse_constant=_refuse_constant)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"not valid JSON: {e}") from e
+    if not isinstance(doc, dict):
+        raise ValueError(f"expected a JSON object, got {type(doc).__name__}")  # noqa: TRY004 - malformed file content is a value error
+    return doc
+
+
+def _check_format(doc: Mapping) -> None:
+    fmt = doc.get("format")
+    if fmt != FORMAT_NAME:
+        raise ValueError(f"wrong format {fmt!r}: expected {FORMAT_NAME!r}")
+    ver = doc.get("version")
+    if ver != FORMAT_VERSION or isinstance(ver, bool):
+        raise ValueError(
+            f"unsupported {FORMAT_NAME} version {ver!r}: this softwrist_rig reads version "
+            f"{FORMAT_VERSION}"
+        )
+
+
+def _require(doc: Mapping, keys: Sequence[str], where: str) -> None:
+    missing = [k for k in keys if k not in doc]
+    if missing:
+        raise ValueError(f"{where}: missing field(s) {', '.join(missing)}")
+    extra = sorted(set(doc) - set(keys))
+    if extra:
+        raise ValueError(f"{where}: unknown field(s) {', '.join(extra)}")
+
+
+def _check_hash(spec: MLPSpec, stored) -> MLPSpec:
+    actual = spec_hash(spec)
+    if not isinstance(stored, str) or stored.lower() != actual:
+        raise ValueError(
+            f"sha256 mismatch: file says {stored!r}, content hashes to {actual!r} "
+            "(file corrupted or edited)"
+        )
+    return spec
+
+
+def _spec_from_doc(doc: Mapping) -> MLPSpec:
+    _check_format(doc)
+    _require(doc, _TOP_KEYS, "softwrist-mlp document")
+    layers = doc["layers"]
+    if not isinstance(layers, list) or not layers:
+        raise ValueError("layers must be a non-empty list")
+    ws, bs, acts = [], [], []
+    for i, layer in enumerate(layers):
+        if not isinstance(layer, dict):
+            raise ValueError(f"layer {i} must be an object")  # noqa: TRY004 - malformed file content is a value error
+        _require(layer, ("weight", "bias", "activation"), f"layer {i}")
+        ws.append(_float_array(layer["weight"], f"layer {i} weight", 2))
+        bs.append(_float_array(layer["bias"], f"layer {i} bias", 1))
+        acts.append(layer["activation"])
+    spec = MLPSpec(
+        weights=tuple(ws),
+        biases=tuple(bs),
+        activations=tuple(acts),
+        output_scale=doc["output_scale"],
+        features=tuple(doc["features"]),
+        input_scales=doc["input_scales"],
+        dt=doc["dt"],
+        tau_d=doc["tau_d"],
+        integral_limit=doc["integral_limit"],
+        plane_mapping=doc["plane_mapping"],
+        metadata=doc["metadata"],
+    )
+    return _check_hash(spec, doc["sha256"])
+
+
+def _spec_from_npz(data: bytes) -> MLPSpec:
+    try:
+        z = np.load(io.BytesIO(data), allow_pickle=False)
+        arrays = {k: z[k] for k in z.files}
+    except ValueError as e:
+        raise ValueError(
+            f"npz refused (object arrays need pickle, which is not allowed): {e}"
+        ) from e
+    except (OSError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"not a readable npz archive: {e}") from e
+    if "header" not in arrays:
+        raise ValueError("npz has no 'header' array (not a softwrist-mlp file)")
+    head_arr = arrays.pop("header")
+    if head_arr.dtype != np.uint8 or head_arr.ndim != 1:
+        raise ValueError(
+            f"npz 'header' must be a 1-D uint8 array, got {head_arr.dtype} {head_arr.shape}"
+        )
+    try:
+        text = head_arr.tobytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"npz header is not UTF-8: {e}") from e
+    head = _parse_json(text)
+    _check_format(head)
+    keys = [k for k in _TOP_KEYS if k not in ("layers", "input_scales", *_SCALARS)]
+    _require(head, (*keys, "activations", "n_layers"), "npz header")
+    n = head["n_layers"]
+    if not isinstance(n, int) or n < 1:
+        raise ValueError(f"npz header n_layers must be a positive integer, got {n!r}")
+    expected = {f"layers.{i}.{p}" for i in range(n) for p in ("weight", "bias")}
+    expected |= {"input_scales", *_SCALARS}
+    missing, extra = sorted(expected - set(arrays)), sorted(set(arrays) - expected)
+    if missing:
+        raise ValueError(f"npz missing array(s) {', '.join(missing)}")
+    if extra:
+        raise ValueError(f"npz has unknown array(s) {', '.join(extra)}")
+    for k, a in arrays.items():
+        if a.dtype.kind != "f":
+            raise ValueError(f"npz array {k} must be floating point, got {a.dtype}")
+    scalars = {}
+    for k in _SCALARS:
+        if arrays[k].shape != ():
+            raise ValueError(f"npz array {k} must be a scalar, got shape {arrays[k].shape}")
+        scalars[k] = _float_array(arrays[k], k, 0)
+    acts = head["activations"]
+    if not isinstance(acts, list) or len(acts) != n:
+        raise ValueError(f"npz header activations must list {n} names, got {acts!r}")
+    spec = MLPSpec(
+        weights=tuple(
+            _float_array(arrays[f"layers.{i}.weight"], f"layer {i} weight", 2) for i in range(n)
+        ),
+        biases=tuple(
+            _float_array(arrays[f"layers.{i}.bias"], f"layer {i} bias", 1) for i in range(n)
+        ),
+        activations=tuple(acts),
+        features=tuple(head["features"]),
+        input_scales=arrays["input_scales"],
+        plane_mapping=head["plane_mapping"],
+        metadata=head["metadata"],
+        **{k: float(v) for k, v in scalars.items()},
+    )
+    return _check_hash(spec, head["sha256"])
+
+
+_C_DOC = re.compile(re.escape(_C_BEGIN) + r"\n(.*?)\n" + re.escape(_C_END), re.DOTALL)
+_C_ARRAY = re.compile(r"static SWMLP_CONST float (swmlp_[wb]\d+)\[(\d+)\] = \{([^}]*)\};")
+
+
+def _spec_from_c_header(text: str) -> MLPSpec:
+    m = _C_DOC.search(text)
+    if m is None:
+        raise ValueError("C header has no embedded softwrist-mlp JSON block (not generated by us?)")
+    spec = _spec_from_doc(_parse_json(m.group(1)))
+    # The float32 tables must be the float32 rounding of the embedded float64 document.
+    tables = {name: body for name, _, body in _C_ARRAY.findall(text)}
+    for i, (w, b) in enumerate(zip(spec.weights, spec.biases)):
+        for name, a in ((f"swmlp_w{i}", w), (f"swmlp_b{i}", b)):
+            if name not in tables:
+                raise ValueError(f"C header lacks table {name}")
+            vals = np.array(
+                [float(v.strip().rstrip("f")) for v in tables[name].split(",") if v.strip()]
+            )
+            ref = np.asarray(a, np.float32).ravel().astype(np.float64)
+            if vals.shape != ref.shape or not np.array_equal(vals.astype(np.float32), ref):
+                raise ValueError(
+                    f"C header table {name} does not match the embedded document "
+                    f"(layer {i}; file edited?)"
+                )
+    return spec
+
+
+def _detect(data: bytes) -> str:
+    if data[:4] == b"PK\x03\x04":
+        return "npz"
+    if data.lstrip()[:1] == b"{":
+        return "json"
+    if _C_BEGIN.encode() in data:
+        return "c-header"
+    raise ValueError("not a softwrist-mlp file (neither JSON, npz nor a generated C header)")
+
+
+def _decode(data: bytes) -> MLPSpec:
+    kind = _detect(data)
+    if kind == "npz":
+        return _spec_from_npz(data)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{kind} weights file is not UTF-8: {e}") from e
+    if kind == "json":
+        return _spec_from_doc(_parse_json(text))
+    return _spec_from_c_header(text)
+
+
+def encode(spec: MLPSpec, format: str) -> bytes:
+    """The file bytes of `spec` in one of :data:`ENCODINGS`."""
+    if not isinstance(spec, MLPSpec):
+        raise ValueError(f"spec must be an MLPSpec, got {type(spec).__name__}")  # noqa: TRY004 - malformed file content is a value error
+    if format == "json":
+        return _to_json(spec)
+    if format == "npz":
+        return _to_npz(spec)
+    if format == "c-header":
+        return _to_c_header(spec)
+    raise ValueError(f"unknown encoding {format!r}; choose from {ENCODINGS}")
+
+
+def save_weights(path: str | os.PathLike, spec: MLPSpec, format: str | None = None) -> Path:
+    """Write `spec` to `path` atomically (temp file in the same folder, fsync, ``os.replace``).
+
+    `format` is one of :data:`ENCODINGS`; ``None`` picks it from the suffix (``.json``,
+    ``.npz``, ``.h``).  Returns the path.
+    """
+    path = Path(path)
+    if format is None:
+        by_suffix = {".json": "json", ".npz": "npz", ".h": "c-header"}
+        if path.suffix not in by_suffix:
+            raise ValueError(
+                f"cannot tell the encoding from suffix {path.suffix!r}; pass format= one of "
+                f"{ENCODINGS}"
+            )
+        format = by_suffix[path.suffix]
+    data = encode(spec, format)
+    with atomic_open(path) as f:
+        f.write(data)
+    return path
+
+
+def load_weights(path: str | os.PathLike) -> MLPSpec:
+    """Read a softwrist-mlp file in any of the three encodings (detected from the content).
+
+    Raises ``ValueError`` for a wrong format name or version, missing or unknown fields,
+    inconsistent layer shapes (naming the layer and the shapes), NaN/inf, or a hash mismatch.
+    """
+    data = Path(path).read_bytes()
+    try:
+        return _decode(data)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from e
