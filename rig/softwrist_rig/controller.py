@@ -16,19 +16,19 @@ import numpy as np
 
 from ._conventions import FEATURE_ORDER
 from .weights import (
-    ACTIVATIONS as ACTIVATIONS,
-    ENCODINGS as ENCODINGS,
-    FEATURES as FEATURES,
-    FORMAT_NAME as FORMAT_NAME,
-    FORMAT_VERSION as FORMAT_VERSION,
-    PLANE_MAPPING as PLANE_MAPPING,
-    MLPSpec as MLPSpec,
-    canonical_bytes as canonical_bytes,
-    encode as encode,
-    load_weights as load_weights,
-    random_spec as random_spec,
-    save_weights as save_weights,
-    spec_hash as spec_hash,
+    ACTIVATIONS,
+    ENCODINGS,
+    FEATURES,
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    PLANE_MAPPING,
+    MLPSpec,
+    canonical_bytes,
+    encode,
+    load_weights,
+    random_spec,
+    save_weights,
+    spec_hash,
 )
 
 __all__ = [
