@@ -305,3 +305,32 @@ def test_step_checks_shape():
     ctrl = MLPController(random_spec())
     with pytest.raises(ValueError, match=r"error must have shape \(2,\)"):
         ctrl.step(ctrl.init(), np.zeros(3))
+
+
+# SHA-256 of the encodings written before the C header moved to a template file
+# (softwrist_rig/templates/mlp_header.h.in): the move must not change a byte.
+_GOLDEN = {
+    (1, (5, 7, 10), 0): ("0138eccefab3c19b9adbc173e39fb486412812fb76dca7ba6c976d6f6bd06076",
+                         "29ca276344356dae63e177707e6002013ab3e3012180dc315dd762bee935a9cf"),
+    (2, (4,), 3): ("0454dea321168c3c2d11d456ae7c1a409ab460c6afc9fb860b47f7b979d3df82",
+                   "4558b1fb42422d4d7e8578cbdd26834b3b616d24e586daaee95432941d84be52"),
+    (3, (5, 7, 10), 7): ("cec34fa524a0c532fbbc91cd77cbf7f4a6c91ae92466e1a8d28963cf2236b1f8",
+                         "dbbd6b838f9befdcf35c2cf70fc729be1c5e47aecd20213b20dfed56baf2b3a5"),
+    (3, (), 1): ("db1e2845e1f216115f3ded999fb24af058500d3b46eddc823ae3258bf0e04b18",
+                 "c3c307c31557f1cc30b4091ddab77bf312f307492349c8d720492d28f887fc42"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(_GOLDEN), ids=str)
+def test_encodings_are_byte_identical_to_the_reference(case):
+    import hashlib
+
+    from softwrist_rig.controller import encode
+
+    n_in, hidden, seed = case
+    spec = random_spec(n_in, hidden, seed=seed)
+    if n_in == 2:
+        spec = spec.replace(activations=("tanh", "identity"))
+    c_hash, json_hash = _GOLDEN[case]
+    assert hashlib.sha256(encode(spec, "c-header")).hexdigest() == c_hash
+    assert hashlib.sha256(encode(spec, "json")).hexdigest() == json_hash
