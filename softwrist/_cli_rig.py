@@ -265,7 +265,7 @@ def run_rig_run(args) -> int:
     from softwrist_rig.stepper import TendonStepperMap, load_rig_config
     from softwrist_rig.tracking import WristPoseEstimator
 
-    from ._hil import DEFAULT_INTRINSICS, MARKER_OFFSET_M, ZERO_POSE, make_tracker
+    from softwrist_rig.scene import DEFAULT_INTRINSICS, MARKER_OFFSET_M, ZERO_POSE, make_tracker
 
     try:
         spec = load_weights(args.weights)

@@ -1,0 +1,59 @@
+"""Dry-run link: stands in for :class:`~softwrist_rig.link.RigLink` without a serial port."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+from . import protocol as P
+from .link import RigNakError
+
+__all__ = ["NullLink"]
+
+
+class NullLink:
+    """Stands in for :class:`~softwrist_rig.link.RigLink` without a serial port (dry run).
+
+    Every frame that would have been sent is encoded (same bytes as on the wire) and appended
+    to :attr:`sent` as ``(time.monotonic(), command name, payload tuple, wire bytes)``.
+    """
+
+    def __init__(self, soft_limit: int = 60000, clock: Callable[[], float] = time.monotonic):
+        self.sent: list[tuple[float, str, tuple, bytes]] = []
+        self.info = P.HelloInfo(P.PROTOCOL_VERSION, (0, 0, 0), "NULL", 3000, soft_limit)
+        self._seq = 0
+        self._clock = clock
+        self.closed = False
+
+    def _record(self, name: str, frame: P.Frame, payload: tuple = ()) -> None:
+        self._seq = (self._seq + 1) & 0xFF
+        self.sent.append((self._clock(), name, payload, P.encode(frame)))
+
+    def handshake(self, total_timeout: float = 0.0) -> P.HelloInfo:
+        self._record("HELLO", P.hello(self._seq))
+        return self.info
+
+    def set_targets(self, targets) -> None:
+        t = tuple(int(v) for v in targets)
+        for i, v in enumerate(t):
+            if abs(v) > self.info.soft_limit_steps:
+                raise RigNakError(P.Nak(P.Command.SET_TARGETS, P.NakCode.SOFT_LIMIT, i))
+        self._record("SET_TARGETS", P.set_targets(self._seq, t), t)
+
+    def stop(self) -> None:
+        self._record("STOP", P.stop(self._seq))
+
+    def heartbeat(self, force: bool = False) -> bool:
+        last = self.sent[-1][0] if self.sent else -math.inf
+        if not force and self._clock() - last < 0.02:
+            return False
+        self._record("HEARTBEAT", P.heartbeat(self._seq))
+        return True
+
+    def close(self) -> None:
+        self.closed = True
+
+    def commands(self, name: str) -> list[tuple]:
+        """Payloads of the recorded frames of one command, e.g. ``"SET_TARGETS"``."""
+        return [p for _, n, p, _ in self.sent if n == name]
