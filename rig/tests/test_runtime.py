@@ -21,11 +21,11 @@ from softwrist_rig.runtime import (
     benchmark_host_path,
     marker_pose_from_wrist,
 )
+from softwrist_rig.scene import DEFAULT_INTRINSICS
 from softwrist_rig.stepper import TendonStepperMap, load_rig_config, save_rig_config
 from softwrist_rig.tracking import MarkerTracker, Pose, WristPoseEstimator
 
-K = np.array([[615.0, 0.0, 320.0], [0.0, 615.0, 240.0], [0.0, 0.0, 1.0]])
-D = np.array([0.08, -0.15, 0.001, -0.0005, 0.05])
+K, D = DEFAULT_INTRINSICS
 L = 0.028
 MID = 3
 # Camera looking at the back of the hand from 0.33 m, 20 deg off the marker normal (TRACKING.md:

@@ -5,6 +5,7 @@ import math
 import cv2
 import numpy as np
 import pytest
+from softwrist_rig.scene import DEFAULT_INTRINSICS
 from softwrist_rig.synthetic import render_marker
 from softwrist_rig.tracking import (
     DEFAULT_MARKER_TO_WRIST,
@@ -17,8 +18,7 @@ from softwrist_rig.tracking import (
 
 # A RealSense-like 640x480 colour camera (the paper's rig uses a depth camera) with mild
 # distortion, so the tests exercise the distortion path of both renderer and tracker.
-K = np.array([[615.0, 0.0, 320.0], [0.0, 615.0, 240.0], [0.0, 0.0, 1.0]])
-D = np.array([0.08, -0.15, 0.001, -0.0005, 0.05])
+K, D = DEFAULT_INTRINSICS
 L = 0.028  # marker side, m
 MARKER_ID = 3
 POS_TOL_M = 1e-3

@@ -10,28 +10,15 @@ import time
 
 import pytest
 from softwrist_rig import protocol as P
-from softwrist_rig.emulator import Emulator, build, missing_tools
+from softwrist_rig.emulator import Emulator
 from softwrist_rig.link import RigNakError
 
-MISSING = missing_tools()
-pytestmark = [
-    pytest.mark.firmware,
-    pytest.mark.skipif(
-        bool(MISSING),
-        reason="firmware tests need the AVR toolchain and simavr (rig/install-system-deps.sh); "
-        "missing: " + "; ".join(MISSING),
-    ),
-]
-
-
-@pytest.fixture(scope="module")
-def binaries():
-    return build()
+pytestmark = pytest.mark.firmware
 
 
 @pytest.fixture
-def emu(binaries):
-    firmware, runner = binaries
+def emu(firmware_binaries):
+    firmware, runner = firmware_binaries
     with Emulator(firmware, runner=runner, realtime=True, limit_s=30) as e:
         yield e
 

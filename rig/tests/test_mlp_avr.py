@@ -12,17 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from softwrist_rig.controller import MLPController, random_spec, save_weights
-from softwrist_rig.emulator import Emulator, build, missing_tools, rig_dir
+from softwrist_rig.emulator import Emulator, rig_dir
 
-MISSING = missing_tools()
-pytestmark = [
-    pytest.mark.firmware,
-    pytest.mark.skipif(
-        bool(MISSING),
-        reason="AVR header test needs the AVR toolchain and simavr (rig/install-system-deps.sh); "
-        "missing: " + "; ".join(MISSING),
-    ),
-]
+pytestmark = pytest.mark.firmware
 
 # float32 on the AVR (avr-gcc's double is 32-bit too) against float64: measured max ~1.3e-6 A
 # (rig/WEIGHTS.md); asserted with ~8x margin.  Features are compared relative to their size.
@@ -77,8 +69,8 @@ def f32(hex_bits: str) -> float:
 
 
 @pytest.fixture(scope="module")
-def runner():
-    return build()[1]
+def runner(firmware_binaries):
+    return firmware_binaries[1]
 
 
 @pytest.mark.parametrize("n_in", [1, 3])
