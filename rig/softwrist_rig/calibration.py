@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from ._atomic import atomic_open
+from ._image import as_gray
 
 __all__ = [
     "CameraCalibration",
@@ -100,20 +101,9 @@ def chessboard_object_points(pattern_size: tuple[int, int], square_m: float) -> 
     return pts.astype(np.float32)
 
 
-def _gray(image: np.ndarray) -> np.ndarray:
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        raise ValueError(f"image must be uint8, got {img.dtype}")
-    if img.ndim == 2:
-        return img
-    if img.ndim == 3 and img.shape[2] == 3:
-        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-    raise ValueError(f"image must be (H, W) grayscale or (H, W, 3) BGR, got shape {img.shape}")
-
-
 def find_chessboard(image: np.ndarray, pattern_size: tuple[int, int]) -> np.ndarray | None:
     """(cols * rows, 2) sub-pixel inner corners in px, or ``None`` if the board is not found."""
-    gray = _gray(image)
+    gray = as_gray(image)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     found, corners = cv2.findChessboardCorners(
         gray, tuple(int(v) for v in pattern_size), flags=flags
@@ -195,7 +185,7 @@ def calibrate_charuco(
     detector = cv2.aruco.CharucoDetector(board)
     obj, img = [], []
     for im in images:
-        ch_corners, ch_ids, _, _ = detector.detectBoard(_gray(im))
+        ch_corners, ch_ids, _, _ = detector.detectBoard(as_gray(im))
         if ch_ids is None or len(ch_ids) < min_corners:
             continue
         o, p = board.matchImagePoints(ch_corners, ch_ids)

@@ -31,6 +31,8 @@ import math
 import cv2
 import numpy as np
 
+from ._image import aruco_dictionary
+
 __all__ = [
     "aruco_dictionary",
     "render_charuco",
@@ -44,17 +46,6 @@ __all__ = [
 INK = 25
 PAPER = 225
 BACKGROUND = 110
-
-
-def aruco_dictionary(name: str) -> cv2.aruco.Dictionary:
-    """Predefined ArUco dictionary by its OpenCV name, e.g. ``"DICT_4X4_50"``.
-
-    Raises ``ValueError`` naming the unknown dictionary.
-    """
-    if not isinstance(name, str) or not name.startswith("DICT_") or not hasattr(cv2.aruco, name):
-        known = sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_"))
-        raise ValueError(f"unknown ArUco dictionary {name!r}; known: {', '.join(known)}")
-    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
 
 
 def _check_intrinsics(camera_matrix, dist_coeffs) -> tuple[np.ndarray, np.ndarray]:

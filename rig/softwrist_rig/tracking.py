@@ -27,7 +27,7 @@ from collections.abc import Iterable, Sequence
 import cv2
 import numpy as np
 
-from .synthetic import aruco_dictionary
+from ._image import aruco_dictionary, as_gray
 
 __all__ = [
     "DEFAULT_MARKER_TO_WRIST",
@@ -216,7 +216,7 @@ class MarkerTracker:
 
     def detect(self, image: np.ndarray) -> tuple[np.ndarray, int] | None:
         """Corners ``(4, 2)`` in px (TL, TR, BR, BL) and id of the tracked marker, or ``None``."""
-        gray = _as_gray(image)
+        gray = as_gray(image)
         corners, ids, _ = self._detector.detectMarkers(gray)
         if ids is None or len(ids) == 0:
             return None
@@ -249,7 +249,7 @@ class MarkerTracker:
             return None
         corners, marker_id = found
         if self.refinement == "edges":
-            gray = _as_gray(image)
+            gray = as_gray(image)
             und = _refine_edges(gray, corners, self.camera_matrix, self.dist_coeffs, self._cells)
             if und is not None:
                 return self._solve(und, None, marker_id, previous)
@@ -306,19 +306,6 @@ class MarkerTracker:
         # cannot have produced a decodable image.
         normal = cv2.Rodrigues(rvec)[0][:, 2]
         return float(normal @ tvec) < 0
-
-
-def _as_gray(image: np.ndarray) -> np.ndarray:
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        raise ValueError(f"image must be uint8, got {img.dtype}")
-    if img.ndim == 2:
-        return img
-    if img.ndim == 3 and img.shape[2] == 1:
-        return img[:, :, 0]
-    if img.ndim == 3 and img.shape[2] == 3:
-        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-    raise ValueError(f"image must be (H, W) grayscale or (H, W, 3) BGR, got shape {img.shape}")
 
 
 def _refine_edges(
