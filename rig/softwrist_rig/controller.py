@@ -11,6 +11,7 @@ Nothing here imports JAX or ``softwrist``.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -118,15 +119,33 @@ class MLPController:
         z = np.zeros(2, self.dtype)
         return ControllerState(z, z, z, False)
 
-    def features(self, state: ControllerState, error) -> tuple[np.ndarray, ControllerState]:
-        """Scaled network inputs (2, n_in) and the new state for errors (2,) in m."""
+    def features(
+        self, state: ControllerState, error, dt: float | None = None
+    ) -> tuple[np.ndarray, ControllerState]:
+        """Scaled network inputs (2, n_in) and the new state for errors (2,) in m.
+
+        `dt`: the time since the previous update, s, as measured by the caller; ``None`` (the
+        default) is the spec's period, with bit-for-bit the arithmetic of the C header.  After
+        a dropout of N ticks the caller passes (N + 1) dt, so the integral grows by e (N + 1) dt
+        and the derivative is the slope over that time, not N + 1 times it.
+        """
         e = np.asarray(error, dtype=self.dtype)
         if e.shape != (2,):
             raise ValueError(f"error must have shape (2,) (one per plane, m), got {e.shape}")
+        if dt is None:
+            h, alpha, one_minus_alpha = self._dt, self._alpha, self._one_minus_alpha
+        else:
+            dt = float(dt)
+            if not (math.isfinite(dt) and dt > 0):
+                raise ValueError(f"dt must be a finite time > 0 s, got {dt}")
+            c = self.dtype.type
+            h = c(dt)
+            alpha = c(math.exp(-dt / self.spec.tau_d))
+            one_minus_alpha = c(1) - alpha
         e_prev = state.e_prev if state.started else e
-        i = np.clip(state.integral + e * self._dt, -self._imax, self._imax)
+        i = np.clip(state.integral + e * h, -self._imax, self._imax)
         # Same operation order as the C header: a*D + ((1-a)*(e - e_prev)) / dt.
-        d = self._alpha * state.deriv + self._one_minus_alpha * (e - e_prev) / self._dt
+        d = alpha * state.deriv + one_minus_alpha * (e - e_prev) / h
         raw = np.stack([e, i, d], axis=1)  # (2, 3)
         x = raw[:, self._feat] / self._in_scales
         return x, ControllerState(e, i, d, True)
@@ -140,9 +159,14 @@ class MLPController:
                 h = np.tanh(h)
         return self._scale * h[..., 0]
 
-    def step(self, state: ControllerState, error) -> tuple[np.ndarray, ControllerState]:
-        """One tick: errors (2,) in m -> plane commands (2,) in A, and the new state."""
-        x, state = self.features(state, error)
+    def step(
+        self, state: ControllerState, error, dt: float | None = None
+    ) -> tuple[np.ndarray, ControllerState]:
+        """One tick: errors (2,) in m -> plane commands (2,) in A, and the new state.
+
+        `dt`: measured time since the previous update, s (see :meth:`features`).
+        """
+        x, state = self.features(state, error, dt)
         return self.forward(x), state
 
     @staticmethod

@@ -180,6 +180,7 @@ class RigRuntime:
         cstate = self.controller.init()
         previous = None
         losses = 0
+        t_ctrl = None  # clock at the last controller update
         last = {"u": np.zeros(2), "i": np.zeros(4), "t": np.zeros(4), "s": None}
         t0 = self.clock()
         next_tick = t0
@@ -197,6 +198,7 @@ class RigRuntime:
                 ok, image = self.camera.read()
                 pose = self.tracker.estimate(image, previous) if ok else None
                 angles = tip = err = np.full(2, np.nan)
+                control_dt = math.nan
                 if not ok or pose is None:
                     flags |= FLAG_MARKER_LOST if ok else FLAG_CAMERA_FAILED
                     losses += 1
@@ -207,7 +209,12 @@ class RigRuntime:
                     angles = np.asarray(ws.angles_rad, np.float64)
                     tip = np.asarray(ws.tip_displacement_m, np.float64)[1:3]
                     err = ref_defl - tip
-                    u, cstate = self.controller.step(cstate, err)
+                    # Measured time since the last update: a dropout of N ticks integrates
+                    # over (N + 1) dt and takes the slope over it (not N + 1 times the slope).
+                    h = None if t_ctrl is None else max(now - t_ctrl, 0.5 * self.dt)
+                    t_ctrl = now
+                    u, cstate = self.controller.step(cstate, err, h)
+                    control_dt = math.nan if h is None else h
                     u = np.asarray(u, np.float64)
                     currents = plane_to_motor(u)
                     steps, tensions = self.stepper.current_to_steps(currents)
@@ -229,6 +236,7 @@ class RigRuntime:
                     targets=last["s"] if last["s"] is not None else np.zeros(4, np.int64),
                     target_valid=last["s"] is not None,
                     flags=flags,
+                    control_dt=control_dt,
                     tick_cost=self.clock() - now,
                 )
                 k += 1
@@ -286,6 +294,7 @@ _FIELDS = {
     "targets": ((4,), np.int64),
     "target_valid": ((), np.bool_),
     "flags": ((), np.uint8),
+    "control_dt": ((), np.float64),
     "tick_cost": ((), np.float64),
 }
 

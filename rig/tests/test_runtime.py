@@ -65,13 +65,14 @@ def camera_at(estimator, angles, hidden=(), fail=()):
     return SyntheticCamera(K, D, L, pose_fn, marker_id=MID, fail_fn=fail_fn)
 
 
-def replay(spec, errors):
-    """Plane commands recomputed from the logged errors by a fresh controller."""
+def replay(spec, errors, dts):
+    """Plane commands recomputed from the logged errors and update intervals (s; NaN on the
+    first update) by a fresh controller."""
     ctrl = MLPController(spec)
     state = ctrl.init()
     out = []
-    for e in errors:
-        u, state = ctrl.step(state, e)
+    for e, h in zip(errors, dts):
+        u, state = ctrl.step(state, e, None if np.isnan(h) else h)
         out.append(u)
     return np.array(out)
 
@@ -122,7 +123,9 @@ def test_dry_run_fixed_pose(estimator, tracker, spec):
         arrays["tip_deflection"], np.tile(arc_tip_deflection(angles), (n, 1)), atol=1e-3
     )
     # Commands are the controller's on the logged errors; targets follow the tendon model.
-    np.testing.assert_allclose(arrays["plane_command"], replay(spec, arrays["error"]), rtol=1e-12)
+    np.testing.assert_allclose(
+        arrays["plane_command"], replay(spec, arrays["error"], arrays["control_dt"]), rtol=1e-12
+    )
     stepper = TendonStepperMap()
     for u, i, t, s in zip(
         arrays["plane_command"], arrays["currents"], arrays["tensions"], arrays["targets"]
@@ -157,7 +160,9 @@ def test_lost_marker_holds_and_counts(estimator, tracker, spec):
     # The controller state did not advance on held ticks (no command from stale data).
     ok = ~held
     np.testing.assert_allclose(
-        arrays["plane_command"][ok], replay(spec, arrays["error"][ok]), rtol=1e-12
+        arrays["plane_command"][ok],
+        replay(spec, arrays["error"][ok], arrays["control_dt"][ok]),
+        rtol=1e-12,
     )
 
 
@@ -310,3 +315,34 @@ def test_stepper_model_and_config(tmp_path):
         TendonStepperMap(tendon_stiffness=0.001)
     with pytest.raises(ValueError, match="direction"):
         TendonStepperMap(direction=(1, 0, 1, 1))
+
+
+def test_dropout_passes_the_measured_interval(estimator, tracker, spec):
+    """After N held ticks the runtime hands the controller the measured time since its last
+    update, about (N + 1) dt (issue 11, item 4)."""
+    cam = camera_at(estimator, [0.2, -0.1], hidden=set(range(5, 10)))
+    rt = RigRuntime(
+        NullLink(), cam, tracker, estimator, MLPController(spec), max_consecutive_losses=20
+    )
+    arrays, _ = rt.run(max_ticks=14)
+    dts, ok = arrays["control_dt"], ~np.isnan(arrays["error"][:, 0])
+    assert np.isnan(dts[0]) and np.all(np.isnan(dts[~ok]))
+    assert 5.0 * rt.dt < dts[10] < 8.0 * rt.dt  # tick 10 is the first one after the dropout
+    assert np.all(np.abs(dts[1:5] - rt.dt) < 0.5 * rt.dt)
+
+
+def test_measured_interval_keeps_the_derivative_a_slope(spec):
+    """A ramp error sampled before and after a 5-tick gap: the unfiltered derivative is the
+    ramp's slope with the measured interval, six times it with the nominal one."""
+    ctrl = MLPController(spec.replace(tau_d=1e-9))  # a = exp(-dt/tau_d) = 0: D is the slope
+    slope, dt = 0.05, spec.dt  # m/s, s
+    st = ctrl.init()
+    _, st = ctrl.step(st, np.zeros(2))
+    _, st = ctrl.step(st, np.full(2, slope * dt))
+    _, measured = ctrl.step(st, np.full(2, slope * 7 * dt), 6 * dt)
+    _, nominal = ctrl.step(st, np.full(2, slope * 7 * dt))
+    np.testing.assert_allclose(measured.deriv, slope, rtol=1e-9)
+    np.testing.assert_allclose(nominal.deriv, 6 * slope, rtol=1e-9)
+    np.testing.assert_allclose(measured.integral - st.integral, slope * 7 * dt * 6 * dt, rtol=1e-9)
+    with pytest.raises(ValueError, match="dt must be"):
+        ctrl.step(st, np.zeros(2), float("nan"))
