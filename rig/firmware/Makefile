@@ -18,7 +18,8 @@ AR      := avr-gcc-ar
 OBJCOPY := avr-objcopy
 SIZE    := avr-size
 
-COMMON  := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10807 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
+BAUD     ?= 1000000
+COMMON  := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DSWRIG_BAUD=$(BAUD)UL -DARDUINO=10807 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
            -Os -g -Wall -ffunction-sections -fdata-sections -MMD -MP \
            -I$(CORE_DIR) -I$(VARIANT_DIR)
 CFLAGS   := $(COMMON) -std=gnu11

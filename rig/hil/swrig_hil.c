@@ -18,13 +18,24 @@
  *   STEPSTART <t_us>                   first step pulse after an idle period
  *   STEPSTOP <t_us> <p0> <p1> <p2> <p3> no pulse for IDLE_MS; t_us is the LAST rising edge,
  *                                      p* are signed step counts (rising edges, sign from DIR)
+ *   DRIVERS <t_us> <0|1>               the drivers' ENABLE line (D8, active low): 1 = enabled
+ *   RESET <t_us>                       the MCU was reset (stdin command RESET, see below)
+ *   IOFF <cycles> <t_us> <pc>          longest stretch with interrupts disabled (SREG I clear)
+ *                                      since 50 ms after reset, when it ended and the flash
+ *                                      byte address where it began; printed on
+ *                                      the stdin command IOFF and before EXIT
  *   EXIT <reason> <t_us> <p0> <p1> <p2> <p3>
+ *
+ * stdin takes line commands: RESET resets the MCU as an Uno's DTR line does when a host opens
+ * the port (the firmware's step counts restart from 0; the motors, i.e. the pin counts here,
+ * stay where they are); IOFF prints the IOFF line now.
  *
  * Times are simulated microseconds since reset (cycle count / clock), so they are exact with
  * respect to the firmware regardless of how fast the host runs the simulation.
  */
 #define _GNU_SOURCE
 #include <errno.h>
+#include <fcntl.h>
 #include <getopt.h>
 #include <signal.h>
 #include <stdint.h>
@@ -55,6 +66,11 @@ static const motor_pins_t PINS[4] = {
 };
 #define STROBE_PORT 'B'
 #define STROBE_BIT 1
+#define ENABLE_PORT 'B'
+#define ENABLE_BIT 0
+/* Interrupt-off stretches are measured from this long after reset (setup() runs with
+ * interrupts off while the core initialises). */
+#define IOFF_SETTLE_S 0.05
 
 typedef struct {
 	int step_level, dir_level;
@@ -68,6 +84,10 @@ static unsigned long g_frames;
 static int g_stepping;
 static avr_cycle_count_t g_last_step_cycle;
 static volatile sig_atomic_t g_signal;
+static int g_enable_level = -1;
+static avr_cycle_count_t g_reset_cycle;
+static avr_cycle_count_t g_ioff_start, g_ioff_max, g_ioff_max_end;
+static uint32_t g_ioff_pc, g_ioff_max_pc; /* byte address where the worst stretch began */
 
 static double t_us(avr_cycle_count_t cycle)
 {
@@ -107,6 +127,48 @@ static void strobe_hook(struct avr_irq_t *irq, uint32_t value, void *param)
 	g_strobe_level = level;
 	g_frames++;
 	printf("FRAME %.1f %lu\n", t_us(g_avr->cycle), g_frames);
+}
+
+static void enable_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+	(void)irq;
+	(void)param;
+	int level = value != 0;
+	if (level == g_enable_level)
+		return;
+	g_enable_level = level;
+	printf("DRIVERS %.1f %d\n", t_us(g_avr->cycle), !level);
+}
+
+static void print_ioff(void)
+{
+	printf("IOFF %llu %.1f 0x%x\n", (unsigned long long)g_ioff_max, t_us(g_ioff_max_end),
+	       g_ioff_max_pc);
+}
+
+/* Line commands on stdin (non-blocking), polled once per simulated millisecond. */
+static void poll_stdin(void)
+{
+	static char line[64];
+	static size_t n;
+	char c;
+	while (read(STDIN_FILENO, &c, 1) == 1) {
+		if (c != '\n') {
+			if (n < sizeof line - 1)
+				line[n++] = c;
+			continue;
+		}
+		line[n] = 0;
+		n = 0;
+		if (strcmp(line, "RESET") == 0) {
+			avr_reset(g_avr);
+			g_reset_cycle = g_avr->cycle;
+			g_ioff_start = 0;
+			printf("RESET %.1f\n", t_us(g_avr->cycle));
+		} else if (strcmp(line, "IOFF") == 0) {
+			print_ioff();
+		}
+	}
 }
 
 static void on_signal(int sig)
@@ -208,8 +270,10 @@ int main(int argc, char **argv)
 		    hook_pin(PINS[i].dir_port, PINS[i].dir_bit, dir_hook, &g_motor[i]))
 			return 1;
 	}
-	if (hook_pin(STROBE_PORT, STROBE_BIT, strobe_hook, NULL))
+	if (hook_pin(STROBE_PORT, STROBE_BIT, strobe_hook, NULL) ||
+	    hook_pin(ENABLE_PORT, ENABLE_BIT, enable_hook, NULL))
 		return 1;
+	fcntl(STDIN_FILENO, F_SETFL, fcntl(STDIN_FILENO, F_GETFL) | O_NONBLOCK);
 
 	/* SIGINT/SIGTERM end the run loop so that the EXIT line is still printed. */
 	struct sigaction sa;
@@ -237,11 +301,30 @@ int main(int argc, char **argv)
 	const char *reason = "limit";
 	int state = cpu_Running;
 
+	const avr_cycle_count_t settle = (avr_cycle_count_t)(IOFF_SETTLE_S * g_avr->frequency);
 	for (;;) {
 		state = avr_run(g_avr);
 		if (state == cpu_Done || state == cpu_Crashed) {
 			reason = state == cpu_Done ? "done" : "crashed";
 			break;
+		}
+		/* One instruction per avr_run: SREG's I bit after it tells whether interrupts could
+		 * be taken. A stretch ends at the first instruction boundary with I set. */
+		if (g_avr->cycle - g_reset_cycle > settle) {
+			if (!g_avr->sreg[S_I]) {
+				if (!g_ioff_start) {
+					g_ioff_start = g_avr->cycle;
+					g_ioff_pc = g_avr->pc;
+				}
+			} else if (g_ioff_start) {
+				avr_cycle_count_t len = g_avr->cycle - g_ioff_start;
+				if (len > g_ioff_max) {
+					g_ioff_max = len;
+					g_ioff_max_end = g_avr->cycle;
+					g_ioff_max_pc = g_ioff_pc;
+				}
+				g_ioff_start = 0;
+			}
 		}
 		if (g_avr->cycle < next_check)
 			continue;
@@ -252,6 +335,7 @@ int main(int argc, char **argv)
 			printf("STEPSTOP %.1f", t_us(g_last_step_cycle));
 			print_positions();
 		}
+		poll_stdin();
 		if (g_signal) {
 			reason = "signal";
 			break;
@@ -272,6 +356,7 @@ int main(int argc, char **argv)
 		}
 	}
 
+	print_ioff();
 	printf("EXIT %s %.1f", reason, t_us(g_avr->cycle));
 	print_positions();
 	fflush(stdout);

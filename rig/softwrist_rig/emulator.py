@@ -63,8 +63,10 @@ def missing_tools() -> list[str]:
     return missing
 
 
-def build(rig: Path | None = None) -> tuple[Path, Path]:
-    """Run ``make`` for the firmware and the runner; return (firmware ELF, runner binary)."""
+def build(rig: Path | None = None, baud: int = DEFAULT_BAUDRATE) -> tuple[Path, Path]:
+    """Run ``make`` for the firmware (UART at `baud`) and the runner; return (firmware ELF,
+    runner binary).  The default baud builds into ``firmware/build``, others into
+    ``firmware/build-<baud>``."""
     missing = missing_tools()
     if missing:
         raise EmulatorError(
@@ -73,15 +75,20 @@ def build(rig: Path | None = None) -> tuple[Path, Path]:
             + " -- run rig/install-system-deps.sh"
         )
     rig = rig_dir() if rig is None else rig
-    for sub in ("firmware", "hil"):
+    fw_build = "build" if baud == DEFAULT_BAUDRATE else f"build-{int(baud)}"
+    for sub, args in (("firmware", [f"BAUD={int(baud)}", f"BUILD={fw_build}"]), ("hil", [])):
         proc = subprocess.run(
-            ["make", "-C", str(rig / sub)], capture_output=True, text=True, timeout=300, check=False
+            ["make", "-C", str(rig / sub), *args],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=False,
         )
         if proc.returncode != 0:
             raise EmulatorError(
                 f"make -C {rig / sub} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
             )
-    return rig / "firmware" / "build" / "softwrist_fw.elf", rig / "hil" / "build" / "swrig_hil"
+    return rig / "firmware" / fw_build / "softwrist_fw.elf", rig / "hil" / "build" / "swrig_hil"
 
 
 @dataclass(frozen=True)
@@ -99,7 +106,7 @@ class Event:
         return self.values[-4:]
 
 
-_EVENT_KINDS = ("FRAME", "STEPSTART", "STEPSTOP", "EXIT")
+_EVENT_KINDS = ("FRAME", "STEPSTART", "STEPSTOP", "DRIVERS", "RESET", "IOFF", "EXIT")
 
 
 class Emulator:
@@ -155,7 +162,12 @@ class Emulator:
         self._stderr = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - closed in close()
         try:
             self._proc = subprocess.Popen(
-                cmd, stdout=subprocess.PIPE, stderr=self._stderr, text=True, bufsize=1
+                cmd,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=self._stderr,
+                text=True,
+                bufsize=1,
             )
         except OSError as e:
             raise EmulatorError(f"cannot start {self.runner}: {e}") from e
@@ -217,18 +229,47 @@ class Emulator:
                 err = ""
             self._stderr.close()
             self._stderr = None
-        if proc.stdout is not None:
-            proc.stdout.close()
+        for pipe in (proc.stdin, proc.stdout):
+            if pipe is not None:
+                try:
+                    pipe.close()
+                except OSError:
+                    pass  # the runner is gone; a broken pipe on close is expected
         self._proc = None
         return err
 
     # -- use ----------------------------------------------------------------------------------
 
-    def link(self, **kwargs) -> RigLink:
-        """A :class:`RigLink` on the emulator's pty (not yet handshaken)."""
+    def link(self, *, zero_on_handshake: bool = True, **kwargs) -> RigLink:
+        """A :class:`RigLink` on the emulator's pty (not yet handshaken).
+
+        The emulated rig's tendons are slack at reset, so by default the link sends ZERO after
+        its handshake (``zero_on_handshake``); pass False to test the refusal of a real rig.
+        """
         if self.port is None:
             raise EmulatorError("emulator not started")
-        return RigLink(self.port, **kwargs)
+        return RigLink(self.port, zero_on_handshake=zero_on_handshake, **kwargs)
+
+    def reset(self) -> None:
+        """Reset the MCU, as an Uno's DTR line does when a host opens the port: the firmware
+        forgets its zero, limits and handshake; the motors (pin counts) stay where they are."""
+        if self._proc is None or self._proc.stdin is None:
+            raise EmulatorError("emulator not started")
+        after = time.monotonic()
+        self._proc.stdin.write("RESET\n")
+        self._proc.stdin.flush()
+        self.wait_event("RESET", timeout=2.0, after=after)
+
+    def interrupts_off_max(self, timeout: float = 2.0) -> tuple[int, int]:
+        """Longest stretch with interrupts disabled since 50 ms after reset: (cycles, flash
+        byte address where it began), measured by the runner instruction by instruction."""
+        if self._proc is None or self._proc.stdin is None:
+            raise EmulatorError("emulator not started")
+        after = time.monotonic()
+        self._proc.stdin.write("IOFF\n")
+        self._proc.stdin.flush()
+        ev = self.wait_event("IOFF", timeout=timeout, after=after)
+        return ev.values[0], ev.values[1]
 
     @property
     def running(self) -> bool:
@@ -277,6 +318,8 @@ class Emulator:
 
 def _parse_event(parts: list[str], wall: float) -> Event | None:
     try:
+        if parts[0] == "IOFF":  # IOFF <cycles> <t_us> <pc>
+            return Event("IOFF", float(parts[2]), (int(parts[1]), int(parts[3], 16)), wall)
         if parts[0] == "EXIT":  # EXIT <reason> <t_us> <p0..p3>
             return Event("EXIT", float(parts[2]), tuple(int(v) for v in parts[3:]), wall)
         return Event(parts[0], float(parts[1]), tuple(int(v) for v in parts[2:]), wall)

@@ -10,13 +10,15 @@ so no call can block forever.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass, field
 
 from . import protocol as P
 
-DEFAULT_BAUDRATE = 115200
+#: The firmware's default UART rate (rig/firmware/Makefile BAUD; 115200 for the slow build).
+DEFAULT_BAUDRATE = 1_000_000
 _POLL_S = 0.005  # port read timeout: short so deadlines are honoured closely
 P_WATCHDOG_S = P.WATCHDOG_MS / 1000.0
 
@@ -64,6 +66,10 @@ class RigLink:
     heartbeat_period:
         :meth:`heartbeat` sends a HEARTBEAT only if nothing was sent for this long. Must be
         well below the firmware watchdog (100 ms).
+    zero_on_handshake:
+        Send ZERO right after a successful handshake.  Only for a rig whose tendons are known
+        to be slack at reset: the emulated one (``softwrist_rig.emulator``).  A real rig needs
+        the user's confirmation (``RigRuntime(zero_confirmed=True)``).
     """
 
     def __init__(
@@ -73,6 +79,7 @@ class RigLink:
         timeout: float = 0.25,
         retries: int = 2,
         heartbeat_period: float = 0.02,
+        zero_on_handshake: bool = False,
     ):
         if heartbeat_period >= P_WATCHDOG_S:
             raise ValueError(
@@ -89,6 +96,7 @@ class RigLink:
         self.timeout = timeout
         self.retries = retries
         self.heartbeat_period = heartbeat_period
+        self.zero_on_handshake = bool(zero_on_handshake)
         self.decoder = P.Decoder()
         self.info: P.HelloInfo | None = None
         self.stale_replies = 0  # replies that arrived after their request timed out
@@ -171,11 +179,29 @@ class RigLink:
         if info.protocol_version != P.PROTOCOL_VERSION:
             raise ProtocolVersionError(P.PROTOCOL_VERSION, info.protocol_version)
         self.info = info
+        if self.zero_on_handshake:
+            self.zero()
         return info
 
-    def set_targets(self, targets) -> None:
-        """Absolute step targets for the 4 motors; raises :class:`RigNakError` if refused."""
-        self._transact(P.set_targets(self._next_seq(), targets), (P.Command.ACK,))
+    def set_targets(self, targets) -> P.Status:
+        """Absolute step targets for the 4 motors; returns the firmware's status in the same
+        round trip (protocol v2).  A latched watchdog trip or position fault is *not* applied:
+        the returned status says so.  Raises :class:`RigNakError` if refused."""
+        reply = self._transact(P.set_targets(self._next_seq(), targets), (P.Command.STATUS_REPLY,))
+        return P.Status.from_frame(reply)
+
+    def set_limits(self, lo, hi) -> None:
+        """Per-motor position window (steps from zero), inside +-``info.soft_limit_steps``."""
+        self._transact(P.set_limits(self._next_seq(), lo, hi), (P.Command.ACK,))
+
+    def zero(self) -> None:
+        """Declare the present motor positions zero: the user confirmed that every tendon is
+        just slack (or a homing routine found it).  Refused while a motor moves."""
+        self._transact(P.zero(self._next_seq()), (P.Command.ACK,))
+
+    def rearm(self) -> None:
+        """Clear a latched watchdog trip or fault: the only way to move again after one."""
+        self._transact(P.rearm(self._next_seq()), (P.Command.ACK,))
 
     def stop(self) -> None:
         """Halt all motors now (targets become the current positions)."""
@@ -204,7 +230,10 @@ class RigLink:
 
     def start_heartbeat(self, period: float | None = None) -> None:
         """Background thread calling :meth:`heartbeat` every ``period`` s (default: half of
-        ``heartbeat_period``). Errors stop the thread and are kept in ``heartbeat_error``."""
+        ``heartbeat_period``). Errors stop the thread and are kept in ``heartbeat_error``.
+
+        For set-up phases only: :meth:`RigRuntime.run` stops it before its first tick, since a
+        thread that keeps feeding the watchdog would hide a stalled control loop."""
         if self._hb_thread is not None:
             return
         period = self.heartbeat_period / 2 if period is None else period
@@ -300,20 +329,26 @@ class RigLink:
 
 @dataclass
 class FakeFirmware:
-    """Protocol-level model of the firmware for host-side tests.
+    """Protocol-level model of the firmware (v2 rules of rig/firmware) for host-side tests.
 
-    Motors move at ``max_steps_per_s`` (no acceleration) in wall-clock time; the watchdog
-    halts them ``watchdog_s`` after the last valid frame, as the real firmware does.
+    Motors move at ``max_steps_per_s`` (no acceleration) in wall-clock time.  As the real
+    firmware: motion needs HELLO, SET_LIMITS and ZERO; SET_TARGETS is answered with the status;
+    the watchdog halts the motors ``watchdog_s`` after the last valid frame while the drivers
+    are on and latches until REARM; the drivers are released ``hold_s`` after a trip or STOP.
     """
 
     protocol_version: int = P.PROTOCOL_VERSION
-    firmware_version: tuple[int, int, int] = (0, 1, 0)
+    firmware_version: tuple[int, int, int] = (0, 2, 0)
     board_id: str = "FAKE"
     max_steps_per_s: int = 3000
-    soft_limit: int = 60000
+    soft_limit: int = P.ABS_LIMIT_STEPS
     watchdog_s: float = P_WATCHDOG_S
+    hold_s: float = P.HOLD_MS / 1000.0
     clock: object = time.monotonic
     ready: bool = False
+    zeroed: bool = False
+    limits: tuple | None = None
+    drivers: bool = False
     positions: list[float] = field(default_factory=lambda: [0.0] * P.N_MOTORS)
     targets: list[int] = field(default_factory=lambda: [0] * P.N_MOTORS)
     flags: P.StatusFlag = P.StatusFlag(0)  # noqa: RUF009 - immutable
@@ -326,6 +361,7 @@ class FakeFirmware:
         self._t_motion = self.clock()
         self._last_valid = self.clock()
         self._t0 = self.clock()
+        self._release_at: float | None = None
 
     def feed(self, data: bytes) -> bytes:
         """Bytes from the host in, reply bytes out."""
@@ -351,13 +387,15 @@ class FakeFirmware:
             )
         return bytes(out)
 
+    def _moving(self) -> bool:
+        return any(round(p) != t for p, t in zip(self.positions, self.targets))
+
     def _handle(self, frame: P.Frame) -> P.Frame | None:
         cmd, seq = frame.command, frame.seq
         if cmd == P.Command.HELLO:
             if frame.payload[0] != self.protocol_version:
                 return P.nak(seq, cmd, P.NakCode.BAD_VERSION, self.protocol_version)
             self.ready = True
-            self._clear_latches()
             return P.HelloInfo(
                 self.protocol_version,
                 self.firmware_version,
@@ -372,28 +410,63 @@ class FakeFirmware:
         if cmd == P.Command.STOP:
             self._halt(P.StatusFlag.STOPPED)
             return P.ack(seq, cmd)
-        if cmd == P.Command.SET_TARGETS:
+        if cmd == P.Command.REARM:
+            self._clear_latches()
+            return P.ack(seq, cmd)
+        if cmd == P.Command.SET_LIMITS:
+            if self._moving():
+                return P.nak(seq, cmd, P.NakCode.BUSY)
+            lo, hi = P.parse_limits(frame)
+            for i, (a, b) in enumerate(zip(lo, hi)):
+                if a > 0 or b < 0 or a < -self.soft_limit or b > self.soft_limit:
+                    return P.nak(seq, cmd, P.NakCode.SOFT_LIMIT, i)
+            self.limits = (lo, hi)
+            return P.ack(seq, cmd)
+        if cmd == P.Command.ZERO:
             if not self.ready:
                 return P.nak(seq, cmd, P.NakCode.NOT_READY)
+            if self._moving():
+                return P.nak(seq, cmd, P.NakCode.BUSY)
+            self.positions = [0.0] * P.N_MOTORS
+            self.targets = [0] * P.N_MOTORS
+            self.zeroed = True
+            return P.ack(seq, cmd)
+        if cmd == P.Command.SET_TARGETS:
+            if not self.ready or self.limits is None:
+                return P.nak(seq, cmd, P.NakCode.NOT_READY)
+            if not self.zeroed:
+                return P.nak(seq, cmd, P.NakCode.NOT_ZEROED)
+            if self.flags & P.StatusFlag.WATCHDOG or self.fault == P.FaultCode.POSITION_LIMIT:
+                return self.status().to_frame(seq)  # latched: not applied
             targets = P.parse_targets(frame)
+            lo, hi = self.limits
             for i, t in enumerate(targets):
-                if abs(t) > self.soft_limit:
+                if not lo[i] <= t <= hi[i]:
                     self.fault, self.fault_motor = P.FaultCode.SOFT_LIMIT, i
                     return P.nak(seq, cmd, P.NakCode.SOFT_LIMIT, i)
-            self._clear_latches()
+            self.flags &= ~P.StatusFlag.STOPPED
+            if self.fault == P.FaultCode.SOFT_LIMIT:
+                self.fault, self.fault_motor = P.FaultCode.NONE, 0xFF
             self.targets = list(targets)
-            return P.ack(seq, cmd)
+            self.drivers, self._release_at = True, None
+            return self.status().to_frame(seq)
         return P.nak(seq, cmd, P.NakCode.UNKNOWN_COMMAND)
 
     def status(self) -> P.Status:
         self._advance()
         flags = self.flags
-        if any(round(p) != t for p, t in zip(self.positions, self.targets)):
+        if self._moving():
             flags |= P.StatusFlag.MOVING
         if self.fault != P.FaultCode.NONE:
             flags |= P.StatusFlag.FAULT
-        if self.ready:
-            flags |= P.StatusFlag.READY
+        for on, bit in (
+            (self.ready, P.StatusFlag.READY),
+            (self.zeroed, P.StatusFlag.ZEROED),
+            (self.drivers, P.StatusFlag.DRIVERS),
+            (self.limits is not None, P.StatusFlag.LIMITS),
+        ):
+            if on:
+                flags |= bit
         uptime = int((self.clock() - self._t0) * 1000) & 0xFFFFFFFF
         return P.Status(
             tuple(round(p) for p in self.positions),
@@ -408,27 +481,30 @@ class FakeFirmware:
         self.flags &= ~(P.StatusFlag.WATCHDOG | P.StatusFlag.STOPPED)
         self.fault, self.fault_motor = P.FaultCode.NONE, 0xFF
 
-    def _halt(self, why: P.StatusFlag) -> None:
+    def _halt(self, why: P.StatusFlag, at: float | None = None) -> None:
         self.targets = [round(p) for p in self.positions]
         self.positions = [float(t) for t in self.targets]
         self.flags |= why
+        if self.drivers and self._release_at is None:
+            self._release_at = (self.clock() if at is None else at) + self.hold_s
 
     def _advance(self) -> None:
         """Integrate motion up to now, stopping at the watchdog trip time if it passed."""
         now = self.clock()
-        trip = self._last_valid + self.watchdog_s
+        armed = self.drivers and self._release_at is None
+        trip = self._last_valid + self.watchdog_s if armed else math.inf
         end = min(now, trip)
         dt = max(0.0, end - self._t_motion)
         step = self.max_steps_per_s * dt
-        moving = False
         for i, (p, t) in enumerate(zip(self.positions, self.targets)):
             if p != t:
-                moving = True
                 self.positions[i] = min(p + step, t) if t > p else max(p - step, t)
         self._t_motion = max(self._t_motion, end)
-        if now >= trip and moving:
-            self._halt(P.StatusFlag.WATCHDOG)
+        if now >= trip:
+            self._halt(P.StatusFlag.WATCHDOG, at=trip)
             self.fault, self.fault_motor = P.FaultCode.WATCHDOG, 0xFF
+        if self._release_at is not None and now >= self._release_at:
+            self.drivers, self._release_at = False, None
 
 
 class FakeFirmwarePort:

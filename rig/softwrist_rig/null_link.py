@@ -19,12 +19,17 @@ class NullLink:
     to :attr:`sent` as ``(time.monotonic(), command name, payload tuple, wire bytes)``.
     """
 
-    def __init__(self, soft_limit: int = 60000, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self, soft_limit: int = P.ABS_LIMIT_STEPS, clock: Callable[[], float] = time.monotonic
+    ):
         self.sent: list[tuple[float, str, tuple, bytes]] = []
         self.info = P.HelloInfo(P.PROTOCOL_VERSION, (0, 0, 0), "NULL", 3000, soft_limit)
         self._seq = 0
         self._clock = clock
         self.closed = False
+        lim = self.info.soft_limit_steps
+        self._limits = ((-lim,) * P.N_MOTORS, (lim,) * P.N_MOTORS)
+        self._positions = (0,) * P.N_MOTORS
 
     def _record(self, name: str, frame: P.Frame, payload: tuple = ()) -> None:
         self._seq = (self._seq + 1) & 0xFF
@@ -34,12 +39,38 @@ class NullLink:
         self._record("HELLO", P.hello(self._seq))
         return self.info
 
-    def set_targets(self, targets) -> None:
+    def set_targets(self, targets) -> P.Status:
+        """Record the frame; the status says every motor is already at its target."""
         t = tuple(int(v) for v in targets)
+        lo, hi = self._limits
         for i, v in enumerate(t):
-            if abs(v) > self.info.soft_limit_steps:
+            if not lo[i] <= v <= hi[i]:
                 raise RigNakError(P.Nak(P.Command.SET_TARGETS, P.NakCode.SOFT_LIMIT, i))
         self._record("SET_TARGETS", P.set_targets(self._seq, t), t)
+        self._positions = t
+        return self._status()
+
+    def status(self) -> P.Status:
+        self._record("STATUS", P.status_request(self._seq))
+        return self._status()
+
+    def _status(self) -> P.Status:
+        flags = P.StatusFlag.READY | P.StatusFlag.ZEROED | P.StatusFlag.LIMITS
+        ms = int(1000 * self._clock()) & 0xFFFFFFFF
+        return P.Status(self._positions, flags, P.FaultCode.NONE, 0xFF, 0, ms)
+
+    def set_limits(self, lo, hi) -> None:
+        self._limits = (tuple(int(v) for v in lo), tuple(int(v) for v in hi))
+        self._record("SET_LIMITS", P.set_limits(self._seq, *self._limits), self._limits)
+
+    def zero(self) -> None:
+        self._record("ZERO", P.zero(self._seq))
+
+    def rearm(self) -> None:
+        self._record("REARM", P.rearm(self._seq))
+
+    def stop_heartbeat(self) -> None:
+        """Nothing to stop: the dry run has no heartbeat thread."""
 
     def stop(self) -> None:
         self._record("STOP", P.stop(self._seq))

@@ -23,7 +23,7 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAX_PAYLOAD = 32
 HEADER_SIZE = 4
 CRC_SIZE = 4
@@ -32,8 +32,15 @@ MAX_RAW_FRAME = HEADER_SIZE + MAX_PAYLOAD + CRC_SIZE
 MAX_ENCODED_FRAME = MAX_RAW_FRAME + 1
 DELIMITER = 0x00
 N_MOTORS = 4
-# The firmware halts all motors when no valid frame arrived for this long.
+# The firmware halts all motors when no valid frame arrived for this long while the drivers
+# are on, and latches the trip until REARM.
 WATCHDOG_MS = 100
+# After a trip or a STOP the motors hold position this long, then the drivers are released.
+HOLD_MS = 500
+# No SET_LIMITS window may reach beyond +-ABS_LIMIT_STEPS from zero: 2 spool turns at 1/16
+# microstepping (6400 steps, 75 mm of tendon on the 6 mm spool), the most the wrist's tendons
+# can travel (rig/PROTOCOL.md, "Zero and limits").
+ABS_LIMIT_STEPS = 6400
 
 
 class Command(enum.IntEnum):
@@ -44,6 +51,9 @@ class Command(enum.IntEnum):
     STOP = 0x03
     STATUS = 0x04
     HEARTBEAT = 0x05
+    REARM = 0x06
+    SET_LIMITS = 0x07
+    ZERO = 0x08
     HELLO_REPLY = 0x81
     STATUS_REPLY = 0x84
     ACK = 0x90
@@ -54,14 +64,17 @@ class StatusFlag(enum.IntFlag):
     """Bits of the ``flags`` byte in STATUS_REPLY."""
 
     MOVING = 0x01  # at least one motor is not at its target (or still has speed)
-    WATCHDOG = 0x02  # host silence tripped the watchdog; latched until SET_TARGETS/HELLO
-    STOPPED = 0x04  # a STOP command halted the motors; latched until SET_TARGETS/HELLO
+    WATCHDOG = 0x02  # host silence tripped the watchdog; latched until REARM
+    STOPPED = 0x04  # STOP (or a position-limit halt) stopped the motors; cleared by a move
     FAULT = 0x08  # fault_code is not NONE
-    READY = 0x10  # a HELLO has been accepted since reset, motion commands are allowed
+    READY = 0x10  # a HELLO has been accepted since reset
+    ZEROED = 0x20  # ZERO was accepted since reset: positions count from the slack tendons
+    DRIVERS = 0x40  # the stepper drivers are enabled
+    LIMITS = 0x80  # SET_LIMITS was accepted since reset
 
 
 class FaultCode(enum.IntEnum):
-    """Latched fault reported in STATUS_REPLY (cleared by an accepted SET_TARGETS or HELLO)."""
+    """Latched fault reported in STATUS_REPLY (cleared by REARM; SOFT_LIMIT also by a move)."""
 
     NONE = 0
     SOFT_LIMIT = 1  # a SET_TARGETS asked for a position outside the soft limits (rejected)
@@ -76,7 +89,9 @@ class NakCode(enum.IntEnum):
     UNKNOWN_COMMAND = 2
     BAD_LENGTH = 3  # payload length does not match the command
     SOFT_LIMIT = 4  # SET_TARGETS outside the soft limits; detail = motor index
-    NOT_READY = 5  # motion command before a successful HELLO
+    NOT_READY = 5  # motion command before HELLO and SET_LIMITS, or ZERO before HELLO
+    NOT_ZEROED = 6  # SET_TARGETS before ZERO (positions mean nothing after a reset)
+    BUSY = 7  # ZERO or SET_LIMITS while a motor moves
 
 
 # Exact payload length of every command; anything else is rejected by both ends.
@@ -86,6 +101,9 @@ PAYLOAD_SIZE: dict[Command, int] = {
     Command.STOP: 0,
     Command.STATUS: 0,
     Command.HEARTBEAT: 0,
+    Command.REARM: 0,
+    Command.SET_LIMITS: 8 * N_MOTORS,
+    Command.ZERO: 0,
     Command.HELLO_REPLY: 14,
     Command.STATUS_REPLY: 4 * N_MOTORS + 9,
     Command.ACK: 1,
@@ -95,6 +113,7 @@ PAYLOAD_SIZE: dict[Command, int] = {
 _HELLO_REPLY = struct.Struct("<BBBB4sHI")
 _STATUS_REPLY = struct.Struct("<4iBBBHI")
 _TARGETS = struct.Struct("<4i")
+_LIMITS = struct.Struct("<8i")
 _NAK = struct.Struct("<BBB")
 _CRC = struct.Struct("<I")
 assert _HELLO_REPLY.size == PAYLOAD_SIZE[Command.HELLO_REPLY]
@@ -325,6 +344,27 @@ def set_targets(seq: int, targets) -> Frame:
     return Frame(Command.SET_TARGETS, _TARGETS.pack(*_check_int32(targets, "targets")), seq)
 
 
+def set_limits(seq: int, lo, hi) -> Frame:
+    """Per-motor position window ``lo[i] <= position <= hi[i]`` (steps from zero)."""
+    lo, hi = _check_int32(lo, "lo"), _check_int32(hi, "hi")
+    pairs = [v for pair in zip(lo, hi) for v in pair]
+    return Frame(Command.SET_LIMITS, _LIMITS.pack(*pairs), seq)
+
+
+def parse_limits(frame: Frame) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    _expect(frame, Command.SET_LIMITS)
+    v = _LIMITS.unpack(frame.payload)
+    return v[0::2], v[1::2]
+
+
+def rearm(seq: int) -> Frame:
+    return Frame(Command.REARM, b"", seq)
+
+
+def zero(seq: int) -> Frame:
+    return Frame(Command.ZERO, b"", seq)
+
+
 def stop(seq: int) -> Frame:
     return Frame(Command.STOP, b"", seq)
 
@@ -392,6 +432,18 @@ class Status:
     @property
     def watchdog_tripped(self) -> bool:
         return bool(self.flags & StatusFlag.WATCHDOG)
+
+    @property
+    def position_fault(self) -> bool:
+        return self.fault == FaultCode.POSITION_LIMIT
+
+    @property
+    def zeroed(self) -> bool:
+        return bool(self.flags & StatusFlag.ZEROED)
+
+    @property
+    def drivers_enabled(self) -> bool:
+        return bool(self.flags & StatusFlag.DRIVERS)
 
     def to_frame(self, seq: int) -> Frame:
         payload = _STATUS_REPLY.pack(

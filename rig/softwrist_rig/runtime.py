@@ -9,13 +9,24 @@ One tick of :class:`RigRuntime` (default 100 Hz, the controller's ``dt``)::
     u     = controller.step(e)                 # (2,) signed plane currents, A
     i     = plane_to_motor(u)                  # (4,) motors 1, 2, 4, 5, A
     steps = stepper.current_to_steps(i)        # tendon model (softwrist_rig.stepper)
-    link.set_targets(steps); link.heartbeat()
+    status = link.set_targets(steps)           # protocol v2: the reply is the firmware status
 
-Safety: a lost marker (or a failed camera read) *holds*: no command is computed from stale
-data, no new targets are sent (the motors finish the last move and stay), only the heartbeat
-goes out, and the drop is counted; after `max_consecutive_losses` such ticks the run STOPs.
-STOP is also sent on KeyboardInterrupt, on a lost link (timeouts), on any exception, and at
-the end of every run, always from a ``finally``.
+Safety (rig/PROTOCOL.md, "Watchdog" and "Zero and limits"):
+
+- Before the first tick the run stops any heartbeat thread (it may feed the watchdog during
+  set-up only), sends the position window of the tendon map (SET_LIMITS) and refuses to start
+  (``stop_reason "not_zeroed"``) unless the firmware is zeroed or `zero_confirmed` says the
+  user checked that every tendon is just slack (then it sends ZERO).  A latched trip from
+  before refuses the start too (``"tripped_before_start"``): only ``link.rearm()`` clears it.
+- The loop itself is the heartbeat: every tick sends SET_TARGETS, or STATUS when it holds.
+  A stalled loop, or a camera read that blocks, goes silent and lets the firmware trip.
+- Every tick reads the status; a watchdog trip or position fault ends the run as
+  ``"watchdog_tripped"`` / ``"position_fault"`` with the log kept.
+- A lost marker, a failed camera read or one slower than `camera_timeout_s` *holds*: no
+  command is computed from stale data, no new targets are sent, and the drop is counted;
+  after `max_consecutive_losses` such ticks the run STOPs.  STOP (after which the firmware
+  releases the drivers) is also sent on KeyboardInterrupt, on a lost link, on any exception
+  and at the end of every run, always from a ``finally``.
 
 The run returns per-tick numpy arrays and a header dict (:class:`RunResult`); the
 ``softwrist`` package owns the log writer.  The dry-run link (``null_link.NullLink``), the
@@ -44,6 +55,7 @@ from .synthetic_camera import SyntheticCamera
 
 __all__ = [
     "FLAG_CAMERA_FAILED",
+    "FLAG_CAMERA_TIMEOUT",
     "FLAG_CURRENT_SATURATED",
     "FLAG_MARKER_LOST",
     "FLAG_OVERRUN",
@@ -63,6 +75,7 @@ FLAG_MARKER_LOST = 1  # tracker found no plausible marker: held
 FLAG_CAMERA_FAILED = 2  # camera.read() returned ok=False: held
 FLAG_OVERRUN = 4  # the tick started a full period or more late (ticks were skipped)
 FLAG_CURRENT_SATURATED = 8  # a motor current was clipped at the current limit
+FLAG_CAMERA_TIMEOUT = 16  # camera.read() took longer than camera_timeout_s: its frame is dropped
 
 
 class RunResult(NamedTuple):
@@ -94,6 +107,11 @@ class RigRuntime:
       :func:`arc_tip_deflection` (constant curvature, :data:`WRIST_LENGTH_M`).
     - `max_consecutive_losses`: STOP after this many held ticks in a row (default 10 = 0.1 s at
       100 Hz, the firmware watchdog's own horizon).
+    - `zero_confirmed`: the user confirmed that every tendon is just slack now; the run then
+      sends ZERO.  Without it a firmware that is not zeroed (e.g. after the reset an Uno does
+      when the port opens) refuses the start.
+    - `camera_timeout_s`: a ``camera.read()`` slower than this (s; default 5 periods, at most
+      half the firmware watchdog) counts as a lost frame.
     - `clock`, `sleep`: time source (s) and sleep function, injectable for tests.
     """
 
@@ -110,6 +128,8 @@ class RigRuntime:
         reference: Callable[[float], np.ndarray] | None = None,
         reference_deflection: Callable[[np.ndarray], np.ndarray] = arc_tip_deflection,
         max_consecutive_losses: int = 10,
+        zero_confirmed: bool = False,
+        camera_timeout_s: float | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
     ):
@@ -124,12 +144,18 @@ class RigRuntime:
         if int(max_consecutive_losses) < 1:
             raise ValueError(f"max_consecutive_losses must be >= 1, got {max_consecutive_losses}")
         self.stepper = TendonStepperMap() if stepper is None else stepper
-        info = getattr(link, "info", None)
+        info = link.info
         if info is not None and self.stepper.max_abs_steps > info.soft_limit_steps:
             raise ValueError(
-                f"stepper.max_abs_steps {self.stepper.max_abs_steps} exceeds the firmware soft "
-                f"limit {info.soft_limit_steps}"
+                f"stepper.max_abs_steps {self.stepper.max_abs_steps} exceeds the firmware's "
+                f"absolute limit {info.soft_limit_steps}"
             )
+        if camera_timeout_s is None:
+            camera_timeout_s = min(5.0 * dt, 0.5 * P.WATCHDOG_MS / 1000.0)
+        if not (math.isfinite(camera_timeout_s) and camera_timeout_s > 0):
+            raise ValueError(f"camera_timeout_s must be > 0 s, got {camera_timeout_s}")
+        self.zero_confirmed = bool(zero_confirmed)
+        self.camera_timeout_s = float(camera_timeout_s)
         self.link = link
         self.camera = camera
         self.tracker = tracker
@@ -149,7 +175,9 @@ class RigRuntime:
         """Run until `duration_s` (s) or `max_ticks`, N lost frames, a lost link, Ctrl-C.
 
         Returns :class:`RunResult`; ``header["stop_reason"]`` is one of ``"duration"``,
-        ``"max_ticks"``, ``"marker_lost"``, ``"interrupted"``, ``"link_lost"``, ``"nak"``.
+        ``"max_ticks"``, ``"marker_lost"``, ``"interrupted"``, ``"link_lost"``, ``"nak"``,
+        ``"watchdog_tripped"``, ``"position_fault"``, ``"not_zeroed"``,
+        ``"tripped_before_start"``.
         Any other exception is re-raised after STOP (the partial record is in
         :attr:`last_result`).
         """
@@ -177,6 +205,9 @@ class RigRuntime:
                 "firmware_version": list(info.firmware_version),
                 "board_id": info.board_id,
             }
+        header["position_window"] = [list(w) for w in self.stepper.position_window()]
+        header["zero_confirmed"] = self.zero_confirmed
+        header["camera_timeout_s"] = self.camera_timeout_s
         cstate = self.controller.init()
         previous = None
         losses = 0
@@ -186,6 +217,10 @@ class RigRuntime:
         next_tick = t0
         k = 0
         try:
+            why = self._arm()
+            if why is not None:
+                header["stop_reason"], header["error"] = why
+                n_max = 0
             while k < n_max:
                 now = self.clock()
                 flags = 0
@@ -195,13 +230,19 @@ class RigRuntime:
                 t = now - t0
                 ref = np.asarray(self.reference(t), np.float64).reshape(2)
                 ref_defl = np.asarray(self.reference_deflection(ref), np.float64).reshape(2)
+                t_read = self.clock()
                 ok, image = self.camera.read()
+                if ok and self.clock() - t_read > self.camera_timeout_s:
+                    ok, image = False, None
+                    flags |= FLAG_CAMERA_TIMEOUT
                 pose = self.tracker.estimate(image, previous) if ok else None
                 angles = tip = err = np.full(2, np.nan)
                 control_dt = math.nan
                 if not ok or pose is None:
-                    flags |= FLAG_MARKER_LOST if ok else FLAG_CAMERA_FAILED
+                    if not flags & FLAG_CAMERA_TIMEOUT:
+                        flags |= FLAG_MARKER_LOST if ok else FLAG_CAMERA_FAILED
                     losses += 1
+                    status = self.link.status()  # the held tick still feeds the watchdog
                 else:
                     losses = 0
                     previous = pose
@@ -220,9 +261,10 @@ class RigRuntime:
                     steps, tensions = self.stepper.current_to_steps(currents)
                     if self.stepper.saturated(currents):
                         flags |= FLAG_CURRENT_SATURATED
-                    self.link.set_targets(steps)
+                    if not self.stepper.within_window(steps):  # the host's own limit check
+                        raise RigNakError(P.Nak(P.Command.SET_TARGETS, P.NakCode.SOFT_LIMIT, 0xFF))
+                    status = self.link.set_targets(steps)
                     last = {"u": u, "i": currents, "t": tensions, "s": steps}
-                self.link.heartbeat()
                 rec.add(
                     time=t,
                     reference=ref,
@@ -237,9 +279,20 @@ class RigRuntime:
                     target_valid=last["s"] is not None,
                     flags=flags,
                     control_dt=control_dt,
+                    positions=status.positions,
+                    firmware_flags=int(status.flags),
                     tick_cost=self.clock() - now,
                 )
                 k += 1
+                if status.watchdog_tripped or status.position_fault:
+                    header["stop_reason"] = (
+                        "watchdog_tripped" if status.watchdog_tripped else "position_fault"
+                    )
+                    header["error"] = (
+                        f"firmware status {status.flags!r}, fault {status.fault!r}; "
+                        "the firmware halted the motors (call link.rearm() to move again)"
+                    )
+                    break
                 if losses >= self.max_consecutive_losses:
                     header["stop_reason"] = "marker_lost"
                     break
@@ -248,7 +301,8 @@ class RigRuntime:
                 if wait > 0 and k < n_max:
                     self.sleep(wait)
             else:
-                header["stop_reason"] = "max_ticks" if max_ticks is not None else "duration"
+                if header["stop_reason"] is None:  # not refused by _arm
+                    header["stop_reason"] = "max_ticks" if max_ticks is not None else "duration"
         except KeyboardInterrupt:
             header["stop_reason"] = "interrupted"
         except RigNakError as e:
@@ -263,14 +317,32 @@ class RigRuntime:
             header["wall_s"] = self.clock() - t0
             arrays = rec.arrays()
             header["n_ticks"] = len(arrays["time"])
-            lost = arrays["flags"] & (FLAG_MARKER_LOST | FLAG_CAMERA_FAILED)
+            lost = arrays["flags"] & (FLAG_MARKER_LOST | FLAG_CAMERA_FAILED | FLAG_CAMERA_TIMEOUT)
             header["dropped_frames"] = int(np.count_nonzero(lost))
-            header["overruns"] = int(np.count_nonzero(arrays["flags"] & FLAG_OVERRUN))
-            cost = arrays["tick_cost"]
-            header["tick_cost_median_s"] = float(np.median(cost)) if cost.size else None
-            header["tick_cost_max_s"] = float(np.max(cost)) if cost.size else None
+            header.update(_timing(arrays, self.dt))
             self.last_result = RunResult(arrays, header)
         return self.last_result
+
+    def _arm(self) -> tuple[str, str] | None:
+        """Set-up before the first tick (module docstring); ``(stop_reason, error)`` if the run
+        must not start."""
+        self.link.stop_heartbeat()  # from here on the loop alone feeds the watchdog
+        status = self.link.status()
+        if status.watchdog_tripped or status.fault != P.FaultCode.NONE:
+            return "tripped_before_start", (
+                f"the firmware holds a latched trip or fault ({status.flags!r}, "
+                f"{status.fault!r}); inspect the rig, then call link.rearm()"
+            )
+        self.link.set_limits(*self.stepper.position_window())
+        if not status.zeroed:
+            if not self.zero_confirmed:
+                return "not_zeroed", (
+                    "the firmware has no zero (it was reset, e.g. when the port opened): set "
+                    "every tendon just slack, then confirm (zero_confirmed=True) so the run "
+                    "sends ZERO"
+                )
+            self.link.zero()
+        return None
 
     def _send_stop(self) -> bool:
         """STOP, best effort (the link may be gone; the firmware watchdog then stops)."""
@@ -295,8 +367,23 @@ _FIELDS = {
     "target_valid": ((), np.bool_),
     "flags": ((), np.uint8),
     "control_dt": ((), np.float64),
+    "positions": ((4,), np.int64),
+    "firmware_flags": ((), np.uint8),
     "tick_cost": ((), np.float64),
 }
+
+
+def _timing(arrays: dict, dt: float) -> dict:
+    """Loop-timing histogram of a run: tick cost (work, s) and tick period (start to start,
+    s) as p50/p99/max, and the overruns (ticks that started a whole period late)."""
+    out: dict = {"overruns": int(np.count_nonzero(arrays["flags"] & FLAG_OVERRUN))}
+    series = {"tick_cost": arrays["tick_cost"], "tick_period": np.diff(arrays["time"])}
+    for name, v in series.items():
+        for q, key in ((50, "p50"), (99, "p99"), (100, "max")):
+            out[f"{name}_{key}_s"] = float(np.percentile(v, q)) if v.size else None
+    out["tick_cost_median_s"] = out["tick_cost_p50_s"]  # the names of earlier logs
+    out["period_s"] = dt
+    return out
 
 
 class _Recorder:

@@ -53,9 +53,13 @@ class TendonStepperMap:
     - `pretension_offset_mm` 0.5 mm: take-up that makes a slack tendon just taut (estimate).
     - `tendon_stiffness` 5.0 N/mm: series stiffness of the tendon path (estimate; calibrate).
     - `direction`: (4,) +1/-1, the step sign that winds each tendon in.
-    - `zero_steps`: (4,) step counts at which each tendon is just slack (the homing result).
-    - `max_abs_steps` 60000: the firmware's soft limit (rig/PROTOCOL.md); targets beyond it
-      are refused here rather than NAKed by the firmware.
+    - `zero_steps`: (4,) step counts at which each tendon is just slack, counted from the
+      firmware's ZERO (0 when the user zeroes with the tendons just slack, the default).
+    - `max_abs_steps` 6400: the firmware's absolute limit ``ABS_LIMIT`` (2 spool turns, 75 mm
+      of tendon; rig/PROTOCOL.md): no position window may reach beyond it.
+    - `limit_margin` 0.1: the position window (:meth:`position_window`) is the largest
+      displacement the map can ask (full tension) plus this fraction of it, on the winding
+      side, and the same fraction on the other (slack) side; both host and firmware enforce it.
     """
 
     torque_constant: float = 0.25
@@ -67,7 +71,8 @@ class TendonStepperMap:
     tendon_stiffness: float = 5.0
     direction: tuple[int, int, int, int] = (1, 1, 1, 1)
     zero_steps: tuple[int, int, int, int] = (0, 0, 0, 0)
-    max_abs_steps: int = 60000
+    max_abs_steps: int = 6400
+    limit_margin: float = 0.1
 
     def __post_init__(self):
         for name in ("torque_constant", "pulley_radius", "current_limit", "steps_per_mm",
@@ -76,31 +81,54 @@ class TendonStepperMap:
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {getattr(self, name)}")
             object.__setattr__(self, name, v)
-        for name in ("pretension_current", "pretension_offset_mm"):
+        for name in ("pretension_current", "pretension_offset_mm", "limit_margin"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)}")
             object.__setattr__(self, name, v)
-        direction = tuple(int(d) for d in self.direction)
-        if len(direction) != 4 or any(d not in (-1, 1) for d in direction):
+        direction = _int_tuple(self.direction, "direction", 1)
+        if any(d not in (-1, 1) for d in direction):
             raise ValueError(f"direction must be 4 values of +1 or -1, got {self.direction}")
-        zero = tuple(int(z) for z in self.zero_steps)
-        if len(zero) != 4:
-            raise ValueError(f"zero_steps must hold 4 integers, got {self.zero_steps}")
-        if not 0 < int(self.max_abs_steps) <= _INT32:
+        zero = _int_tuple(self.zero_steps, "zero_steps", _INT32)
+        (max_abs,) = _int_tuple((self.max_abs_steps,), "max_abs_steps", _INT32, n=1)
+        if max_abs < 1:
             raise ValueError(f"max_abs_steps must be in 1..2^31-1, got {self.max_abs_steps}")
         object.__setattr__(self, "direction", direction)
         object.__setattr__(self, "zero_steps", zero)
-        object.__setattr__(self, "max_abs_steps", int(self.max_abs_steps))
-        worst = max(abs(z) for z in zero) + self.steps_per_mm * (
-            self.pretension_offset_mm + self.max_tension / self.tendon_stiffness
-        )
+        object.__setattr__(self, "max_abs_steps", max_abs)
+        lo, hi = self.position_window()
+        worst = max(max(abs(v) for v in lo), max(abs(v) for v in hi))
         if worst > self.max_abs_steps:
             raise ValueError(
-                f"at full tension ({self.max_tension:.3g} N) a target reaches {worst:.0f} steps, "
-                f"beyond max_abs_steps {self.max_abs_steps}: check steps_per_mm, "
-                "tendon_stiffness and zero_steps"
+                f"at full tension ({self.max_tension:.3g} N) with a {self.limit_margin:g} margin "
+                f"the position window reaches {worst} steps, beyond max_abs_steps "
+                f"{self.max_abs_steps}: check steps_per_mm, tendon_stiffness and zero_steps"
             )
+
+    @property
+    def max_displacement_steps(self) -> float:
+        """Largest winding displacement the map asks, at full tension, steps from slack."""
+        return self.steps_per_mm * (
+            self.pretension_offset_mm + self.max_tension / self.tendon_stiffness
+        )
+
+    def position_window(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """Per-motor ``(lo, hi)`` step limits (module docstring; `limit_margin`), each holding
+        the firmware zero 0 (SET_LIMITS requires ``lo <= 0 <= hi``)."""
+        span = math.ceil(self.max_displacement_steps * (1.0 + self.limit_margin))
+        slack = math.ceil(self.max_displacement_steps * self.limit_margin)
+        lo, hi = [], []
+        for z, d in zip(self.zero_steps, self.direction):
+            a, b = sorted((z - d * slack, z + d * span))
+            lo.append(min(a, 0))
+            hi.append(max(b, 0))
+        return tuple(lo), tuple(hi)
+
+    def within_window(self, targets) -> bool:
+        """Whether step targets (4,) lie inside :meth:`position_window`."""
+        lo, hi = self.position_window()
+        t = np.asarray(targets)
+        return bool(np.all(t >= np.asarray(lo)) and np.all(t <= np.asarray(hi)))
 
     @property
     def max_tension(self) -> float:
@@ -142,6 +170,29 @@ class TendonStepperMap:
         return d
 
 
+def _int_tuple(values, name: str, bound: int, n: int = 4) -> tuple[int, ...]:
+    """`values` as `n` Python ints of magnitude <= `bound`; ``ValueError`` for anything else
+    (non-integral, non-finite, 1e400, strings, wrong length)."""
+    try:
+        vals = list(values)
+    except TypeError:
+        raise ValueError(f"{name} must hold {n} integers, got {values!r:.80}") from None
+    if len(vals) != n:
+        raise ValueError(f"{name} must hold {n} integers, got {values!r:.80}")
+    out = []
+    for v in vals:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must hold {n} integers, got {v!r:.40}")
+        f = float(v) if not isinstance(v, (int, np.integer)) else None
+        if f is not None and not (math.isfinite(f) and f == round(f)):
+            raise ValueError(f"{name} must hold {n} integers, got {v!r:.40}")
+        i = int(v)
+        if abs(i) > bound:
+            raise ValueError(f"{name} values must lie within +-{bound}, got {i}")
+        out.append(i)
+    return tuple(out)
+
+
 def save_rig_config(path: str | os.PathLike, stepper: TendonStepperMap, **sections) -> Path:
     """Write a rig config JSON atomically; extra keyword sections are stored as given."""
     doc = {"format": RIG_CONFIG_FORMAT, "version": RIG_CONFIG_VERSION, **sections}
@@ -159,9 +210,18 @@ def load_rig_config(path: str | os.PathLike) -> TendonStepperMap:
     def refuse(token):
         raise ValueError(f"{path}: rig config contains {token}")
 
-    doc = json.loads(Path(path).read_text(), parse_constant=refuse)
-    if not isinstance(doc, dict) or doc.get("format") != RIG_CONFIG_FORMAT:
-        raise ValueError(f"{path}: not a {RIG_CONFIG_FORMAT} file (format {doc.get('format')!r})")
+    try:
+        doc = json.loads(Path(path).read_bytes().decode("utf-8"), parse_constant=refuse)
+    except (UnicodeDecodeError, RecursionError) as e:
+        raise ValueError(f"{path}: rig config is not UTF-8 JSON ({type(e).__name__})") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: rig config is not valid JSON ({e})") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: a rig config is a JSON object, got {type(doc).__name__}")  # noqa: TRY004
+    if doc.get("format") != RIG_CONFIG_FORMAT:
+        raise ValueError(
+            f"{path}: not a {RIG_CONFIG_FORMAT} file (format {doc.get('format')!r:.40})"
+        )
     if doc.get("version") != RIG_CONFIG_VERSION:
         raise ValueError(
             f"{path}: unsupported rig config version {doc.get('version')!r} "
@@ -176,5 +236,5 @@ def load_rig_config(path: str | os.PathLike) -> TendonStepperMap:
         raise ValueError(f"{path}: unknown tendon_stepper field(s) {', '.join(unknown)}")
     try:
         return TendonStepperMap(**section)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise ValueError(f"{path}: {e}") from e

@@ -23,10 +23,14 @@ def emu(firmware_binaries):
         yield e
 
 
+LIMIT = 6000  # test window, steps (inside the firmware's ABS_LIMIT 6400)
+
+
 @pytest.fixture
 def link(emu):
-    link = emu.link(timeout=0.3)
+    link = emu.link(timeout=0.3)  # the emulator's link zeroes after its handshake
     link.handshake()
+    link.set_limits([-LIMIT] * 4, [LIMIT] * 4)
     yield link
     link.close()
 
@@ -48,11 +52,34 @@ def test_handshake(emu):
         link.set_targets([1, 0, 0, 0])  # motion refused before HELLO
     info = link.handshake()
     assert info.protocol_version == P.PROTOCOL_VERSION
-    assert info.firmware_version == (0, 1, 0) and info.board_id == "UNO3"
-    assert info.max_steps_per_s == 3000 and info.soft_limit_steps == 60000
+    assert info.firmware_version == (0, 2, 0) and info.board_id == "UNO3"
+    assert info.max_steps_per_s == 3000 and info.soft_limit_steps == P.ABS_LIMIT_STEPS
     s = link.status()
     assert s.flags & P.StatusFlag.READY and not s.moving and s.positions == (0, 0, 0, 0)
+    assert s.zeroed and not s.drivers_enabled
+    with pytest.raises(RigNakError, match="NOT_READY"):
+        link.set_targets([1, 0, 0, 0])  # no limits yet
+    with pytest.raises(RigNakError, match="SOFT_LIMIT"):
+        link.set_limits([0] * 4, [P.ABS_LIMIT_STEPS + 1, 0, 0, 0])  # beyond the spool's travel
     link.close()
+
+
+def test_crc_table_is_the_reflected_polynomial():
+    """The firmware's PROGMEM CRC table, recomputed here from 0xEDB88320."""
+    import re
+
+    from softwrist_rig.emulator import rig_dir
+
+    src = (rig_dir() / "firmware" / "softwrist_fw" / "softwrist_fw.ino").read_text()
+    body = re.search(r"crc_table\[256\] PROGMEM = \{(.*?)\};", src, re.DOTALL).group(1)
+    table = [int(v.strip().rstrip("UL"), 16) for v in body.split(",") if v.strip()]
+
+    def entry(b):
+        for _ in range(8):
+            b = (b >> 1) ^ (0xEDB88320 if b & 1 else 0)
+        return b
+
+    assert table == [entry(b) for b in range(256)]
 
 
 def test_set_targets_moves_motors(emu, link):
@@ -78,7 +105,7 @@ def test_set_targets_moves_motors(emu, link):
 
 def test_watchdog_stops_motors_within_100ms(emu, link):
     t0 = time.monotonic()
-    link.set_targets([20000, -20000, 20000, -20000])  # ~7 s of travel
+    link.set_targets([LIMIT, -LIMIT, LIMIT, -LIMIT])  # ~2 s of travel
     pump(link, 0.4)  # heartbeats every ~5-20 ms: must keep it moving
     assert link.status().moving
     t_silent = time.monotonic()
@@ -99,15 +126,27 @@ def test_watchdog_stops_motors_within_100ms(emu, link):
     assert s.watchdog_tripped and s.fault == P.FaultCode.WATCHDOG and not s.moving
     assert s.positions == stop.positions
     assert time.monotonic() > t_silent
-    # A new SET_TARGETS clears the latch and moves again.
-    link.set_targets([0, 0, 0, 0])
-    s = link.status()
+    # The trip latches: SET_TARGETS is answered with the latched status and not applied.
+    s = link.set_targets([0, 0, 0, 0])
+    assert s.watchdog_tripped and not s.moving and s.positions == stop.positions
+    # The drivers are released HOLD_MS after the trip (simulated time).
+    off = emu.wait_event(
+        "DRIVERS", timeout=2.0, predicate=lambda e: e.values == (0,) and e.t_us > stop.t_us
+    )
+    hold_ms = (off.t_us - stop.t_us) / 1000.0
+    print(f"watchdog: drivers released {hold_ms:.1f} ms after the last step (hold {P.HOLD_MS} ms)")
+    assert P.HOLD_MS - 1.0 <= hold_ms <= P.HOLD_MS + 1.0
+    link.zero_on_handshake = False
+    link.handshake()  # a new HELLO does not clear it
+    assert link.status().watchdog_tripped
+    link.rearm()  # only REARM does
+    s = link.set_targets([0, 0, 0, 0])  # back to zero
     assert not s.watchdog_tripped and s.fault == P.FaultCode.NONE and s.moving
 
 
 def test_stop_stops(emu, link):
     t0 = time.monotonic()
-    link.set_targets([20000, 20000, -20000, 20000])
+    link.set_targets([LIMIT, LIMIT, -LIMIT, LIMIT])
     pump(link, 0.3)
     link.stop()
     stop = emu.wait_event("STEPSTOP", timeout=2.0, after=t0)
@@ -125,16 +164,22 @@ def test_stop_stops(emu, link):
     assert s.flags & P.StatusFlag.STOPPED and not s.moving
     assert s.positions == stop.positions and abs(s.positions[0]) > 100
     assert len([e for e in emu.events_of("STEPSTART") if e.wall >= t0]) == 1
+    # the end of a run: drivers released HOLD_MS after STOP
+    off = emu.wait_event(
+        "DRIVERS", timeout=2.0, predicate=lambda e: e.values == (0,) and e.t_us > stop_frame.t_us
+    )
+    assert P.HOLD_MS - 1.0 <= (off.t_us - stop_frame.t_us) / 1000.0 <= P.HOLD_MS + 1.0
+    assert not link.status().drivers_enabled
 
 
 def test_soft_limit_refused(emu, link):
     with pytest.raises(RigNakError, match="SOFT_LIMIT") as e:
-        link.set_targets([0, 0, 0, 60001])
+        link.set_targets([0, 0, 0, LIMIT + 1])
     assert e.value.nak.detail == 3
     s = link.status()
     assert s.fault == P.FaultCode.SOFT_LIMIT and s.fault_motor == 3 and s.flags & P.StatusFlag.FAULT
     assert not s.moving  # all or nothing: no motor got a new target
-    link.set_targets([0, 0, 0, -60000])  # the limit itself is allowed
+    link.set_targets([0, 0, 0, -LIMIT])  # the limit itself is allowed
     assert link.status().fault == P.FaultCode.NONE
 
 
@@ -147,14 +192,14 @@ def test_garbage_is_counted_and_survived(emu, link):
 
 def test_firmware_refuses_other_protocol_versions(emu):
     link = emu.link()
-    # Header in v1 but the HELLO payload asks for v2: NAK BAD_VERSION naming the firmware's.
+    # Header in v2 but the HELLO payload asks for v1: NAK BAD_VERSION naming the firmware's.
     with pytest.raises(RigNakError, match="BAD_VERSION") as e:
         link._transact(
-            P.Frame(P.Command.HELLO, bytes((2,)), 1), (P.Command.HELLO_REPLY,), retries=0
+            P.Frame(P.Command.HELLO, bytes((1,)), 1), (P.Command.HELLO_REPLY,), retries=0
         )
     assert e.value.nak.detail == P.PROTOCOL_VERSION
-    # Header in v2: the firmware answers in its own version (v1) so a host can name both.
-    emu.port.write(b"\x00" + P.encode(P.Frame(P.Command.HELLO, bytes((2,)), 5, version=2)))
+    # A v1 host: the firmware answers in its own version (v2), so the host can name both.
+    emu.port.write(b"\x00" + P.encode(P.Frame(P.Command.HELLO, bytes((1,)), 5, version=1)))
     dec, replies = P.Decoder(), []
     deadline = time.monotonic() + 1.0
     while not replies and time.monotonic() < deadline:
@@ -163,3 +208,149 @@ def test_firmware_refuses_other_protocol_versions(emu):
     assert replies[0].seq == 5 and replies[0].version == P.PROTOCOL_VERSION
     s = link.status()
     assert not s.flags & P.StatusFlag.READY and s.bad_frames == 1
+
+
+def test_reset_on_open_forgets_the_zero(emu, link):
+    """An Uno resets when a host opens its port: step counts restart at 0 wherever the motors
+    stand. The emulated reset shows the firmware then refuses motion until a new ZERO."""
+    link.set_targets([300, 0, 0, 0])
+    pump(link, 2.0, until=lambda: not link.status().moving)
+    emu.reset()
+    time.sleep(0.1)  # the bootless core starts in well under 100 ms of simulated time
+    bare = emu.link(zero_on_handshake=False, timeout=0.3)
+    bare.handshake()
+    s = bare.status()
+    assert s.positions == (0, 0, 0, 0) and not s.zeroed and not s.drivers_enabled
+    bare.set_limits([-LIMIT] * 4, [LIMIT] * 4)
+    with pytest.raises(RigNakError, match="NOT_ZEROED"):
+        bare.set_targets([10, 0, 0, 0])
+    # the motors (pin counts) did not move back: the old position is physical
+    assert emu.events_of("STEPSTOP")[-1].positions[0] == 300
+
+
+def _watchdog_times(emu, t0, moving=True):
+    """Simulated ms from the last valid frame to the trip (the drivers' release minus HOLD_MS)
+    and, if the motors were `moving`, to their last step pulse."""
+    on = emu.wait_event("DRIVERS", timeout=3.0, after=t0, predicate=lambda e: e.values == (1,))
+    off = emu.wait_event(
+        "DRIVERS", timeout=3.0, predicate=lambda e: e.values == (0,) and e.t_us > on.t_us
+    )
+    # frames after the trip (the run's final STOP) do not count
+    trip_us = off.t_us - P.HOLD_MS * 1000.0
+    frames = [f.t_us for f in emu.events_of("FRAME") if f.wall >= t0 and f.t_us <= trip_us]
+    last = max(frames)
+    trip_ms = (off.t_us - last) / 1000.0 - P.HOLD_MS
+    halt_ms = None
+    if moving:
+        stop = emu.wait_event("STEPSTOP", timeout=3.0, after=t0, predicate=lambda e: e.t_us > last)
+        halt_ms = (stop.t_us - last) / 1000.0
+    return trip_ms, halt_ms
+
+
+@pytest.mark.parametrize("stall", ["loop", "camera"])
+def test_runtime_stall_trips_the_watchdog(emu, link, stall):
+    """The control loop (or its camera read) stalls 0.4 s mid-move: the heartbeat thread of the
+    set-up phase is stopped by the run, nothing feeds the watchdog, the firmware halts within
+    100 ms of the last frame, and the run ends as watchdog_tripped with its log."""
+    import numpy as np
+    from softwrist_rig.controller import MLPController, random_spec
+    from softwrist_rig.runtime import RigRuntime
+
+    class Pose:  # the runtime only hands it on to the estimator
+        corners_px = None
+
+    class Estimator:
+        def estimate(self, pose):
+            from softwrist_rig.tracking import WristState
+
+            return WristState(np.zeros(2), np.zeros(3), 0.0)
+
+    class Tracker:
+        def estimate(self, image, previous=None):
+            return Pose()
+
+    n = {"k": 0}
+
+    class Camera:
+        def read(self):
+            n["k"] += 1
+            if stall == "camera" and n["k"] == 30:
+                time.sleep(0.4)
+            return True, np.zeros((4, 4), np.uint8)
+
+    def reference(t):
+        if stall == "loop" and n["k"] == 30:
+            time.sleep(0.4)
+        return np.array([0.5, 0.0])
+
+    spec = random_spec(3, seed=3, dt=0.01)
+    link.start_heartbeat()  # set-up phase; RigRuntime.run must stop it
+    t0 = time.monotonic()
+    rt = RigRuntime(
+        link, Camera(), Tracker(), Estimator(), MLPController(spec), reference=reference
+    )
+    _, header = rt.run(max_ticks=200)
+    assert header["stop_reason"] == "watchdog_tripped", header
+    assert 28 <= header["n_ticks"] <= 32
+    trip_ms, _ = _watchdog_times(emu, t0, moving=False)
+    print(
+        f"stall {stall}: tripped {trip_ms:.2f} ms after the last frame, drivers released "
+        f"{P.HOLD_MS} ms later"
+    )
+    assert 99.0 <= trip_ms <= 100.2
+
+
+def test_killed_host_trips_the_watchdog(emu, tmp_path):
+    """A host process killed mid-move (SIGKILL: no STOP, no close): the firmware halts within
+    100 ms of its last frame and releases the drivers after the hold time."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, time, serial\n"
+        "from softwrist_rig.link import RigLink\n"
+        "port = serial.Serial(sys.argv[1], 1000000, timeout=0.005)\n"
+        "link = RigLink(port, zero_on_handshake=True); link.handshake()\n"
+        f"link.set_limits([-{LIMIT}] * 4, [{LIMIT}] * 4)\n"
+        f"link.set_targets([{LIMIT}, 0, 0, 0]); print('moving', flush=True)\n"
+        "while True:\n    link.status(); time.sleep(0.01)\n"
+    )
+    t0 = time.monotonic()
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, emu.pty_path], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout.readline().strip() == "moving"
+        time.sleep(0.3)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=5)
+    trip_ms, halt_ms = _watchdog_times(emu, t0)
+    print(
+        f"killed host: tripped {trip_ms:.2f} ms, last step {halt_ms:.2f} ms after the last "
+        f"frame; drivers released {P.HOLD_MS} ms after the trip"
+    )
+    assert 99.0 <= trip_ms <= 100.2 and 99.0 <= halt_ms <= 100.2
+
+
+def test_interrupts_off_below_one_byte_time(emu, link):
+    """Worst-case interrupt-off stretch, measured instruction by instruction in simavr, while
+    all four motors step at full speed and the host keeps requests in flight: below one byte
+    time at the firmware's baud (10 bits per byte). The UART holds two received bytes and
+    shifts in a third, so an overrun needs the RX interrupt held off for more than two byte
+    times; the worst stretch is the Arduino core's own TX (UDRE) interrupt, measured 131
+    cycles (0.82 byte times) with the step tick reduced to its 4-cycle entry (ISR_NOBLOCK)."""
+    link.set_targets([LIMIT, -LIMIT, LIMIT, -LIMIT])
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:
+        link.status()
+        link.set_targets([LIMIT, -LIMIT, LIMIT, -LIMIT])
+    cycles, pc = emu.interrupts_off_max()
+    byte_cycles = 16e6 * 10 / 1_000_000
+    print(
+        f"interrupts off: worst {cycles} cycles (from pc 0x{pc:x}) = {cycles / 16:.2f} us; byte at 1 Mbaud "
+        f"{byte_cycles:.0f} cycles = {byte_cycles / 16:.1f} us"
+    )
+    assert cycles < byte_cycles

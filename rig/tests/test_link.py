@@ -25,6 +25,16 @@ def port():
     p.close()
 
 
+def armed(port, **kwargs) -> RigLink:
+    """A handshaken link whose firmware has its limits (+-ABS_LIMIT) and its zero."""
+    link = RigLink(port, **kwargs)
+    link.handshake()
+    lim = P.ABS_LIMIT_STEPS
+    link.set_limits([-lim] * 4, [lim] * 4)
+    link.zero()
+    return link
+
+
 def sent_frames(port: FakeFirmwarePort) -> list[P.Frame]:
     return P.Decoder().feed(bytes(port.written))
 
@@ -33,7 +43,7 @@ def test_handshake_and_info(port):
     link = RigLink(port)
     info = link.handshake()
     assert info.protocol_version == P.PROTOCOL_VERSION
-    assert info.board_id == "FAKE" and info.firmware_version == (0, 1, 0)
+    assert info.board_id == "FAKE" and info.firmware_version == (0, 2, 0)
     assert link.info == info
     assert link.status().flags & P.StatusFlag.READY
     # The first byte sent is a lone delimiter that flushes any partial frame in the firmware.
@@ -41,12 +51,23 @@ def test_handshake_and_info(port):
 
 
 def test_version_mismatch_in_header_names_both_versions():
-    link = RigLink(FakeFirmwarePort(FakeFirmware(protocol_version=2)))
+    link = RigLink(FakeFirmwarePort(FakeFirmware(protocol_version=1)))
     with pytest.raises(
-        ProtocolVersionError, match=r"host softwrist_rig speaks v1.*firmware speaks v2"
+        ProtocolVersionError, match=r"host softwrist_rig speaks v2.*firmware speaks v1"
     ) as e:
         link.handshake(total_timeout=1.0)
-    assert e.value.host_version == 1 and e.value.firmware_version == 2
+    assert e.value.host_version == 2 and e.value.firmware_version == 1
+
+
+def test_v1_host_is_refused_cleanly():
+    """A v1 host's HELLO reaches v2 firmware: the NAK comes back in the firmware's version with
+    BAD_VERSION and detail 2, which a v1 host reports as a version mismatch."""
+    fw = FakeFirmware()
+    reply = fw.feed(P.encode(P.Frame(P.Command.HELLO, bytes((1,)), 1, version=1)))
+    dec = P.Decoder(version=2)
+    (nak,) = dec.feed(reply)
+    n = P.Nak.from_frame(nak)
+    assert n.code == P.NakCode.BAD_VERSION and n.detail == 2 and not fw.ready
 
 
 class _LyingFirmware(FakeFirmware):
@@ -66,9 +87,9 @@ def test_version_mismatch_in_hello_payload_refused():
 
 
 def test_set_targets_and_status(port):
-    link = RigLink(port)
-    link.handshake()
-    link.set_targets([300, -150, 0, 30])
+    link = armed(port)
+    status = link.set_targets([300, -150, 0, 30])
+    assert status.zeroed and status.drivers_enabled  # protocol v2: the reply is the status
     deadline = time.monotonic() + 2.0
     while time.monotonic() < deadline:
         s = link.status()
@@ -84,8 +105,12 @@ def test_nak_becomes_exception(port):
     with pytest.raises(RigNakError, match="NOT_READY"):
         link.set_targets([1, 2, 3, 4])  # before HELLO
     link.handshake()
+    link.set_limits([-10] * 4, [5000] * 4)
+    with pytest.raises(RigNakError, match="NOT_ZEROED"):
+        link.set_targets([1, 2, 3, 4])  # limits but no zero
+    link.zero()
     with pytest.raises(RigNakError, match="SOFT_LIMIT") as e:
-        link.set_targets([0, 0, 10**6, 0])
+        link.set_targets([0, 0, 5001, 0])
     assert e.value.nak.detail == 2
     s = link.status()
     assert s.fault == P.FaultCode.SOFT_LIMIT and s.fault_motor == 2
@@ -133,9 +158,8 @@ def test_heartbeat_rate_limit(port):
 
 
 def test_heartbeat_thread_keeps_watchdog_fed(port):
-    link = RigLink(port)
-    link.handshake()
-    link.set_targets([60000, 0, 0, 0])  # 20 s of travel at 3000 steps/s
+    link = armed(port)
+    link.set_targets([6000, 0, 0, 0])  # 2 s of travel at 3000 steps/s
     link.start_heartbeat()
     time.sleep(0.35)
     s = link.status()
@@ -144,12 +168,21 @@ def test_heartbeat_thread_keeps_watchdog_fed(port):
     time.sleep(0.2)  # > 100 ms of silence
     s = link.status()
     assert s.watchdog_tripped and s.fault == P.FaultCode.WATCHDOG and not s.moving
+    # the trip latches: new targets are answered with the status and not applied ...
+    s2 = link.set_targets([100, 0, 0, 0])
+    assert s2.watchdog_tripped and s2.positions == s.positions
+    # ... the drivers are released after the hold time, and only REARM clears the trip
+    time.sleep(P.HOLD_MS / 1000.0 + 0.05)
+    assert not link.status().drivers_enabled
+    link.handshake()
+    assert link.status().watchdog_tripped  # a new HELLO does not clear it
+    link.rearm()
+    assert not link.status().watchdog_tripped
 
 
 def test_close_sends_stop(port):
-    link = RigLink(port)
-    link.handshake()
-    link.set_targets([60000, 0, 0, 0])
+    link = armed(port)
+    link.set_targets([6000, 0, 0, 0])
     link.start_heartbeat()
     link.close()
     assert sent_frames(port)[-1].command == P.Command.STOP
@@ -184,8 +217,9 @@ def test_over_a_real_pty():
     t = threading.Thread(target=serve, daemon=True)
     t.start()
     try:
-        link = RigLink.open(name, handshake_timeout=2.0)
+        link = RigLink.open(name, handshake_timeout=2.0, zero_on_handshake=True)
         assert isinstance(link._port, serial.Serial)
+        link.set_limits([-100] * 4, [100] * 4)
         link.set_targets([30, 0, 0, 0])
         time.sleep(0.05)
         assert link.status().positions[0] == 30

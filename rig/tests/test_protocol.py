@@ -16,6 +16,9 @@ EXAMPLES = {
     P.Command.STOP: P.stop(3),
     P.Command.STATUS: P.status_request(4),
     P.Command.HEARTBEAT: P.heartbeat(5),
+    P.Command.REARM: P.rearm(10),
+    P.Command.SET_LIMITS: P.set_limits(11, [-100, -200, 0, -6400], [1400, 0, 5, 6400]),
+    P.Command.ZERO: P.zero(12),
     P.Command.HELLO_REPLY: P.HelloInfo(1, (0, 1, 0), "UNO3", 3000, 60000).to_frame(6),
     P.Command.STATUS_REPLY: P.Status(
         (10, -20, 0, 60000),
@@ -32,6 +35,11 @@ EXAMPLES = {
 
 def test_examples_cover_every_command():
     assert set(EXAMPLES) == set(P.Command)
+
+
+def test_limits_payload_round_trip():
+    lo, hi = P.parse_limits(EXAMPLES[P.Command.SET_LIMITS])
+    assert lo == (-100, -200, 0, -6400) and hi == (1400, 0, 5, 6400)
 
 
 def test_crc_check_value():

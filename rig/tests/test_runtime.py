@@ -3,6 +3,7 @@ STOP rules, the synthetic camera, the ROI tracker; softwrist_rig.stepper: the te
 
 import json
 import math
+import time
 
 import cv2
 import numpy as np
@@ -98,6 +99,7 @@ def test_dry_run_fixed_pose(estimator, tracker, spec):
         estimator,
         MLPController(spec),
         reference=lambda t: np.array([0.3, 0.0]),
+        camera_timeout_s=1.0,  # the first synthetic frame builds the renderer caches
     )
     arrays, header = rt.run(max_ticks=25)
     n = 25
@@ -222,6 +224,7 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
         estimator,
         MLPController(spec),
         reference=lambda t: np.array([0.4, -0.3]),
+        zero_confirmed=True,
     )
     arrays, header = rt.run(max_ticks=20)
     assert header["stop_reason"] == "max_ticks" and header["stop_sent"]
@@ -236,7 +239,7 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
     # The firmware goes silent mid-run: the loop ends with link_lost and tries to STOP.
     fw2 = FakeFirmware()
     port2 = FakeFirmwarePort(fw2)
-    link2 = RigLink(port2, timeout=0.03, retries=0)
+    link2 = RigLink(port2, timeout=0.03, retries=0, zero_on_handshake=True)
     link2.handshake()
     cam = camera_at(estimator, [0.0, 0.0])
 
@@ -346,3 +349,56 @@ def test_measured_interval_keeps_the_derivative_a_slope(spec):
     np.testing.assert_allclose(measured.integral - st.integral, slope * 7 * dt * 6 * dt, rtol=1e-9)
     with pytest.raises(ValueError, match="dt must be"):
         ctrl.step(st, np.zeros(2), float("nan"))
+
+
+def test_start_refused_without_zero_and_after_a_trip(estimator, tracker, spec):
+    """A firmware without a zero (reset when the port opened) refuses the start unless the user
+    confirmed the zero; a latched trip refuses it until an explicit re-arm."""
+    fw = FakeFirmware(max_steps_per_s=60000)
+    link = RigLink(FakeFirmwarePort(fw), timeout=0.05, retries=1)
+    link.handshake()
+
+    def runtime(**kw):
+        cam = camera_at(estimator, [0.0, 0.0])
+        return RigRuntime(link, cam, tracker, estimator, MLPController(spec), **kw)
+
+    _, header = runtime().run(max_ticks=5)
+    assert header["stop_reason"] == "not_zeroed" and header["n_ticks"] == 0
+    assert "zero_confirmed" in header["error"] and not fw.zeroed
+    # limits come from the tendon map, with the stated margin
+    lo, hi = TendonStepperMap().position_window()
+    assert fw.limits == (lo, hi) and max(hi) < 1.2 * TendonStepperMap().max_displacement_steps
+    _, header = runtime(zero_confirmed=True).run(max_ticks=3)
+    assert header["stop_reason"] == "max_ticks" and fw.zeroed
+    fw.flags |= P.StatusFlag.WATCHDOG
+    fw.fault = P.FaultCode.WATCHDOG
+    _, header = runtime().run(max_ticks=3)
+    assert header["stop_reason"] == "tripped_before_start"
+    link.rearm()
+    _, header = runtime().run(max_ticks=3)
+    assert header["stop_reason"] == "max_ticks"
+
+
+def test_watchdog_trip_ends_the_run(estimator, tracker, spec):
+    """The loop stalls (the reference function blocks 0.3 s): nothing feeds the watchdog, the
+    firmware trips, and the next tick's status ends the run as watchdog_tripped."""
+    fw = FakeFirmware(max_steps_per_s=3000)
+    link = RigLink(FakeFirmwarePort(fw), timeout=0.05, retries=1, zero_on_handshake=True)
+    link.handshake()
+    link.start_heartbeat()  # a set-up phase may use the thread; the run must stop it
+    calls = {"n": 0}
+
+    def reference(t):
+        calls["n"] += 1
+        if calls["n"] == 8:
+            time.sleep(0.3)
+        return np.array([0.4, 0.0])
+
+    cam = camera_at(estimator, [0.0, 0.0])
+    rt = RigRuntime(link, cam, tracker, estimator, MLPController(spec), reference=reference)
+    arrays, header = rt.run(max_ticks=40)
+    assert header["stop_reason"] == "watchdog_tripped" and header["n_ticks"] == 8
+    assert arrays["firmware_flags"][-1] & P.StatusFlag.WATCHDOG
+    assert fw.fault == P.FaultCode.WATCHDOG
+    for key in ("tick_cost_p50_s", "tick_cost_p99_s", "tick_cost_max_s", "tick_period_p99_s"):
+        assert header[key] is not None

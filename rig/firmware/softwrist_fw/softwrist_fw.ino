@@ -1,5 +1,6 @@
 // softwrist rig firmware: 4 step/dir stepper drivers on an Arduino Uno (ATmega328P, 16 MHz)
-// speaking the softwrist binary protocol (rig/PROTOCOL.md) on UART0 at 115200 baud.
+// speaking the softwrist binary protocol v2 (rig/PROTOCOL.md) on UART0 at SWRIG_BAUD (default
+// 1 Mbaud: UBRR 1 with U2X at 16 MHz is exact; build with BAUD=115200 for the slow link).
 //
 // Built with the Arduino core (HardwareSerial, millis) by rig/firmware/Makefile; it also opens
 // in the Arduino IDE unchanged (all functions are defined before use, no generated prototypes
@@ -18,15 +19,26 @@
 //
 // Timing: Timer1 interrupts at 10 kHz. Each tick ends the previous step pulses, runs the host
 // watchdog, updates at most one motor's velocity (each motor once per millisecond), and
-// raises step pulses from per-motor phase accumulators.
+// raises step pulses from per-motor phase accumulators. The tick re-enables interrupts after
+// its pin writes (ISR_NOBLOCK), so the UART's RX interrupt (the Arduino core's ring buffer)
+// is never held off for the tick's few hundred cycles: at 1 Mbaud a byte lasts 160 cycles.
+//
+// Safety (rig/PROTOCOL.md, "Watchdog" and "Zero and limits"):
+// - a watchdog trip (no valid frame for WATCHDOG_MS while the drivers are on) halts every
+//   motor and latches; the drivers are released HOLD_MS later. Only REARM clears the latch;
+//   SET_TARGETS is answered with the latched status and not applied.
+// - STOP halts and releases the drivers HOLD_MS later (the end of every run).
+// - motion needs HELLO, SET_LIMITS (per-motor position window inside +-ABS_LIMIT) and ZERO
+//   (the host's confirmation that every tendon is just slack; positions count from there).
 
 #include <Arduino.h>
+#include <avr/pgmspace.h>
 #include <util/atomic.h>
 
 // ---- protocol constants (must match softwrist_rig/protocol.py) ----------------------------
-#define PROTOCOL_VERSION 1
+#define PROTOCOL_VERSION 2
 #define FW_MAJOR 0
-#define FW_MINOR 1
+#define FW_MINOR 2
 #define FW_PATCH 0
 static const uint8_t BOARD_ID[4] = {'U', 'N', 'O', '3'};
 
@@ -36,6 +48,9 @@ enum {
   CMD_STOP = 0x03,
   CMD_STATUS = 0x04,
   CMD_HEARTBEAT = 0x05,
+  CMD_REARM = 0x06,
+  CMD_SET_LIMITS = 0x07,
+  CMD_ZERO = 0x08,
   CMD_HELLO_REPLY = 0x81,
   CMD_STATUS_REPLY = 0x84,
   CMD_ACK = 0x90,
@@ -48,6 +63,9 @@ enum {
   FLAG_STOPPED = 0x04,
   FLAG_FAULT = 0x08,
   FLAG_READY = 0x10,
+  FLAG_ZEROED = 0x20,
+  FLAG_DRIVERS = 0x40,
+  FLAG_LIMITS = 0x80,
 };
 
 enum { FAULT_NONE = 0, FAULT_SOFT_LIMIT = 1, FAULT_WATCHDOG = 2, FAULT_POSITION_LIMIT = 3 };
@@ -58,6 +76,8 @@ enum {
   NAK_BAD_LENGTH = 3,
   NAK_SOFT_LIMIT = 4,
   NAK_NOT_READY = 5,
+  NAK_NOT_ZEROED = 6,
+  NAK_BUSY = 7,
 };
 
 #define HEADER_SIZE 4
@@ -75,14 +95,24 @@ enum {
 #define ACCEL_STEPS_PER_S2 20000L
 #define VEL_UPDATE_HZ 1000
 #define DV (ACCEL_STEPS_PER_S2 / VEL_UPDATE_HZ)  // velocity change per update, steps/s
-// Targets beyond +-SOFT_LIMIT are refused. A motor found beyond SOFT_LIMIT + OVERSHOOT (it may
-// overshoot a target by a few steps while braking) is halted with FAULT_POSITION_LIMIT.
-#define SOFT_LIMIT 60000L
+// ABS_LIMIT: the most any window of SET_LIMITS may span from zero, 2 spool turns at 1/16
+// microstepping (6400 steps = 75 mm of tendon on a 6 mm spool): beyond it a tendon of the wrist
+// would be wound past its travel whatever the host asks. Targets outside the host's window are
+// refused; a motor found OVERSHOOT steps beyond it (it may overshoot a target by a few steps
+// while braking) is halted with FAULT_POSITION_LIMIT.
+#define ABS_LIMIT 6400L
 #define OVERSHOOT 64
 // Below this speed a motor that reaches its target stops dead instead of overshooting.
 #define V_SNAP 300
 #define WATCHDOG_MS 100
 #define WATCHDOG_TICKS ((uint16_t)((uint32_t)WATCHDOG_MS * TICK_HZ / 1000))
+// After a trip or a STOP the motors hold their position this long (the wrist does not spring
+// back while the host may still re-arm), then the drivers are released.
+#define HOLD_MS 500
+#define HOLD_TICKS ((uint16_t)((uint32_t)HOLD_MS * TICK_HZ / 1000))
+#ifndef SWRIG_BAUD
+#define SWRIG_BAUD 1000000UL
+#endif
 
 // ---- pins ---------------------------------------------------------------------------------
 #define STEP_MASK_D ((1 << PD2) | (1 << PD3) | (1 << PD4))
@@ -104,28 +134,28 @@ static volatile uint16_t g_silent_ticks;  // ticks since the last valid frame
 static volatile uint8_t g_latched;        // FLAG_WATCHDOG | FLAG_STOPPED
 static volatile uint8_t g_fault = FAULT_NONE;
 static volatile uint8_t g_fault_motor = 0xFF;
+static volatile bool g_drivers = false;      // drivers enabled (ENABLE low)
+static volatile uint16_t g_release_ticks;    // > 0: release the drivers when it reaches 0
+static int32_t g_lo[N_MOTORS], g_hi[N_MOTORS];  // position window from SET_LIMITS
 
 // ---- main-loop state ----------------------------------------------------------------------
 static bool g_ready = false;
+static bool g_limits = false;
+static bool g_zeroed = false;
 static uint16_t g_bad_frames = 0;
 static uint8_t g_rx[MAX_ENCODED];
 static uint8_t g_rx_len = 0;
 static bool g_rx_overflow = false;
 
-// Halt every motor where it stands. Caller must have interrupts disabled (ISR or ATOMIC).
-static void halt_all_unlocked(void) {
-  for (uint8_t i = 0; i < N_MOTORS; i++) {
-    g_target[i] = g_pos[i];
-    g_vel[i] = 0;
-    g_phase[i] = 0;
-  }
+// Halt a motor where it stands. Caller must have interrupts disabled (ISR or ATOMIC).
+static inline void halt_one_unlocked(uint8_t i) {
+  g_target[i] = g_pos[i];
+  g_vel[i] = 0;
+  g_phase[i] = 0;
 }
 
-static bool motion_pending_unlocked(void) {
-  for (uint8_t i = 0; i < N_MOTORS; i++) {
-    if (g_vel[i] != 0 || g_pos[i] != g_target[i]) return true;
-  }
-  return false;
+static void halt_all_unlocked(void) {
+  for (uint8_t i = 0; i < N_MOTORS; i++) halt_one_unlocked(i);
 }
 
 static inline void set_dir(uint8_t i, bool forward) {
@@ -172,20 +202,44 @@ static void update_velocity(uint8_t i) {
   g_vel[i] = v;
 }
 
-ISR(TIMER1_COMPA_vect) {
+static inline void drivers_on(void) {
+  PORTB &= ~ENABLE_BIT;  // active low
+  g_drivers = true;
+  g_release_ticks = 0;
+}
+
+static inline void drivers_off(void) {
+  PORTB |= ENABLE_BIT;
+  g_drivers = false;
+  g_release_ticks = 0;
+}
+
+// Halt now, release the drivers HOLD_MS later. Interrupts disabled by the caller.
+static void halt_and_release_unlocked(uint8_t why) {
+  halt_all_unlocked();
+  g_latched |= why;
+  if (g_drivers && g_release_ticks == 0) g_release_ticks = HOLD_TICKS;
+}
+
+// The step tick. ISR_NOBLOCK: the compiler's prologue sets I again first thing, so the UART
+// RX interrupt can preempt the tick (the tick cannot preempt itself: it lasts < 1000 cycles
+// of its 1600-cycle period). Only the main loop shares this state, and it cannot run while
+// the tick does; its ATOMIC_BLOCKs keep its own reads consistent.
+ISR(TIMER1_COMPA_vect, ISR_NOBLOCK) {
   static uint8_t update_slot = 0;
   // End the pulses raised in the previous tick (pulse width = 100 us).
   PORTD &= ~STEP_MASK_D;
   PORTB &= ~STEP_MASK_B;
 
-  // Host watchdog: halt as soon as WATCHDOG_TICKS passed without a valid frame.
+  // Host watchdog: halt as soon as WATCHDOG_TICKS passed without a valid frame while the
+  // drivers are on (holding tension counts: a dead host must not leave them energised).
   if (g_silent_ticks < 0xFFFF) g_silent_ticks++;
-  if (g_silent_ticks >= WATCHDOG_TICKS && motion_pending_unlocked()) {
-    halt_all_unlocked();
-    g_latched |= FLAG_WATCHDOG;
+  if (g_silent_ticks >= WATCHDOG_TICKS && g_drivers && g_release_ticks == 0) {
+    halt_and_release_unlocked(FLAG_WATCHDOG);
     g_fault = FAULT_WATCHDOG;
     g_fault_motor = 0xFF;
   }
+  if (g_release_ticks && --g_release_ticks == 0) drivers_off();
 
   // One motor's velocity per tick keeps the ISR short; 10 slots per ms give each motor one
   // update per millisecond (slots 4..9 are idle).
@@ -207,8 +261,8 @@ ISR(TIMER1_COMPA_vect) {
     g_pos[i] += v > 0 ? 1 : -1;
     if (i < 3) step_d |= STEP_BIT_D[i]; else step_b |= STEP_MASK_B;
     int32_t p = g_pos[i];
-    if (p > SOFT_LIMIT + OVERSHOOT || p < -SOFT_LIMIT - OVERSHOOT) {
-      halt_all_unlocked();
+    if (p > g_hi[i] + OVERSHOOT || p < g_lo[i] - OVERSHOOT) {
+      halt_and_release_unlocked(FLAG_STOPPED);
       g_fault = FAULT_POSITION_LIMIT;
       g_fault_motor = i;
     }
@@ -217,13 +271,59 @@ ISR(TIMER1_COMPA_vect) {
   PORTB |= step_b;
 }
 
-// ---- CRC-32/ISO-HDLC (same as zlib.crc32), bitwise: frames are short -----------------------
+// ---- CRC-32/ISO-HDLC (same as zlib.crc32), one table lookup per byte ------------------------
+// crc_table[b] is the CRC register after shifting byte b through the reflected polynomial
+// 0xEDB88320 eight times (rig/tests/test_firmware.py recomputes it and compares with this
+// file). 1 KiB of flash; reading an entry costs ~6 cycles.
+static const uint32_t crc_table[256] PROGMEM = {
+  0x00000000UL, 0x77073096UL, 0xEE0E612CUL, 0x990951BAUL, 0x076DC419UL, 0x706AF48FUL,
+  0xE963A535UL, 0x9E6495A3UL, 0x0EDB8832UL, 0x79DCB8A4UL, 0xE0D5E91EUL, 0x97D2D988UL,
+  0x09B64C2BUL, 0x7EB17CBDUL, 0xE7B82D07UL, 0x90BF1D91UL, 0x1DB71064UL, 0x6AB020F2UL,
+  0xF3B97148UL, 0x84BE41DEUL, 0x1ADAD47DUL, 0x6DDDE4EBUL, 0xF4D4B551UL, 0x83D385C7UL,
+  0x136C9856UL, 0x646BA8C0UL, 0xFD62F97AUL, 0x8A65C9ECUL, 0x14015C4FUL, 0x63066CD9UL,
+  0xFA0F3D63UL, 0x8D080DF5UL, 0x3B6E20C8UL, 0x4C69105EUL, 0xD56041E4UL, 0xA2677172UL,
+  0x3C03E4D1UL, 0x4B04D447UL, 0xD20D85FDUL, 0xA50AB56BUL, 0x35B5A8FAUL, 0x42B2986CUL,
+  0xDBBBC9D6UL, 0xACBCF940UL, 0x32D86CE3UL, 0x45DF5C75UL, 0xDCD60DCFUL, 0xABD13D59UL,
+  0x26D930ACUL, 0x51DE003AUL, 0xC8D75180UL, 0xBFD06116UL, 0x21B4F4B5UL, 0x56B3C423UL,
+  0xCFBA9599UL, 0xB8BDA50FUL, 0x2802B89EUL, 0x5F058808UL, 0xC60CD9B2UL, 0xB10BE924UL,
+  0x2F6F7C87UL, 0x58684C11UL, 0xC1611DABUL, 0xB6662D3DUL, 0x76DC4190UL, 0x01DB7106UL,
+  0x98D220BCUL, 0xEFD5102AUL, 0x71B18589UL, 0x06B6B51FUL, 0x9FBFE4A5UL, 0xE8B8D433UL,
+  0x7807C9A2UL, 0x0F00F934UL, 0x9609A88EUL, 0xE10E9818UL, 0x7F6A0DBBUL, 0x086D3D2DUL,
+  0x91646C97UL, 0xE6635C01UL, 0x6B6B51F4UL, 0x1C6C6162UL, 0x856530D8UL, 0xF262004EUL,
+  0x6C0695EDUL, 0x1B01A57BUL, 0x8208F4C1UL, 0xF50FC457UL, 0x65B0D9C6UL, 0x12B7E950UL,
+  0x8BBEB8EAUL, 0xFCB9887CUL, 0x62DD1DDFUL, 0x15DA2D49UL, 0x8CD37CF3UL, 0xFBD44C65UL,
+  0x4DB26158UL, 0x3AB551CEUL, 0xA3BC0074UL, 0xD4BB30E2UL, 0x4ADFA541UL, 0x3DD895D7UL,
+  0xA4D1C46DUL, 0xD3D6F4FBUL, 0x4369E96AUL, 0x346ED9FCUL, 0xAD678846UL, 0xDA60B8D0UL,
+  0x44042D73UL, 0x33031DE5UL, 0xAA0A4C5FUL, 0xDD0D7CC9UL, 0x5005713CUL, 0x270241AAUL,
+  0xBE0B1010UL, 0xC90C2086UL, 0x5768B525UL, 0x206F85B3UL, 0xB966D409UL, 0xCE61E49FUL,
+  0x5EDEF90EUL, 0x29D9C998UL, 0xB0D09822UL, 0xC7D7A8B4UL, 0x59B33D17UL, 0x2EB40D81UL,
+  0xB7BD5C3BUL, 0xC0BA6CADUL, 0xEDB88320UL, 0x9ABFB3B6UL, 0x03B6E20CUL, 0x74B1D29AUL,
+  0xEAD54739UL, 0x9DD277AFUL, 0x04DB2615UL, 0x73DC1683UL, 0xE3630B12UL, 0x94643B84UL,
+  0x0D6D6A3EUL, 0x7A6A5AA8UL, 0xE40ECF0BUL, 0x9309FF9DUL, 0x0A00AE27UL, 0x7D079EB1UL,
+  0xF00F9344UL, 0x8708A3D2UL, 0x1E01F268UL, 0x6906C2FEUL, 0xF762575DUL, 0x806567CBUL,
+  0x196C3671UL, 0x6E6B06E7UL, 0xFED41B76UL, 0x89D32BE0UL, 0x10DA7A5AUL, 0x67DD4ACCUL,
+  0xF9B9DF6FUL, 0x8EBEEFF9UL, 0x17B7BE43UL, 0x60B08ED5UL, 0xD6D6A3E8UL, 0xA1D1937EUL,
+  0x38D8C2C4UL, 0x4FDFF252UL, 0xD1BB67F1UL, 0xA6BC5767UL, 0x3FB506DDUL, 0x48B2364BUL,
+  0xD80D2BDAUL, 0xAF0A1B4CUL, 0x36034AF6UL, 0x41047A60UL, 0xDF60EFC3UL, 0xA867DF55UL,
+  0x316E8EEFUL, 0x4669BE79UL, 0xCB61B38CUL, 0xBC66831AUL, 0x256FD2A0UL, 0x5268E236UL,
+  0xCC0C7795UL, 0xBB0B4703UL, 0x220216B9UL, 0x5505262FUL, 0xC5BA3BBEUL, 0xB2BD0B28UL,
+  0x2BB45A92UL, 0x5CB36A04UL, 0xC2D7FFA7UL, 0xB5D0CF31UL, 0x2CD99E8BUL, 0x5BDEAE1DUL,
+  0x9B64C2B0UL, 0xEC63F226UL, 0x756AA39CUL, 0x026D930AUL, 0x9C0906A9UL, 0xEB0E363FUL,
+  0x72076785UL, 0x05005713UL, 0x95BF4A82UL, 0xE2B87A14UL, 0x7BB12BAEUL, 0x0CB61B38UL,
+  0x92D28E9BUL, 0xE5D5BE0DUL, 0x7CDCEFB7UL, 0x0BDBDF21UL, 0x86D3D2D4UL, 0xF1D4E242UL,
+  0x68DDB3F8UL, 0x1FDA836EUL, 0x81BE16CDUL, 0xF6B9265BUL, 0x6FB077E1UL, 0x18B74777UL,
+  0x88085AE6UL, 0xFF0F6A70UL, 0x66063BCAUL, 0x11010B5CUL, 0x8F659EFFUL, 0xF862AE69UL,
+  0x616BFFD3UL, 0x166CCF45UL, 0xA00AE278UL, 0xD70DD2EEUL, 0x4E048354UL, 0x3903B3C2UL,
+  0xA7672661UL, 0xD06016F7UL, 0x4969474DUL, 0x3E6E77DBUL, 0xAED16A4AUL, 0xD9D65ADCUL,
+  0x40DF0B66UL, 0x37D83BF0UL, 0xA9BCAE53UL, 0xDEBB9EC5UL, 0x47B2CF7FUL, 0x30B5FFE9UL,
+  0xBDBDF21CUL, 0xCABAC28AUL, 0x53B39330UL, 0x24B4A3A6UL, 0xBAD03605UL, 0xCDD70693UL,
+  0x54DE5729UL, 0x23D967BFUL, 0xB3667A2EUL, 0xC4614AB8UL, 0x5D681B02UL, 0x2A6F2B94UL,
+  0xB40BBE37UL, 0xC30C8EA1UL, 0x5A05DF1BUL, 0x2D02EF8DUL
+};
+
 static uint32_t crc32(const uint8_t *data, uint8_t n) {
   uint32_t crc = 0xFFFFFFFFUL;
-  while (n--) {
-    crc ^= *data++;
-    for (uint8_t k = 0; k < 8; k++) crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1)));
-  }
+  while (n--) crc = (crc >> 8) ^ pgm_read_dword(&crc_table[(uint8_t)(crc ^ *data++)]);
   return ~crc;
 }
 
@@ -291,6 +391,8 @@ static void send_nak(uint8_t seq, uint8_t cmd, uint8_t code, uint8_t detail) {
   send_frame(seq, CMD_NAK, p, 3);
 }
 
+// Only REARM clears a latched trip, a STOP or a fault (HELLO does not: a host that reconnects
+// must see what happened and re-arm on purpose).
 static void clear_latches(void) {
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
     g_latched = 0;
@@ -307,7 +409,7 @@ static void send_hello_reply(uint8_t seq) {
   p[3] = FW_PATCH;
   for (uint8_t i = 0; i < 4; i++) p[4 + i] = BOARD_ID[i];
   put_u16(p + 8, MAX_STEPS_PER_S);
-  put_u32(p + 10, SOFT_LIMIT);
+  put_u32(p + 10, ABS_LIMIT);
   send_frame(seq, CMD_HELLO_REPLY, p, sizeof p);
 }
 
@@ -315,14 +417,22 @@ static void send_status(uint8_t seq) {
   uint8_t p[25];
   int32_t pos[N_MOTORS];
   uint8_t flags, fault, motor;
+  for (uint8_t i = 0; i < N_MOTORS; i++) ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { pos[i] = g_pos[i]; }
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-    for (uint8_t i = 0; i < N_MOTORS; i++) pos[i] = g_pos[i];
-    flags = g_latched | (motion_pending_unlocked() ? FLAG_MOVING : 0);
+    flags = g_latched | (g_drivers ? FLAG_DRIVERS : 0);
     fault = g_fault;
     motor = g_fault_motor;
   }
+  // motion_pending reads 4 x 6 bytes: outside the cli above, one motor at a time.
+  for (uint8_t i = 0; i < N_MOTORS; i++) {
+    bool moving;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { moving = g_vel[i] != 0 || g_pos[i] != g_target[i]; }
+    if (moving) flags |= FLAG_MOVING;
+  }
   if (fault != FAULT_NONE) flags |= FLAG_FAULT;
   if (g_ready) flags |= FLAG_READY;
+  if (g_zeroed) flags |= FLAG_ZEROED;
+  if (g_limits) flags |= FLAG_LIMITS;
   for (uint8_t i = 0; i < N_MOTORS; i++) put_u32(p + 4 * i, (uint32_t)pos[i]);
   p[16] = flags;
   p[17] = fault;
@@ -332,17 +442,79 @@ static void send_status(uint8_t seq) {
   send_frame(seq, CMD_STATUS_REPLY, p, sizeof p);
 }
 
+// Exact payload length of every request (fixed-size frames); 0xFF: not a request.
 static uint8_t expected_length(uint8_t cmd) {
   switch (cmd) {
     case CMD_HELLO: return 1;
     case CMD_SET_TARGETS: return 4 * N_MOTORS;
-    case CMD_STOP: case CMD_STATUS: case CMD_HEARTBEAT: return 0;
-    default: return 0xFF;  // not a request this firmware handles
+    case CMD_SET_LIMITS: return 8 * N_MOTORS;
+    case CMD_STOP: case CMD_STATUS: case CMD_HEARTBEAT: case CMD_REARM: case CMD_ZERO: return 0;
+    default: return 0xFF;
   }
 }
 
 static void count_bad(void) {
   if (g_bad_frames < 0xFFFF) g_bad_frames++;
+}
+
+static bool any_motion(void) {
+  for (uint8_t i = 0; i < N_MOTORS; i++) {
+    bool m;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { m = g_vel[i] != 0 || g_pos[i] != g_target[i]; }
+    if (m) return true;
+  }
+  return false;
+}
+
+static void handle_set_targets(uint8_t seq, const uint8_t *payload) {
+  if (!g_ready || !g_limits) { send_nak(seq, CMD_SET_TARGETS, NAK_NOT_READY, 0); return; }
+  if (!g_zeroed) { send_nak(seq, CMD_SET_TARGETS, NAK_NOT_ZEROED, 0); return; }
+  uint8_t latched;
+  ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { latched = g_latched & FLAG_WATCHDOG; }
+  if (latched || g_fault == FAULT_POSITION_LIMIT) {
+    send_status(seq);  // not applied: the host reads the latch in this reply and ends its run
+    return;
+  }
+  int32_t t[N_MOTORS];
+  for (uint8_t i = 0; i < N_MOTORS; i++) {
+    t[i] = get_i32(payload + 4 * i);
+    if (t[i] > g_hi[i] || t[i] < g_lo[i]) {
+      // All or nothing: the other motors keep their previous targets too.
+      ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        g_fault = FAULT_SOFT_LIMIT;
+        g_fault_motor = i;
+      }
+      send_nak(seq, CMD_SET_TARGETS, NAK_SOFT_LIMIT, i);
+      return;
+    }
+  }
+  // One motor per critical section: each is a few dozen cycles, so the UART's RX interrupt is
+  // never held off for a byte time (rig/PROTOCOL.md, "Timing"); the motors are independent.
+  for (uint8_t i = 0; i < N_MOTORS; i++) ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { g_target[i] = t[i]; }
+  ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+    g_latched &= ~FLAG_STOPPED;  // a new move after a STOP is a new run segment
+    if (g_fault == FAULT_SOFT_LIMIT) { g_fault = FAULT_NONE; g_fault_motor = 0xFF; }
+    drivers_on();
+  }
+  send_status(seq);  // one round trip per tick: the reply is the status
+}
+
+static void handle_set_limits(uint8_t seq, const uint8_t *payload) {
+  if (any_motion()) { send_nak(seq, CMD_SET_LIMITS, NAK_BUSY, 0); return; }
+  int32_t lo[N_MOTORS], hi[N_MOTORS];
+  for (uint8_t i = 0; i < N_MOTORS; i++) {
+    lo[i] = get_i32(payload + 8 * i);
+    hi[i] = get_i32(payload + 8 * i + 4);
+    if (lo[i] > 0 || hi[i] < 0 || lo[i] < -ABS_LIMIT || hi[i] > ABS_LIMIT) {
+      send_nak(seq, CMD_SET_LIMITS, NAK_SOFT_LIMIT, i);
+      return;
+    }
+  }
+  for (uint8_t i = 0; i < N_MOTORS; i++) {
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { g_lo[i] = lo[i]; g_hi[i] = hi[i]; }
+  }
+  g_limits = true;
+  send_ack(seq, CMD_SET_LIMITS);
 }
 
 // A complete chunk between delimiters: validate, then act.
@@ -355,7 +527,7 @@ static void handle_chunk(uint8_t *buf, uint8_t n) {
   uint8_t version = buf[0], seq = buf[1], cmd = buf[2], plen = buf[3];
   const uint8_t *payload = buf + HEADER_SIZE;
   if (version != PROTOCOL_VERSION) {
-    // Reply in our own version so the host can report both numbers.
+    // Reply in our own version so the host can report both numbers (a v1 host stops there).
     count_bad();
     send_nak(seq, cmd, NAK_BAD_VERSION, PROTOCOL_VERSION);
     return;
@@ -379,37 +551,32 @@ static void handle_chunk(uint8_t *buf, uint8_t n) {
         return;
       }
       g_ready = true;
-      clear_latches();
       send_hello_reply(seq);
       return;
-    case CMD_SET_TARGETS: {
+    case CMD_SET_TARGETS:
+      handle_set_targets(seq, payload);
+      return;
+    case CMD_SET_LIMITS:
+      handle_set_limits(seq, payload);
+      return;
+    case CMD_ZERO:
       if (!g_ready) { send_nak(seq, cmd, NAK_NOT_READY, 0); return; }
-      int32_t t[N_MOTORS];
+      if (any_motion()) { send_nak(seq, cmd, NAK_BUSY, 0); return; }
       for (uint8_t i = 0; i < N_MOTORS; i++) {
-        t[i] = get_i32(payload + 4 * i);
-        if (t[i] > SOFT_LIMIT || t[i] < -SOFT_LIMIT) {
-          // All or nothing: the other motors keep their previous targets too.
-          ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-            g_fault = FAULT_SOFT_LIMIT;
-            g_fault_motor = i;
-          }
-          send_nak(seq, cmd, NAK_SOFT_LIMIT, i);
-          return;
-        }
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { g_pos[i] = 0; g_target[i] = 0; }
       }
-      clear_latches();
-      ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        for (uint8_t i = 0; i < N_MOTORS; i++) g_target[i] = t[i];
-      }
-      PORTB &= ~ENABLE_BIT;  // drivers on (active low) from the first move on
+      g_zeroed = true;
       send_ack(seq, cmd);
       return;
-    }
+    case CMD_REARM:
+      clear_latches();
+      send_ack(seq, cmd);
+      return;
     case CMD_STOP:
-      ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        halt_all_unlocked();
-        g_latched |= FLAG_STOPPED;
+      for (uint8_t i = 0; i < N_MOTORS; i++) {
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { halt_one_unlocked(i); }
       }
+      ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { halt_and_release_unlocked(FLAG_STOPPED); }
       send_ack(seq, cmd);
       return;
     case CMD_STATUS:
@@ -439,7 +606,7 @@ void setup() {
   PORTB = (PORTB & ~(STEP_MASK_B | DIR_MASK_B | STROBE_BIT)) | ENABLE_BIT;
   DDRB |= STEP_MASK_B | DIR_MASK_B | ENABLE_BIT | STROBE_BIT;
 
-  Serial.begin(115200);
+  Serial.begin(SWRIG_BAUD);
 
   // Timer1: CTC mode, prescaler 8 -> 2 MHz, compare at 200 counts -> 10 kHz.
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
