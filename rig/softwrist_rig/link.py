@@ -100,6 +100,9 @@ class RigLink:
         self.decoder = P.Decoder()
         self.info: P.HelloInfo | None = None
         self.stale_replies = 0  # replies that arrived after their request timed out
+        #: The newest firmware status (from STATUS or SET_TARGETS replies), ``None`` before one;
+        #: a hardware-in-the-loop camera can read the positions here without a second round trip.
+        self.last_status: P.Status | None = None
         self._seq = 0
         self._lock = threading.Lock()
         self._last_tx = 0.0
@@ -188,7 +191,8 @@ class RigLink:
         round trip (protocol v2).  A latched watchdog trip or position fault is *not* applied:
         the returned status says so.  Raises :class:`RigNakError` if refused."""
         reply = self._transact(P.set_targets(self._next_seq(), targets), (P.Command.STATUS_REPLY,))
-        return P.Status.from_frame(reply)
+        self.last_status = P.Status.from_frame(reply)
+        return self.last_status
 
     def set_limits(self, lo, hi) -> None:
         """Per-motor position window (steps from zero), inside +-``info.soft_limit_steps``."""
@@ -209,7 +213,8 @@ class RigLink:
 
     def status(self) -> P.Status:
         reply = self._transact(P.status_request(self._next_seq()), (P.Command.STATUS_REPLY,))
-        return P.Status.from_frame(reply)
+        self.last_status = P.Status.from_frame(reply)
+        return self.last_status
 
     def heartbeat(self, force: bool = False) -> bool:
         """Keep the firmware watchdog fed; call once per control tick.
