@@ -68,9 +68,7 @@ class CameraCalibration:
             )
         if d.size not in (4, 5, 8, 12, 14):
             raise ValueError(f"dist_coeffs must hold 4, 5, 8, 12 or 14 values, got {d.size}")
-        size = tuple(int(v) for v in self.image_size)
-        if len(size) != 2 or min(size) <= 0:
-            raise ValueError(f"image_size must be (width, height) > 0, got {self.image_size}")
+        size = _image_size(self.image_size)
         rms = float(self.rms_error_px)
         if not math.isfinite(rms) or rms < 0:
             raise ValueError(f"rms_error_px must be finite and >= 0, got {self.rms_error_px}")
@@ -83,6 +81,23 @@ class CameraCalibration:
         object.__setattr__(self, "image_size", size)
         object.__setattr__(self, "rms_error_px", rms)
         object.__setattr__(self, "n_images", int(self.n_images))
+
+
+def _image_size(value) -> tuple[int, int]:
+    """(width, height) as two positive integer pixel counts below 2^16; ``ValueError`` for
+    anything else (1e400, 1.5, strings, a wrong length)."""
+    try:
+        w, h = value
+    except (TypeError, ValueError):
+        raise ValueError(f"image_size must be (width, height), got {value!r:.60}") from None
+    out = []
+    for v in (w, h):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"image_size must hold two pixel counts, got {value!r:.60}")
+        if not (math.isfinite(float(v)) and float(v) == round(float(v)) and 0 < v < 65536):
+            raise ValueError(f"image_size must be whole pixel counts in 1..65535, got {value!r:.60}")
+        out.append(int(v))
+    return out[0], out[1]
 
 
 def chessboard_object_points(pattern_size: tuple[int, int], square_m: float) -> np.ndarray:
@@ -256,5 +271,5 @@ def load_calibration(path: str | os.PathLike) -> CameraCalibration:
             doc.get("pattern", {}),
             doc.get("n_images", 0),
         )
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise ValueError(f"{path}: {e}") from None

@@ -32,6 +32,7 @@ import re
 import string
 import struct
 import zipfile
+import zlib
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
@@ -88,6 +89,7 @@ _TOP_KEYS = (
 _SCALARS = ("output_scale", "dt", "tau_d", "integral_limit")
 _C_BEGIN = "softwrist-mlp-json-begin"
 _C_END = "softwrist-mlp-json-end"
+_C_FILE_HASH = "softwrist-mlp-file-sha256"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -446,6 +448,13 @@ def _to_c_header(spec: MLPSpec) -> bytes:
     feats = "\n".join(
         f"    x[{j}] = {_C_FEATURE_EXPR[f]} / SWMLP_SCALE_{j};" for j, f in enumerate(spec.features)
     )
+    for name in ("dt", "tau_d", "integral_limit", "output_scale"):
+        v = float(np.float32(getattr(spec, name)))
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(
+                f"{name} = {getattr(spec, name)!r} is {v!r} in float32: the C header needs a "
+                "finite value > 0 (the AVR code divides by dt)"
+            )
     text = _c_template().substitute(
         format_name=FORMAT_NAME,
         format_version=FORMAT_VERSION,
@@ -470,7 +479,13 @@ def _to_c_header(spec: MLPSpec) -> bytes:
         forward_result=src,
         feature_lines=feats,
     )
-    return text.encode("ascii")
+    body = text.encode("ascii")
+    return body + _c_file_hash_line(body)
+
+
+def _c_file_hash_line(body: bytes) -> bytes:
+    """The header's last line: SHA-256 of every byte before it (rig/WEIGHTS.md)."""
+    return f"/* {_C_FILE_HASH} {hashlib.sha256(body).hexdigest()} */\n".encode("ascii")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -552,6 +567,24 @@ def _spec_from_doc(doc: Mapping) -> MLPSpec:
     return _check_hash(spec, doc["sha256"])
 
 
+# What a corrupted zip archive or .npy member can raise inside zipfile / numpy (measured by
+# rig/tests/test_loaders_fuzz.py): all of it means "not a readable npz".
+_ZIP_ERRORS = (
+    OSError,
+    KeyError,
+    EOFError,
+    IndexError,
+    TypeError,
+    SyntaxError,
+    OverflowError,
+    RuntimeError,
+    NotImplementedError,
+    struct.error,
+    zlib.error,
+    zipfile.BadZipFile,
+)
+
+
 def _spec_from_npz(data: bytes) -> MLPSpec:
     try:
         z = np.load(io.BytesIO(data), allow_pickle=False)
@@ -560,8 +593,8 @@ def _spec_from_npz(data: bytes) -> MLPSpec:
         raise ValueError(
             f"npz refused (object arrays need pickle, which is not allowed): {e}"
         ) from e
-    except (OSError, KeyError, EOFError, zipfile.BadZipFile) as e:
-        raise ValueError(f"not a readable npz archive: {e}") from e
+    except _ZIP_ERRORS as e:
+        raise ValueError(f"not a readable npz archive: {type(e).__name__}: {e}") from e
     if "header" not in arrays:
         raise ValueError("npz has no 'header' array (not a softwrist-mlp file)")
     head_arr = arrays.pop("header")
@@ -619,6 +652,67 @@ _C_DOC = re.compile(re.escape(_C_BEGIN) + r"\n(.*?)\n" + re.escape(_C_END), re.D
 _C_ARRAY = re.compile(r"static SWMLP_CONST float (swmlp_[wb]\d+)\[(\d+)\] = \{([^}]*)\};")
 
 
+_C_HASH_LINE = re.compile(r"/\* " + re.escape(_C_FILE_HASH) + r" ([0-9a-f]{64}) \*/\n\Z", re.ASCII)
+_C_DEFINE = re.compile(r"^#define (SWMLP_\w+) ([^\n]*?)(?: /\*[^\n]*\*/)?$", re.MULTILINE)
+_C_FLOAT_DEFINES = ("SWMLP_OUTPUT_SCALE", "SWMLP_DT", "SWMLP_D_ALPHA", "SWMLP_I_MAX")
+
+
+def _check_c_file_hash(data: bytes) -> None:
+    """The last line's SHA-256 must cover every byte before it: any edit (defines, tables, C
+    code, comments) is refused."""
+    cut = data.rfind(b"/* " + _C_FILE_HASH.encode())
+    m = _C_HASH_LINE.match(data[cut:].decode("ascii", "replace")) if cut >= 0 else None
+    if m is None:
+        raise ValueError(
+            f"C header lacks its final '{_C_FILE_HASH}' line (truncated, edited, or written by a "
+            "softwrist_rig before version 0.2)"
+        )
+    actual = hashlib.sha256(data[:cut]).hexdigest()
+    if m.group(1) != actual:
+        raise ValueError(
+            f"C header file hash mismatch: its last line says {m.group(1)}, the file hashes to "
+            f"{actual} (file corrupted or edited)"
+        )
+
+
+def _check_c_defines(text: str, spec: MLPSpec) -> None:
+    """Re-parse every ``#define`` and compare it with what the embedded document implies; the
+    float ones must be finite float32 (and SWMLP_DT > 0: the AVR code divides by it)."""
+    defines: dict[str, str] = {}
+    for name, value in _C_DEFINE.findall(text):
+        if name in defines and name not in ("SWMLP_CONST", "SWMLP_RD"):
+            raise ValueError(f"C header defines {name} twice")
+        defines[name] = value.strip()
+    expected = {
+        "SWMLP_FORMAT": f'"{FORMAT_NAME}"',
+        "SWMLP_FORMAT_VERSION": str(FORMAT_VERSION),
+        "SWMLP_SHA256": f'"{spec_hash(spec)}"',
+        "SWMLP_N_IN": str(spec.n_in),
+        "SWMLP_N_LAYERS": str(len(spec.weights)),
+        "SWMLP_MAX_WIDTH": str(max(spec.layer_sizes)),
+        "SWMLP_OUTPUT_SCALE": _c_float(spec.output_scale),
+        "SWMLP_DT": _c_float(spec.dt),
+        "SWMLP_D_ALPHA": _c_float(spec.derivative_alpha),
+        "SWMLP_I_MAX": _c_float(spec.integral_limit),
+    }
+    expected |= {f"SWMLP_SCALE_{j}": _c_float(v) for j, v in enumerate(spec.input_scales)}
+    for name, want in expected.items():
+        got = defines.get(name)
+        if got is None:
+            raise ValueError(f"C header lacks #define {name}")
+        if name in _C_FLOAT_DEFINES or name.startswith("SWMLP_SCALE_"):
+            try:
+                v = float(np.float32(got.rstrip("f")))
+            except ValueError:
+                raise ValueError(f"C header {name} is not a number: {got!r:.40}") from None
+            if not math.isfinite(v) or (name == "SWMLP_DT" and v <= 0):
+                raise ValueError(f"C header {name} = {got} is not a finite float32 > 0")
+        if got != want:
+            raise ValueError(
+                f"C header {name} is {got!r:.40}, the embedded document gives {want!r} (edited?)"
+            )
+
+
 def _spec_from_c_header(text: str) -> MLPSpec:
     m = _C_DOC.search(text)
     if m is None:
@@ -639,6 +733,7 @@ def _spec_from_c_header(text: str) -> MLPSpec:
                     f"C header table {name} does not match the embedded document "
                     f"(layer {i}; file edited?)"
                 )
+    _check_c_defines(text, spec)
     return spec
 
 
@@ -662,6 +757,10 @@ def _decode(data: bytes) -> MLPSpec:
         raise ValueError(f"{kind} weights file is not UTF-8: {e}") from e
     if kind == "json":
         return _spec_from_doc(_parse_json(text))
+    m = _C_DOC.search(text)
+    if m is not None:  # a file of another format version may hash its bytes differently: say so
+        _check_format(_parse_json(m.group(1)))
+    _check_c_file_hash(data)
     return _spec_from_c_header(text)
 
 

@@ -203,7 +203,7 @@ def test_refuse_edited_c_header(tmp_path):
     number = table[first:].split(",", 1)[0].strip()  # e.g. -5.31343687e-01f
     edited = table[:first] + table[first:].replace(number, "0.125f", 1)
     path.write_text(head + "static SWMLP_CONST float swmlp_w1" + edited)
-    with pytest.raises(ValueError, match="table swmlp_w1 does not match"):
+    with pytest.raises(ValueError, match="file hash mismatch"):
         load_weights(path)
 
 
@@ -332,5 +332,52 @@ def test_encodings_are_byte_identical_to_the_reference(case):
     if n_in == 2:
         spec = spec.replace(activations=("tanh", "identity"))
     c_hash, json_hash = _GOLDEN[case]
-    assert hashlib.sha256(encode(spec, "c-header")).hexdigest() == c_hash
+    # Issue 11 (item 6) appended one line, the whole-file hash; everything before it is as before.
+    header = encode(spec, "c-header")
+    body, last = header[: header.rindex(b"/* softwrist-mlp-file-sha256 ")], header.splitlines()[-1]
+    assert hashlib.sha256(body).hexdigest() == c_hash
+    assert last == f"/* softwrist-mlp-file-sha256 {hashlib.sha256(body).hexdigest()} */".encode()
     assert hashlib.sha256(encode(spec, "json")).hexdigest() == json_hash
+
+
+@pytest.mark.parametrize(
+    "edit",
+    [
+        ("#define SWMLP_OUTPUT_SCALE", "#define SWMLP_OUTPUT_SCALE 2.0f /* A */\n#define X"),
+        ("#define SWMLP_I_MAX ", "#define SWMLP_I_MAX 9.9e+00f //"),
+        ("#define SWMLP_SCALE_0 ", "#define SWMLP_SCALE_0 1.0f //"),
+        ("acc += SWMLP_RD", "acc -= SWMLP_RD"),
+        ("Float32 arithmetic", "Float64 arithmetic"),
+    ],
+)
+def test_c_header_hash_covers_the_whole_file(tmp_path, edit):
+    """Any edit of a generated header is refused: defines, C code and comments (issue 11)."""
+    p = save_weights(tmp_path / "w.h", random_spec(3, seed=5))
+    text = p.read_text()
+    old, new = edit
+    assert old in text
+    p.write_text(text.replace(old, new, 1))
+    with pytest.raises(ValueError, match="file hash mismatch"):
+        load_weights(p)
+
+
+def test_c_header_defines_are_reparsed(tmp_path):
+    """With the file hash recomputed after an edit, the define checks still refuse it."""
+    import hashlib
+
+    p = save_weights(tmp_path / "w.h", random_spec(3, seed=5))
+    text = p.read_text()
+    body = text[: text.rindex("/* softwrist-mlp-file-sha256 ")]
+    body = body.replace("#define SWMLP_DT 9.99999978e-03f", "#define SWMLP_DT 0.0f", 1)
+    assert "SWMLP_DT 0.0f" in body
+    p.write_text(
+        body + f"/* softwrist-mlp-file-sha256 {hashlib.sha256(body.encode()).hexdigest()} */\n"
+    )
+    with pytest.raises(ValueError, match="SWMLP_DT"):
+        load_weights(p)
+
+
+def test_c_header_refuses_dt_that_is_zero_in_float32(tmp_path):
+    with pytest.raises(ValueError, match="dt = 1e-300 .* float32"):
+        save_weights(tmp_path / "w.h", random_spec(3, seed=5, dt=1e-300, tau_d=1e-300))
+    assert not (tmp_path / "w.h").exists()
