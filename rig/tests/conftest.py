@@ -102,7 +102,7 @@ def fuzz_loader(tmp_path):
                 accepted += 1
             except ValueError:
                 refused += 1
-            except Exception as e:  # noqa: BLE001 - an escape is the failure being tested
+            except Exception as e:  # an escape is the failure being tested
                 raise AssertionError(
                     f"mutation {k} escaped as {type(e).__name__}: {e}; bytes {m[:120]!r}..."
                 ) from e
