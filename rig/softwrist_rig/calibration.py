@@ -95,7 +95,9 @@ def _image_size(value) -> tuple[int, int]:
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
             raise ValueError(f"image_size must hold two pixel counts, got {value!r:.60}")
         if not (math.isfinite(float(v)) and float(v) == round(float(v)) and 0 < v < 65536):
-            raise ValueError(f"image_size must be whole pixel counts in 1..65535, got {value!r:.60}")
+            raise ValueError(
+                f"image_size must be whole pixel counts in 1..65535, got {value!r:.60}"
+            )
         out.append(int(v))
     return out[0], out[1]
 

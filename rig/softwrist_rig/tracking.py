@@ -520,6 +520,11 @@ class WristPoseEstimator:
       for the hand at the straight pose (default :data:`DEFAULT_MARKER_TO_WRIST`).
     - `marker_offset_m`: (3,) position of the marker centre relative to the disc-5 centre, in
       wrist coordinates at the straight pose (fixed to the hand), m.
+    - `angles_from`: ``"rotation"`` (default: the marker's own rotation, below) or
+      ``"constant-curvature"``: the angles whose constant-curvature marker pose best explains
+      the whole measured pose, position included
+      (:func:`softwrist_rig.kinematics.fit_wrist_angles`).  Use it when the camera may see the
+      marker face-on, where the marker's tilt alone is ill-conditioned (rig/TRACKING.md).
 
     The hand's rotation relative to the straight pose, in wrist coordinates, is
     ``R_rel = M R0^T R M^T`` (``R0``, ``R``: zero and current marker rotations in the camera,
@@ -540,7 +545,13 @@ class WristPoseEstimator:
         zero_pose: Pose,
         marker_to_wrist=DEFAULT_MARKER_TO_WRIST,
         marker_offset_m=(0.0, 0.0, 0.0),
+        angles_from: str = "rotation",
     ):
+        if angles_from not in ("rotation", "constant-curvature"):
+            raise ValueError(
+                f"angles_from must be 'rotation' or 'constant-curvature', got {angles_from!r}"
+            )
+        self.angles_from = angles_from
         if not isinstance(zero_pose, Pose):
             raise ValueError(f"zero_pose must be a Pose, got {type(zero_pose).__name__}")
         m = _frozen_array(marker_to_wrist, (3, 3), "marker_to_wrist")
@@ -570,6 +581,10 @@ class WristPoseEstimator:
         r_rel = self.relative_rotation(pose)
         d = r_rel[:, 0]
         angles = np.array([math.atan2(d[1], d[0]), math.atan2(d[2], d[0])])
+        if self.angles_from == "constant-curvature":
+            from .kinematics import fit_wrist_angles  # kinematics builds on this module
+
+            angles = fit_wrist_angles(self, pose, angles)
         twist = _twist_about_x(r_rel)
         tip = pose.tvec - pose.rotation @ self.marker_to_wrist.T @ self.marker_offset_m
         disp = self._cam_to_wrist @ (tip - self._tip0)

@@ -5,7 +5,8 @@ import math
 import cv2
 import numpy as np
 import pytest
-from softwrist_rig.scene import DEFAULT_INTRINSICS
+from softwrist_rig.kinematics import marker_pose_from_wrist
+from softwrist_rig.scene import DEFAULT_INTRINSICS, MARKER_OFFSET_M
 from softwrist_rig.synthetic import render_marker
 from softwrist_rig.tracking import (
     DEFAULT_MARKER_TO_WRIST,
@@ -84,24 +85,48 @@ def test_oblique_accuracy(tracker):
     assert e[:, 1].max() < ANG_TOL_DEG
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="face-on views: a 28 mm square at up to 0.45 m leaves its out-of-plane tilt "
-    "ill-conditioned (the IPPE two-fold ambiguity); measured worst 2.3 deg here, 3.7 deg "
-    "over 200 frames, see "
-    "rig/TRACKING.md. Mount the camera so the marker is seen obliquely.",
-)
+def face_on_wrist_views(n, seed):
+    """Wrist states seen by a camera on the marker's normal at the straight pose (face-on):
+    the straight wrist, bends within +-3 deg (still face-on) and bends within +-23 deg, as
+    marker poses through the constant-curvature model; (angles, rvec, tvec) each."""
+    zero = Pose(cv2.Rodrigues(rot([math.pi, 0.0, 0.0]))[0].ravel(), [0.01, 0.0, 0.33], MARKER_ID)
+    truth = WristPoseEstimator(zero, marker_offset_m=MARKER_OFFSET_M)
+    rng = np.random.default_rng(seed)
+    views = []
+    for i in range(n):
+        a = np.zeros(2) if i == 0 else rng.uniform(-1, 1, 2) * (0.05 if i % 2 else 0.4)
+        rv, tv = marker_pose_from_wrist(truth, a)
+        views.append((a, rv, tv))
+    return zero, views
+
+
 def test_face_on_accuracy(tracker):
-    poses = marker_poses(20, tilts_deg=[0.0, 2.0], seed=12)
-    e = pose_errors(tracker, poses, seed=2000)
-    print(f"face-on worst: {e[:, 0].max() * 1e3:.3f} mm, {e[:, 1].max():.3f} deg")
-    assert np.all(np.isfinite(e))
-    assert e[:, 0].max() < POS_TOL_M
-    assert e[:, 1].max() < ANG_TOL_DEG
+    """Face-on, the marker's tilt alone is off by up to ~1.5-2.3 deg (the IPPE ambiguity, see
+    test_face_on_position_only); the constant-curvature fit of the whole pose brings every view
+    within 1 mm and 1 deg (issue 11, item 5)."""
+    zero, views = face_on_wrist_views(40, seed=7)
+    est = WristPoseEstimator(
+        zero, marker_offset_m=MARKER_OFFSET_M, angles_from="constant-curvature"
+    )
+    worst_mm = worst_deg = worst_angle = 0.0
+    for i, (a, rv, tv) in enumerate(views):
+        img = render_marker(K, D, rv, tv, L, marker_id=MARKER_ID, rng=3000 + i)
+        pose = tracker.estimate(img)
+        assert pose is not None, f"view {i} lost"
+        fitted = est.estimate(pose).angles_rad
+        rf, tf = marker_pose_from_wrist(est, fitted)
+        worst_mm = max(worst_mm, 1e3 * float(np.linalg.norm(tf - tv)))
+        worst_deg = max(worst_deg, math.degrees(rotation_angle(rot(rv).T @ rot(rf))))
+        worst_angle = max(worst_angle, math.degrees(float(np.max(np.abs(fitted - a)))))
+    print(
+        f"face-on worst: {worst_mm:.3f} mm, {worst_deg:.3f} deg (bend angles {worst_angle:.3f} deg)"
+    )
+    assert worst_mm < POS_TOL_M * 1e3 and worst_deg < ANG_TOL_DEG and worst_angle < ANG_TOL_DEG
 
 
 def test_face_on_position_only(tracker):
-    # Position stays within target face-on; only the tilt is ill-conditioned there.
+    # A free marker seen face-on (no wrist model): position stays within target; its tilt is
+    # ill-conditioned there (measured worst 2.3 deg over these 20 frames, rig/TRACKING.md).
     poses = marker_poses(20, tilts_deg=[0.0, 2.0], seed=12)
     e = pose_errors(tracker, poses, seed=2000)
     assert np.all(np.isfinite(e))
