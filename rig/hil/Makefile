@@ -8,7 +8,7 @@ CFLAGS  += -Wall -Wextra -Wno-unused-parameter -std=gnu11
 # Debian installs the headers under /usr/include/simavr (and parts/); the source includes them
 # as <simavr/...>, and simavr's own headers include each other without the prefix.
 CPPFLAGS += -I/usr/include/simavr
-LDLIBS  := -lsimavrparts -lsimavr -lelf -lutil -lpthread
+LDLIBS  := -lsimavr -lelf -lutil -lpthread
 
 .PHONY: all check-tools clean
 
@@ -16,7 +16,6 @@ all: check-tools $(BUILD)/swrig_hil
 
 check-tools:
 	@test -f /usr/include/simavr/sim_avr.h || { echo "error: simavr headers missing; run rig/install-system-deps.sh (libsimavr-dev)" >&2; exit 1; }
-	@test -f /usr/include/simavr/parts/uart_pty.h || { echo "error: simavr parts header uart_pty.h missing (libsimavr-dev)" >&2; exit 1; }
 
 $(BUILD)/swrig_hil: swrig_hil.c
 	@mkdir -p $(@D)

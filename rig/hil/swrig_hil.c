@@ -11,7 +11,7 @@
  *   -i  step idle threshold in ms of simulated time for STEPSTOP events (default 20)
  *
  * stdout is line-oriented; the lines meant for programs start with an upper-case keyword
- * (simavr and its uart_pty part print other lines too, which readers should ignore):
+ * (simavr prints other lines too, which readers should ignore):
  *
  *   PTY <path>                         pseudo-terminal wired to UART0 (printed once, first)
  *   FRAME <t_us> <n>                   the firmware's frame strobe (D9) toggled: a valid frame
@@ -19,6 +19,10 @@
  *   STEPSTOP <t_us> <p0> <p1> <p2> <p3> no pulse for IDLE_MS; t_us is the LAST rising edge,
  *                                      p* are signed step counts (rising edges, sign from DIR)
  *   DRIVERS <t_us> <0|1>               the drivers' ENABLE line (D8, active low): 1 = enabled
+ *   RXFRAME <t_us>                     the host's bytes up to a delimiter entered UART0 (t_us:
+ *                                      the first of them; the UART then delivers them at its
+ *                                      baud rate, so wire time is simulated)
+ *   TXFRAME <t_us>                     the firmware sent a delimiter (a reply is complete)
  *   RESET <t_us>                       the MCU was reset (stdin command RESET, see below)
  *   IOFF <cycles> <t_us> <pc>          longest stretch with interrupts disabled (SREG I clear)
  *                                      since 50 ms after reset, when it ended and the flash
@@ -50,7 +54,8 @@
 #include <simavr/sim_elf.h>
 #include <simavr/sim_hex.h>
 #include <simavr/sim_irq.h>
-#include <simavr/parts/uart_pty.h>
+#include <simavr/avr_uart.h>
+#include <termios.h>
 
 /* Pinout of rig/firmware/softwrist_fw/softwrist_fw.ino (CNC shield V3 on an Uno). */
 typedef struct {
@@ -171,6 +176,104 @@ static void poll_stdin(void)
 	}
 }
 
+/* ---- UART0 <-> pseudo-terminal bridge ----------------------------------------------------
+ * Our own, polled from the run loop (every BRIDGE_POLL_US of simulated time), instead of
+ * simavr's uart_pty part: that one forwards host bytes from a thread that waits for the UART's
+ * XON, and stopped forwarding once more than 64 bytes queued without a reply. Here host bytes
+ * wait in the pty until the UART's input FIFO has room (XON seen, no XOFF since), then go in
+ * one at a time; firmware bytes go out through a ring buffer and non-blocking writes. */
+#define BRIDGE_POLL_US 100
+static int g_pty_master = -1, g_pty_slave = -1;
+static avr_irq_t *g_uart_in;
+static volatile int g_uart_xoff;
+static uint8_t g_tx_ring[1 << 14];
+static size_t g_tx_head, g_tx_tail; /* bytes [tail, head) wait for the host */
+static unsigned long g_tx_dropped;
+
+static void uart_out_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+	(void)irq;
+	(void)param;
+	size_t next = (g_tx_head + 1) % sizeof g_tx_ring;
+	if (next == g_tx_tail) { /* the host stopped reading for 16 KiB: drop, and count */
+		g_tx_dropped++;
+		return;
+	}
+	g_tx_ring[g_tx_head] = (uint8_t)value;
+	g_tx_head = next;
+	if ((uint8_t)value == 0) /* a frame delimiter: the firmware finished a reply */
+		printf("TXFRAME %.1f\n", t_us(g_avr->cycle));
+}
+
+static void uart_xon_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+	(void)irq, (void)value, (void)param;
+	g_uart_xoff = 0;
+}
+
+static void uart_xoff_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+	(void)irq, (void)value, (void)param;
+	g_uart_xoff = 1;
+}
+
+static const char *bridge_open(void)
+{
+	g_pty_master = posix_openpt(O_RDWR | O_NOCTTY);
+	if (g_pty_master < 0 || grantpt(g_pty_master) || unlockpt(g_pty_master))
+		return NULL;
+	const char *name = ptsname(g_pty_master);
+	if (!name)
+		return NULL;
+	/* Keep a slave fd open: the master then never reads EIO when a host closes the port (or
+	 * is killed) and another opens it; raw mode so no byte is translated or echoed. */
+	g_pty_slave = open(name, O_RDWR | O_NOCTTY);
+	if (g_pty_slave < 0)
+		return NULL;
+	struct termios tio;
+	if (tcgetattr(g_pty_slave, &tio) == 0) {
+		cfmakeraw(&tio);
+		tcsetattr(g_pty_slave, TCSANOW, &tio);
+	}
+	fcntl(g_pty_master, F_SETFL, fcntl(g_pty_master, F_GETFL) | O_NONBLOCK);
+	uint32_t flags = 0;
+	avr_ioctl(g_avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+	flags &= ~AVR_UART_FLAG_STDIO;
+	avr_ioctl(g_avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+	g_uart_in = avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+	avr_irq_register_notify(avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
+				uart_out_hook, NULL);
+	avr_irq_register_notify(avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON),
+				uart_xon_hook, NULL);
+	avr_irq_register_notify(avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF),
+				uart_xoff_hook, NULL);
+	return name;
+}
+
+static void bridge_poll(void)
+{
+	/* firmware -> host */
+	while (g_tx_tail != g_tx_head) {
+		size_t end = g_tx_head > g_tx_tail ? g_tx_head : sizeof g_tx_ring;
+		ssize_t n = write(g_pty_master, g_tx_ring + g_tx_tail, end - g_tx_tail);
+		if (n <= 0)
+			break; /* pty full (host not reading) or closed: try again next poll */
+		g_tx_tail = (g_tx_tail + (size_t)n) % sizeof g_tx_ring;
+	}
+	/* host -> firmware, one byte at a time while the UART FIFO has room */
+	static double rx_first_us = -1.0; /* when the first byte of the frame went in */
+	uint8_t b;
+	while (!g_uart_xoff && read(g_pty_master, &b, 1) == 1) {
+		if (rx_first_us < 0)
+			rx_first_us = t_us(g_avr->cycle);
+		avr_raise_irq(g_uart_in, b);
+		if (b == 0) {
+			printf("RXFRAME %.1f\n", rx_first_us);
+			rx_first_us = -1.0;
+		}
+	}
+}
+
 static void on_signal(int sig)
 {
 	g_signal = sig;
@@ -283,14 +386,12 @@ int main(int argc, char **argv)
 	sigaction(SIGTERM, &sa, NULL);
 	signal(SIGPIPE, SIG_IGN);
 
-	static uart_pty_t pty;
-	uart_pty_init(g_avr, &pty);
-	if (!pty.port[0].s) {
-		fprintf(stderr, "swrig_hil: could not create a pseudo-terminal\n");
+	const char *pty_name = bridge_open();
+	if (!pty_name) {
+		fprintf(stderr, "swrig_hil: could not create a pseudo-terminal: %s\n", strerror(errno));
 		return 1;
 	}
-	uart_pty_connect(&pty, '0');
-	printf("PTY %s\n", pty.port[0].slavename);
+	printf("PTY %s\n", pty_name);
 
 	const pid_t parent = getppid();
 	const avr_cycle_count_t check_every = g_avr->frequency / 1000; /* 1 ms simulated */
@@ -302,6 +403,8 @@ int main(int argc, char **argv)
 	int state = cpu_Running;
 
 	const avr_cycle_count_t settle = (avr_cycle_count_t)(IOFF_SETTLE_S * g_avr->frequency);
+	const avr_cycle_count_t bridge_every = g_avr->frequency / 1000000 * BRIDGE_POLL_US;
+	avr_cycle_count_t next_bridge = 0;
 	for (;;) {
 		state = avr_run(g_avr);
 		if (state == cpu_Done || state == cpu_Crashed) {
@@ -325,6 +428,10 @@ int main(int argc, char **argv)
 				}
 				g_ioff_start = 0;
 			}
+		}
+		if (g_avr->cycle >= next_bridge) {
+			next_bridge = g_avr->cycle + bridge_every;
+			bridge_poll();
 		}
 		if (g_avr->cycle < next_check)
 			continue;
@@ -360,8 +467,9 @@ int main(int argc, char **argv)
 	printf("EXIT %s %.1f", reason, t_us(g_avr->cycle));
 	print_positions();
 	fflush(stdout);
-	/* No uart_pty_stop(): it signals the pty thread once and joins it, which hangs when the
-	 * signal lands outside the thread's select(). Exiting ends that thread and closes the
-	 * pty anyway. */
+	bridge_poll();
+	if (g_tx_dropped)
+		fprintf(stderr, "swrig_hil: dropped %lu firmware bytes the host never read\n",
+			g_tx_dropped);
 	return state == cpu_Crashed ? 3 : 0;
 }

@@ -106,7 +106,9 @@ class Event:
         return self.values[-4:]
 
 
-_EVENT_KINDS = ("FRAME", "STEPSTART", "STEPSTOP", "DRIVERS", "RESET", "IOFF", "EXIT")
+_EVENT_KINDS = (
+    "FRAME", "STEPSTART", "STEPSTOP", "DRIVERS", "RESET", "IOFF", "RXFRAME", "TXFRAME", "EXIT"
+)
 
 
 class Emulator:

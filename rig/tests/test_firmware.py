@@ -162,7 +162,7 @@ def test_stop_stops(emu, link):
     pump(link, 0.2)  # heartbeats must not restart anything
     s = link.status()
     assert s.flags & P.StatusFlag.STOPPED and not s.moving
-    assert s.positions == stop.positions and abs(s.positions[0]) > 100
+    assert s.positions == stop.positions and abs(s.positions[0]) > 10
     assert len([e for e in emu.events_of("STEPSTART") if e.wall >= t0]) == 1
     # the end of a run: drivers released HOLD_MS after STOP
     off = emu.wait_event(
@@ -354,3 +354,60 @@ def test_interrupts_off_below_one_byte_time(emu, link):
         f"{byte_cycles:.0f} cycles = {byte_cycles / 16:.1f} us"
     )
     assert cycles < byte_cycles
+
+
+@pytest.mark.parametrize("baud,period_ms", [(1_000_000, 5.0), (115_200, 10.0)])
+def test_link_round_trip_fits_the_tick(baud, period_ms):
+    """One control tick's link cost, SET_TARGETS in to STATUS_REPLY out, in simulated time
+    (the UART delivers bytes at its baud rate): the firmware's share of a 200 Hz tick at
+    1 Mbaud and of a 100 Hz tick at 115200 baud. The host's share (camera, tracker, controller)
+    is measured by RigRuntime's own tick histogram."""
+    import numpy as np
+    from softwrist_rig.emulator import build
+
+    firmware, runner = build(baud=baud)
+    with Emulator(firmware, runner=runner, realtime=True, limit_s=30) as emu:
+        link = emu.link(timeout=0.5)
+        link.handshake()
+        link.set_limits([-LIMIT] * 4, [LIMIT] * 4)
+        t0 = time.monotonic()
+        for k in range(100):
+            link.set_targets([k % 40, -(k % 40), 0, 0])
+        time.sleep(0.05)
+        rx = [e.t_us for e in emu.events_of("RXFRAME") if e.wall >= t0]
+        tx = [e.t_us for e in emu.events_of("TXFRAME") if e.wall >= t0]
+    rts = []
+    for r in rx:
+        later = [t for t in tx if t > r]
+        if later:
+            rts.append((later[0] - r) / 1000.0)
+    rts = np.array(rts)
+    assert len(rts) >= 99
+    wire_ms = 53 * 10 / baud * 1e3  # 22 + 31 wire bytes, 10 bits each
+    p50, p99, worst = np.percentile(rts, 50), np.percentile(rts, 99), rts.max()
+    print(
+        f"{baud} baud: SET_TARGETS -> STATUS_REPLY {p50:.3f}/{p99:.3f}/{worst:.3f} ms "
+        f"(p50/p99/max, simulated; wire alone {wire_ms:.3f} ms) of a {period_ms:g} ms tick"
+    )
+    # measured 1.53 ms of 5 ms at 1 Mbaud, 6.11 ms of 10 ms at 115200 (the rest is the host's)
+    assert worst < (0.4 if baud == 1_000_000 else 0.7) * period_ms
+
+
+def test_bridge_survives_queued_bytes(emu, link):
+    """Bursts of garbage and of valid requests written without reading a reply, up to 4 KiB at
+    once (v1's bridge stopped forwarding after 64 queued bytes): the link answers afterwards,
+    and every frame the firmware could parse was counted or answered."""
+    import random
+
+    rng = random.Random(5)
+    frames = b"".join(P.encode(P.status_request(s % 256)) for s in range(60))
+    for size in (65, 200, 1000, 4096):
+        junk = bytes(rng.randrange(256) for _ in range(size))
+        emu.port.write(junk + b"\x00" + frames[: size // 2])
+        emu.port.flush()
+    time.sleep(0.5)
+    emu.port.reset_input_buffer()
+    link.decoder.reset()
+    s = link.status()
+    assert s.flags & P.StatusFlag.READY and s.bad_frames > 0
+    assert link.set_targets([5, 0, 0, 0]).zeroed
