@@ -333,6 +333,12 @@ class RigRuntime:
                 f"the firmware holds a latched trip or fault ({status.flags!r}, "
                 f"{status.fault!r}); inspect the rig, then call link.rearm()"
             )
+        if status.moving:  # left moving by an earlier session: limits and zero need rest
+            self.link.stop()
+            deadline = self.clock() + 1.0
+            while status.moving and self.clock() < deadline:
+                self.sleep(0.005)
+                status = self.link.status()
         self.link.set_limits(*self.stepper.position_window())
         if not status.zeroed:
             if not self.zero_confirmed:

@@ -411,3 +411,47 @@ def test_bridge_survives_queued_bytes(emu, link):
     s = link.status()
     assert s.flags & P.StatusFlag.READY and s.bad_frames > 0
     assert link.set_targets([5, 0, 0, 0]).zeroed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("baud,rate_hz", [(1_000_000, 200.0), (115_200, 100.0)])
+def test_loop_rate_histogram(baud, rate_hz):
+    """The runtime against the firmware in simavr at the target rates, with a camera and tracker
+    that cost nothing, so the loop is the link's: the tick histogram lands in the run header.
+    Wall-clock numbers depend on how fast this host runs simavr (it needs a free core); the
+    firmware's share in simulated time is test_link_round_trip_fits_the_tick's."""
+    import numpy as np
+    from softwrist_rig.controller import MLPController, random_spec
+    from softwrist_rig.emulator import build
+    from softwrist_rig.runtime import RigRuntime
+    from softwrist_rig.tracking import WristState
+
+    class Tracker:
+        def estimate(self, image, previous=None):
+            return Tracker  # any object: the estimator below ignores it
+
+    class Estimator:
+        def estimate(self, pose):
+            return WristState(np.zeros(2), np.zeros(3), 0.0)
+
+    class Camera:
+        def read(self):
+            return True, None
+
+    firmware, runner = build(baud=baud)
+    with Emulator(firmware, runner=runner, realtime=True, limit_s=30) as emu:
+        link = emu.link(timeout=0.5)
+        link.handshake()
+        spec = random_spec(3, seed=1, dt=1.0 / rate_hz)
+        rt = RigRuntime(link, Camera(), Tracker(), Estimator(), MLPController(spec),
+                        rate_hz=rate_hz, reference=lambda t: np.array([0.3, 0.0]))  # fmt: skip
+        _, h = rt.run(duration_s=3.0)
+        link.close()
+    print(
+        f"{baud} baud at {rate_hz:g} Hz: {h['n_ticks']} ticks, {h['overruns']} overruns; tick cost "
+        f"p50/p99/max {1e3 * h['tick_cost_p50_s']:.2f}/{1e3 * h['tick_cost_p99_s']:.2f}/"
+        f"{1e3 * h['tick_cost_max_s']:.2f} ms; period {1e3 * h['tick_period_p50_s']:.2f}/"
+        f"{1e3 * h['tick_period_p99_s']:.2f}/{1e3 * h['tick_period_max_s']:.2f} ms"
+    )
+    assert h["stop_reason"] == "duration"
+    assert all(h[k] is not None for k in ("tick_cost_p99_s", "tick_period_p99_s"))
