@@ -324,14 +324,20 @@ def test_dropout_passes_the_measured_interval(estimator, tracker, spec):
     """After N held ticks the runtime hands the controller the measured time since its last
     update, about (N + 1) dt (issue 11, item 4)."""
     cam = camera_at(estimator, [0.2, -0.1], hidden=set(range(5, 10)))
+    now = {"t": 0.0}  # a clock that only sleeping advances: ticks take no time
+
+    def sleep(w):
+        now["t"] += w
+
     rt = RigRuntime(
-        NullLink(), cam, tracker, estimator, MLPController(spec), max_consecutive_losses=20
-    )
+        NullLink(clock=lambda: now["t"]), cam, tracker, estimator, MLPController(spec),
+        max_consecutive_losses=20, clock=lambda: now["t"], sleep=sleep,
+    )  # fmt: skip
     arrays, _ = rt.run(max_ticks=14)
     dts, ok = arrays["control_dt"], ~np.isnan(arrays["error"][:, 0])
     assert np.isnan(dts[0]) and np.all(np.isnan(dts[~ok]))
-    assert 5.0 * rt.dt < dts[10] < 8.0 * rt.dt  # tick 10 is the first one after the dropout
-    assert np.all(np.abs(dts[1:5] - rt.dt) < 0.5 * rt.dt)
+    np.testing.assert_allclose(dts[10], 6 * rt.dt, rtol=1e-9)  # first tick after the dropout
+    np.testing.assert_allclose(dts[1:5], rt.dt, rtol=1e-9)
 
 
 def test_measured_interval_keeps_the_derivative_a_slope(spec):
