@@ -374,25 +374,17 @@ def render_marker(
 
 
 def render_chessboard(
-    camera_matrix,
-    dist_coeffs,
-    rvec,
-    tvec,
-    pattern_size: tuple[int, int],
-    square_m: float,
-    *,
-    image_size: tuple[int, int] = (640, 480),
-    blur_sigma: float = 0.7,
-    noise_std: float = 2.0,
-    rng: np.random.Generator | int | None = None,
-    supersample: int | None = None,
-) -> np.ndarray:
+    camera_matrix, dist_coeffs, rvec, tvec, pattern_size: tuple[int, int], square_m: float,
+    **render_options,
+) -> np.ndarray:  # fmt: skip
     """Synthetic image of a chessboard with ``pattern_size = (cols, rows)`` inner corners.
 
     The board frame is the one ``calibration.chessboard_object_points`` uses: origin at the first
     inner corner, x along a row of corners, y down the columns, z into the board (so a board facing
     the camera has ``rvec ~ 0``).  The board has ``cols + 1`` by ``rows + 1`` squares of
-    ``square_m`` metres and a white margin of one square.  Returns a (height, width) uint8 image.
+    ``square_m`` metres and a white margin of one square.  `render_options` go to
+    :func:`render_planar` (``image_size``, ``blur_sigma``, ``noise_std``, ``rng``,
+    ``supersample``).  Returns a (height, width) uint8 image.
     """
     cols, rows = (int(v) for v in pattern_size)
     if cols < 2 or rows < 2:
@@ -404,35 +396,13 @@ def render_chessboard(
     tex = np.pad(board, 1, constant_values=PAPER)
     # texel (col, row) -> plane: the first inner corner is at texel (2, 2).
     a = np.array([[square_m, 0.0, -2 * square_m], [0.0, square_m, -2 * square_m], [0, 0, 1.0]])
-    return render_planar(
-        camera_matrix,
-        dist_coeffs,
-        rvec,
-        tvec,
-        tex,
-        a,
-        image_size=image_size,
-        blur_sigma=blur_sigma,
-        noise_std=noise_std,
-        rng=rng,
-        supersample=supersample,
-    )
+    return render_planar(camera_matrix, dist_coeffs, rvec, tvec, tex, a, **render_options)
 
 
 def render_charuco(
-    camera_matrix,
-    dist_coeffs,
-    rvec,
-    tvec,
-    board: cv2.aruco.CharucoBoard,
-    *,
-    texels_per_square: int = 8,
-    image_size: tuple[int, int] = (640, 480),
-    blur_sigma: float = 0.7,
-    noise_std: float = 2.0,
-    rng: np.random.Generator | int | None = None,
-    supersample: int | None = None,
-) -> np.ndarray:
+    camera_matrix, dist_coeffs, rvec, tvec, board: cv2.aruco.CharucoBoard, *,
+    texels_per_square: int = 8, **render_options,
+) -> np.ndarray:  # fmt: skip
     """Synthetic image of a ChArUco board, in the board frame of ``board.getObjPoints``.
 
     That frame has its origin at the board's outer top-left corner, x along the squares of the
@@ -440,6 +410,7 @@ def render_charuco(
     The texture has ``texels_per_square`` texels per square; markers and their margins must
     land on whole texels, one texel per marker cell for the default ramp filtering (e.g. a 4x4
     marker of 0.75 squares with 8 texels per square), otherwise ``ValueError``.
+    `render_options` go to :func:`render_planar`, as for :func:`render_chessboard`.
     """
     sx, sy = board.getChessboardSize()
     sq = board.getSquareLength()
@@ -451,7 +422,7 @@ def render_charuco(
             f"texels_per_square={t} puts the {board.getMarkerLength()} m markers of the "
             f"{sq} m squares off the texel grid"
         )
-    if supersample is None and round(marker_texels) % cells:
+    if render_options.get("supersample") is None and round(marker_texels) % cells:
         raise ValueError(
             f"ramp filtering needs whole texels per marker cell: {marker_texels:g} texels for "
             f"{cells} cells; pass supersample=3 or another texels_per_square"
@@ -461,16 +432,4 @@ def render_charuco(
     tex = np.pad(tex, t, constant_values=PAPER)
     texel = sq / t
     a = np.array([[texel, 0.0, -sq], [0.0, texel, -sq], [0.0, 0.0, 1.0]])
-    return render_planar(
-        camera_matrix,
-        dist_coeffs,
-        rvec,
-        tvec,
-        tex,
-        a,
-        image_size=image_size,
-        blur_sigma=blur_sigma,
-        noise_std=noise_std,
-        rng=rng,
-        supersample=supersample,
-    )
+    return render_planar(camera_matrix, dist_coeffs, rvec, tvec, tex, a, **render_options)
