@@ -242,14 +242,18 @@ class Emulator:
 
     # -- use ----------------------------------------------------------------------------------
 
-    def link(self, *, zero_on_handshake: bool = True, **kwargs) -> RigLink:
+    def link(self, *, zero_on_handshake: bool = True, reset: bool = False, **kwargs) -> RigLink:
         """A :class:`RigLink` on the emulator's pty (not yet handshaken).
 
         The emulated rig's tendons are slack at reset, so by default the link sends ZERO after
         its handshake (``zero_on_handshake``); pass False to test the refusal of a real rig.
+        ``reset=True`` resets the MCU first, as an Uno does when a host opens its port
+        (:meth:`reset`).
         """
         if self.port is None:
             raise EmulatorError("emulator not started")
+        if reset:
+            self.reset()
         return RigLink(self.port, zero_on_handshake=zero_on_handshake, **kwargs)
 
     def reset(self) -> None:

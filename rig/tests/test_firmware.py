@@ -215,9 +215,7 @@ def test_reset_on_open_forgets_the_zero(emu, link):
     stand. The emulated reset shows the firmware then refuses motion until a new ZERO."""
     link.set_targets([300, 0, 0, 0])
     pump(link, 2.0, until=lambda: not link.status().moving)
-    emu.reset()
-    time.sleep(0.1)  # the bootless core starts in well under 100 ms of simulated time
-    bare = emu.link(zero_on_handshake=False, timeout=0.3)
+    bare = emu.link(zero_on_handshake=False, reset=True, timeout=0.3)  # a host opens the port
     bare.handshake()
     s = bare.status()
     assert s.positions == (0, 0, 0, 0) and not s.zeroed and not s.drivers_enabled
