@@ -205,7 +205,7 @@ def calibrate_charuco(
         ch_corners, ch_ids, _, _ = detector.detectBoard(as_gray(im))
         if ch_ids is None or len(ch_ids) < min_corners:
             continue
-        o, p = board.matchImagePoints(ch_corners, ch_ids)
+        o, p = board.matchImagePoints(ch_corners, ch_ids)  # pyright: ignore[reportCallIssue, reportArgumentType]  # cv2 stubs want a corner list; one array is what OpenCV takes
         obj.append(o.astype(np.float32))
         img.append(p.astype(np.float32))
     sx, sy = board.getChessboardSize()

@@ -107,7 +107,15 @@ class Event:
 
 
 _EVENT_KINDS = (
-    "FRAME", "STEPSTART", "STEPSTOP", "DRIVERS", "RESET", "IOFF", "RXFRAME", "TXFRAME", "EXIT"
+    "FRAME",
+    "STEPSTART",
+    "STEPSTOP",
+    "DRIVERS",
+    "RESET",
+    "IOFF",
+    "RXFRAME",
+    "TXFRAME",
+    "EXIT",
 )
 
 

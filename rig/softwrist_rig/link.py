@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from . import protocol as P
@@ -323,7 +324,7 @@ class RigLink:
                     if check_version and self.decoder.foreign_version is not None:
                         raise ProtocolVersionError(P.PROTOCOL_VERSION, self.decoder.foreign_version)
         raise RigTimeoutError(
-            f"no reply to {request.command.name} (seq {request.seq}) within "
+            f"no reply to {P.Command(request.command).name} (seq {request.seq}) within "
             f"{self.timeout:.3f}s x {retries + 1} attempts"
         )
 
@@ -349,7 +350,7 @@ class FakeFirmware:
     soft_limit: int = P.ABS_LIMIT_STEPS
     watchdog_s: float = P_WATCHDOG_S
     hold_s: float = P.HOLD_MS / 1000.0
-    clock: object = time.monotonic
+    clock: Callable[[], float] = time.monotonic
     ready: bool = False
     zeroed: bool = False
     limits: tuple | None = None
@@ -473,8 +474,9 @@ class FakeFirmware:
             if on:
                 flags |= bit
         uptime = int((self.clock() - self._t0) * 1000) & 0xFFFFFFFF
+        pos = [round(p) for p in self.positions]
         return P.Status(
-            tuple(round(p) for p in self.positions),
+            (pos[0], pos[1], pos[2], pos[3]),
             flags,
             self.fault,
             self.fault_motor,

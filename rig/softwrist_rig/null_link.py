@@ -57,7 +57,8 @@ class NullLink:
     def _status(self) -> P.Status:
         flags = P.StatusFlag.READY | P.StatusFlag.ZEROED | P.StatusFlag.LIMITS
         ms = int(1000 * self._clock()) & 0xFFFFFFFF
-        return P.Status(self._positions, flags, P.FaultCode.NONE, 0xFF, 0, ms)
+        p = self._positions
+        return P.Status((p[0], p[1], p[2], p[3]), flags, P.FaultCode.NONE, 0xFF, 0, ms)
 
     def set_limits(self, lo, hi) -> None:
         self._limits = (tuple(int(v) for v in lo), tuple(int(v) for v in hi))

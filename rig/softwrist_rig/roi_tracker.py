@@ -49,7 +49,7 @@ class RoiTracker:
         self.camera_matrix = self.full.camera_matrix
         self.roi_margin = float(roi_margin)
         self.roi_grid = int(roi_grid)
-        self._shifted: dict[tuple[int, int], object] = {}
+        self._shifted: dict[tuple[int, int], MarkerTracker] = {}
         self.roi_hits = 0
         self.full_searches = 0
 
@@ -79,7 +79,7 @@ class RoiTracker:
             y1 = min(h, math.ceil((hi[1] + pad) / g) * g)
             if x1 - x0 >= 16 and y1 - y0 >= 16:
                 pose = self._tracker_at(x0, y0).estimate(image[y0:y1, x0:x1], previous)
-                if pose is not None:
+                if pose is not None and pose.corners_px is not None:
                     self.roi_hits += 1
                     return Pose(
                         pose.rvec,

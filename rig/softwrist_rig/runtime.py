@@ -183,7 +183,11 @@ class RigRuntime:
         """
         if duration_s is None and max_ticks is None:
             raise ValueError("give duration_s or max_ticks (a run must end by itself)")
-        n_max = max_ticks if max_ticks is not None else math.ceil(duration_s * self.rate_hz)
+        if max_ticks is not None:
+            n_max = int(max_ticks)
+        else:
+            assert duration_s is not None
+            n_max = math.ceil(duration_s * self.rate_hz)
         rec = _Recorder(int(n_max))
         header = {
             "rate_hz": self.rate_hz,

@@ -54,7 +54,7 @@ _CAMERA_ROTATION = (
     cv2.Rodrigues(np.array([math.pi, 0.0, 0.0]))[0] @ cv2.Rodrigues(np.array([0.35, 0.0, 0.0]))[0]
 )
 #: True marker pose (marker -> camera) of the straight wrist in the simulated scene.
-ZERO_POSE = Pose(cv2.Rodrigues(_CAMERA_ROTATION)[0].ravel(), [0.01, 0.0, 0.33], MARKER_ID)
+ZERO_POSE = Pose(cv2.Rodrigues(_CAMERA_ROTATION)[0].ravel(), np.array([0.01, 0.0, 0.33]), MARKER_ID)
 #: Frames averaged for the straight-wrist zero pose.
 ZERO_FRAMES = 20
 #: Tracker names of :func:`make_tracker`.

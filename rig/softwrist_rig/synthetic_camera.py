@@ -75,7 +75,10 @@ class SyntheticCamera:
             img = np.full((h, w), BACKGROUND, np.float64)
             img += self._rng.normal(0.0, self.noise_std, img.shape)
             return True, np.clip(np.rint(img), 0, 255).astype(np.uint8)
-        rvec, tvec = (pose.rvec, pose.tvec) if isinstance(pose, Pose) else pose
+        if isinstance(pose, Pose):
+            rvec, tvec = pose.rvec, pose.tvec
+        else:
+            rvec, tvec = pose  # type: ignore[misc]  # (rvec, tvec), as documented
         img = render_marker(
             self.camera_matrix,
             self.dist_coeffs,

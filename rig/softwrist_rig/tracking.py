@@ -404,6 +404,7 @@ def _refine_edges(
 def _fit_line(q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Total-least-squares line (point, unit direction) with one pass of outlier rejection."""
     keep = np.ones(len(q), bool)
+    mu = direction = np.zeros(2)
     for _ in range(2):
         mu = q[keep].mean(axis=0)
         _, _, vt = np.linalg.svd(q[keep] - mu, full_matrices=False)

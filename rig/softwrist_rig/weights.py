@@ -417,7 +417,9 @@ _C_FEATURE_EXPR = {"error": "e", "integral": "s->integral", "derivative": "s->de
 
 def _c_template() -> string.Template:
     """The C header template shipped with the package (``templates/mlp_header.h.in``)."""
-    text = resources.files(__package__).joinpath("templates", "mlp_header.h.in").read_text("ascii")
+    text = (
+        resources.files("softwrist_rig").joinpath("templates", "mlp_header.h.in").read_text("ascii")
+    )
     return string.Template(text)
 
 
