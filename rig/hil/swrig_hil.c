@@ -40,6 +40,7 @@
 #define _GNU_SOURCE
 #include <errno.h>
 #include <fcntl.h>
+#include <poll.h>
 #include <getopt.h>
 #include <signal.h>
 #include <stdint.h>
@@ -238,7 +239,10 @@ static const char *bridge_open(void)
 	fcntl(g_pty_master, F_SETFL, fcntl(g_pty_master, F_GETFL) | O_NONBLOCK);
 	uint32_t flags = 0;
 	avr_ioctl(g_avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
-	flags &= ~AVR_UART_FLAG_STDIO;
+	/* No console echo, and no usleep(1) each time the firmware polls UCSR0A with nothing to
+	 * read (simavr's POLL_SLEEP): the Arduino core polls it on every Serial.write, and those
+	 * sleeps made the simulation run well below real time. */
+	flags &= ~(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
 	avr_ioctl(g_avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
 	g_uart_in = avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
 	avr_irq_register_notify(avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
@@ -455,10 +459,15 @@ int main(int argc, char **argv)
 			break;
 		}
 		if (realtime) {
+			/* Ahead of the wall clock: wait, but wake as soon as the host writes, so a
+			 * request never sits in the pty for the rest of the sleep. */
 			double ahead = (double)g_avr->cycle / g_avr->frequency - elapsed;
-			if (ahead > 0.002) {
-				struct timespec ts = {0, (long)(ahead * 1e9)};
-				nanosleep(&ts, NULL);
+			if (ahead > 0.0005) {
+				bridge_poll();
+				double wait = ahead < 0.001 ? ahead : 0.001;
+				struct timespec ts = {0, (long)(wait * 1e9)};
+				struct pollfd pfd = {g_pty_master, POLLIN, 0};
+				ppoll(&pfd, 1, &ts, NULL);
 			}
 		}
 	}
