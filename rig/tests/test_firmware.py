@@ -338,8 +338,9 @@ def test_interrupts_off_below_one_byte_time(emu, link):
     all four motors step at full speed and the host keeps requests in flight: below one byte
     time at the firmware's baud (10 bits per byte). The UART holds two received bytes and
     shifts in a third, so an overrun needs the RX interrupt held off for more than two byte
-    times; the worst stretch is the Arduino core's own TX (UDRE) interrupt, measured 131
-    cycles (0.82 byte times) with the step tick reduced to its 4-cycle entry (ISR_NOBLOCK)."""
+    times. Measured 97 cycles (0.61 byte times), in the Arduino core's millis interrupt
+    (TIMER0_OVF); the step tick is ISR_NOBLOCK (4 cycles with interrupts off) and the UART
+    interrupts are the firmware's own (a few dozen cycles each)."""
     link.set_targets([LIMIT, -LIMIT, LIMIT, -LIMIT])
     end = time.monotonic() + 0.5
     while time.monotonic() < end:
@@ -387,7 +388,7 @@ def test_link_round_trip_fits_the_tick(baud, period_ms):
         f"{baud} baud: SET_TARGETS -> STATUS_REPLY {p50:.3f}/{p99:.3f}/{worst:.3f} ms "
         f"(p50/p99/max, simulated; wire alone {wire_ms:.3f} ms) of a {period_ms:g} ms tick"
     )
-    # measured 1.53 ms of 5 ms at 1 Mbaud, 6.11 ms of 10 ms at 115200 (the rest is the host's)
+    # measured 1.24 ms of 5 ms at 1 Mbaud, 6.18 ms of 10 ms at 115200 (the rest is the host's)
     assert worst < (0.4 if baud == 1_000_000 else 0.7) * period_ms
 
 

@@ -271,6 +271,64 @@ ISR(TIMER1_COMPA_vect, ISR_NOBLOCK) {
   PORTB |= step_b;
 }
 
+// ---- UART0: our own interrupt-driven ring buffers --------------------------------------------
+// The Arduino core's HardwareSerial costs ~300 cycles per byte written (a virtual call per byte
+// through Print, and an ATOMIC section each), so a 31-byte reply took 0.63 ms to hand over at
+// 1 Mbaud. Here the RX interrupt only stores the byte (a 256-byte ring: an index that wraps by
+// itself) and the TX interrupt only sends the next one; send_frame copies a whole frame into
+// the TX ring at once. Neither interrupt holds the CPU for more than a few dozen cycles.
+static volatile uint8_t g_rxq[256];
+static volatile uint8_t g_rxq_head, g_rxq_tail;  // bytes [tail, head) wait for the main loop
+static volatile uint8_t g_txq[128];
+static volatile uint8_t g_txq_head, g_txq_tail;  // indices mod 128
+static volatile uint16_t g_rx_overruns;          // bytes lost: ring full or UART data overrun
+
+ISR(USART_RX_vect) {
+  uint8_t status = UCSR0A;
+  uint8_t b = UDR0;
+  uint8_t next = g_rxq_head + 1;
+  if ((status & (1 << DOR0)) || next == g_rxq_tail) {
+    if (g_rx_overruns < 0xFFFF) g_rx_overruns++;
+    if (next == g_rxq_tail) return;
+  }
+  g_rxq[g_rxq_head] = b;
+  g_rxq_head = next;
+}
+
+ISR(USART_UDRE_vect) {
+  uint8_t t = g_txq_tail;
+  if (t == g_txq_head) {
+    UCSR0B &= ~(1 << UDRIE0);  // nothing left: stop asking
+    return;
+  }
+  UDR0 = g_txq[t];
+  g_txq_tail = (t + 1) & 127;
+}
+
+static void uart_begin(uint32_t baud) {
+  // U2X: 16 MHz / (8 (UBRR + 1)); 1 Mbaud -> UBRR 1 (exact), 115200 -> UBRR 16 (+2.1 %, as
+  // the Arduino core and the Uno's bootloader use).
+  UCSR0A = 1 << U2X0;
+  uint16_t ubrr = (uint16_t)((F_CPU / 4 / baud - 1) / 2);
+  UBRR0H = ubrr >> 8;
+  UBRR0L = ubrr;
+  UCSR0C = (1 << UCSZ01) | (1 << UCSZ00);  // 8N1
+  UCSR0B = (1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0);
+}
+
+// Queue n bytes for sending; waits (interrupts on) only if the ring is full, which a reply of
+// at most 42 bytes after the previous one never finds at the protocol's one request at a time.
+static void uart_write(const uint8_t *p, uint8_t n) {
+  while (n--) {
+    uint8_t next = (g_txq_head + 1) & 127;
+    while (next == g_txq_tail) {
+    }
+    g_txq[g_txq_head] = *p++;
+    g_txq_head = next;
+  }
+  UCSR0B |= 1 << UDRIE0;  // a single sbi-like read-modify-write; the ISR only clears it
+}
+
 // ---- CRC-32/ISO-HDLC (same as zlib.crc32), one table lookup per byte ------------------------
 // crc_table[b] is the CRC register after shifting byte b through the reflected polynomial
 // 0xEDB88320 eight times (rig/tests/test_firmware.py recomputes it and compares with this
@@ -381,7 +439,7 @@ static void send_frame(uint8_t seq, uint8_t cmd, const uint8_t *payload, uint8_t
   put_u32(raw + HEADER_SIZE + len, crc32(raw, HEADER_SIZE + len));
   uint8_t n = cobs_encode(raw, HEADER_SIZE + len + CRC_SIZE, enc);
   enc[n++] = 0;
-  Serial.write(enc, n);
+  uart_write(enc, n);
 }
 
 static void send_ack(uint8_t seq, uint8_t cmd) { send_frame(seq, CMD_ACK, &cmd, 1); }
@@ -606,7 +664,7 @@ void setup() {
   PORTB = (PORTB & ~(STEP_MASK_B | DIR_MASK_B | STROBE_BIT)) | ENABLE_BIT;
   DDRB |= STEP_MASK_B | DIR_MASK_B | ENABLE_BIT | STROBE_BIT;
 
-  Serial.begin(SWRIG_BAUD);
+  uart_begin(SWRIG_BAUD);
 
   // Timer1: CTC mode, prescaler 8 -> 2 MHz, compare at 200 counts -> 10 kHz.
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
@@ -619,5 +677,9 @@ void setup() {
 }
 
 void loop() {
-  while (Serial.available() > 0) rx_byte((uint8_t)Serial.read());
+  while (g_rxq_tail != g_rxq_head) {
+    uint8_t b = g_rxq[g_rxq_tail];
+    g_rxq_tail = g_rxq_tail + 1;
+    rx_byte(b);
+  }
 }
