@@ -176,7 +176,8 @@ class RigRuntime:
 
         Returns :class:`RunResult`; ``header["stop_reason"]`` is one of ``"duration"``,
         ``"max_ticks"``, ``"marker_lost"``, ``"interrupted"``, ``"link_lost"``, ``"nak"``,
-        ``"watchdog_tripped"``, ``"position_fault"``, ``"not_zeroed"``,
+        ``"watchdog_tripped"``, ``"position_fault"`` (the firmware halted a motor past its
+        window), ``"position_limit"`` (the host refused targets outside it), ``"not_zeroed"``,
         ``"tripped_before_start"``.
         Any other exception is re-raised after STOP (the partial record is in
         :attr:`last_result`).
@@ -266,7 +267,12 @@ class RigRuntime:
                     if self.stepper.saturated(currents):
                         flags |= FLAG_CURRENT_SATURATED
                     if not self.stepper.within_window(steps):  # the host's own limit check
-                        raise RigNakError(P.Nak(P.Command.SET_TARGETS, P.NakCode.SOFT_LIMIT, 0xFF))
+                        header["stop_reason"] = "position_limit"
+                        header["error"] = (
+                            f"targets {[int(v) for v in steps]} leave the position window "
+                            f"{header['position_window']} (refused by the host, not sent)"
+                        )
+                        break
                     status = self.link.set_targets(steps)
                     last = {"u": u, "i": currents, "t": tensions, "s": steps}
                 rec.add(

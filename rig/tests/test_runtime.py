@@ -408,3 +408,19 @@ def test_watchdog_trip_ends_the_run(estimator, tracker, spec):
     assert fw.fault == P.FaultCode.WATCHDOG
     for key in ("tick_cost_p50_s", "tick_cost_p99_s", "tick_cost_max_s", "tick_period_p99_s"):
         assert header[key] is not None
+
+
+def test_host_refuses_targets_outside_the_window(estimator, tracker, spec):
+    """A tendon map whose targets leave the window it sent (here: a window shrunk after the
+    fact) is stopped by the host before anything is sent."""
+
+    class Narrow(TendonStepperMap):
+        def within_window(self, targets):
+            return False
+
+    link = NullLink()
+    rt = RigRuntime(link, camera_at(estimator, [0.1, 0.0]), tracker, estimator,
+                    MLPController(spec), Narrow(), camera_timeout_s=1.0)  # fmt: skip
+    _, header = rt.run(max_ticks=5)
+    assert header["stop_reason"] == "position_limit" and header["n_ticks"] == 0
+    assert link.commands("SET_TARGETS") == []
