@@ -27,6 +27,9 @@ from softwrist_rig.stepper import TendonStepperMap, load_rig_config, save_rig_co
 from softwrist_rig.tracking import MarkerTracker, Pose, WristPoseEstimator
 
 K, D = DEFAULT_INTRINSICS
+# Synthetic frames take tens of ms to render on a loaded machine: only the tests about slow
+# cameras use the runtime's default camera timeout.
+CAMERA_TIMEOUT_S = 1.0
 L = 0.028
 MID = 3
 # Camera looking at the back of the hand from 0.33 m, 20 deg off the marker normal (TRACKING.md:
@@ -147,7 +150,15 @@ def test_dry_run_fixed_pose(estimator, tracker, spec):
 def test_lost_marker_holds_and_counts(estimator, tracker, spec):
     link = NullLink()
     cam = camera_at(estimator, [0.1, 0.1], hidden={5, 6, 7}, fail={12})
-    rt = RigRuntime(link, cam, tracker, estimator, MLPController(spec), max_consecutive_losses=4)
+    rt = RigRuntime(
+        link,
+        cam,
+        tracker,
+        estimator,
+        MLPController(spec),
+        max_consecutive_losses=4,
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     arrays, header = rt.run(max_ticks=20)
     assert header["stop_reason"] == "max_ticks"
     assert header["dropped_frames"] == 4
@@ -171,7 +182,15 @@ def test_lost_marker_holds_and_counts(estimator, tracker, spec):
 def test_consecutive_losses_stop(estimator, tracker, spec):
     link = NullLink()
     cam = camera_at(estimator, [0.0, 0.0], hidden=set(range(6, 100)))
-    rt = RigRuntime(link, cam, tracker, estimator, MLPController(spec), max_consecutive_losses=4)
+    rt = RigRuntime(
+        link,
+        cam,
+        tracker,
+        estimator,
+        MLPController(spec),
+        max_consecutive_losses=4,
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     _arrays, header = rt.run(max_ticks=50)
     assert header["stop_reason"] == "marker_lost"
     assert header["n_ticks"] == 10 and header["dropped_frames"] == 4
@@ -197,13 +216,27 @@ def test_interrupt_and_exception_stop(estimator, tracker, spec):
             return base.read()
 
     link = NullLink()
-    rt = RigRuntime(link, Camera(KeyboardInterrupt()), tracker, estimator, MLPController(spec))
+    rt = RigRuntime(
+        link,
+        Camera(KeyboardInterrupt()),
+        tracker,
+        estimator,
+        MLPController(spec),
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     _arrays, header = rt.run(max_ticks=20)
     assert header["stop_reason"] == "interrupted" and header["n_ticks"] == 3
     assert link.sent[-1][1] == "STOP"
 
     link = NullLink()
-    rt = RigRuntime(link, Camera(Boom("camera on fire")), tracker, estimator, MLPController(spec))
+    rt = RigRuntime(
+        link,
+        Camera(Boom("camera on fire")),
+        tracker,
+        estimator,
+        MLPController(spec),
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     with pytest.raises(Boom):
         rt.run(max_ticks=20)
     assert link.sent[-1][1] == "STOP"
@@ -225,6 +258,7 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
         MLPController(spec),
         reference=lambda t: np.array([0.4, -0.3]),
         zero_confirmed=True,
+        camera_timeout_s=CAMERA_TIMEOUT_S,
     )
     arrays, header = rt.run(max_ticks=20)
     assert header["stop_reason"] == "max_ticks" and header["stop_sent"]
@@ -252,7 +286,9 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
                 port2.drop_replies = True
             return cam.read()
 
-    rt2 = RigRuntime(link2, Dying(), tracker, estimator, MLPController(spec))
+    rt2 = RigRuntime(
+        link2, Dying(), tracker, estimator, MLPController(spec), camera_timeout_s=CAMERA_TIMEOUT_S
+    )
     _arrays2, header2 = rt2.run(max_ticks=50)
     assert header2["stop_reason"] == "link_lost"
     assert "RigTimeoutError" in header2["error"]
@@ -262,9 +298,24 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
 
 def test_runtime_refuses_wrong_dt(estimator, tracker, spec):
     with pytest.raises(ValueError, match="trained for dt"):
-        RigRuntime(NullLink(), None, tracker, estimator, MLPController(spec), rate_hz=50)
+        RigRuntime(
+            NullLink(),
+            None,
+            tracker,
+            estimator,
+            MLPController(spec),
+            rate_hz=50,
+            camera_timeout_s=CAMERA_TIMEOUT_S,
+        )
     with pytest.raises(ValueError, match="duration_s or max_ticks"):
-        RigRuntime(NullLink(), None, tracker, estimator, MLPController(spec)).run()
+        RigRuntime(
+            NullLink(),
+            None,
+            tracker,
+            estimator,
+            MLPController(spec),
+            camera_timeout_s=CAMERA_TIMEOUT_S,
+        ).run()
 
 
 def test_roi_tracker_matches_full_frame(estimator, tracker):
@@ -331,8 +382,7 @@ def test_dropout_passes_the_measured_interval(estimator, tracker, spec):
 
     rt = RigRuntime(
         NullLink(clock=lambda: now["t"]), cam, tracker, estimator, MLPController(spec),
-        max_consecutive_losses=20, clock=lambda: now["t"], sleep=sleep,
-    )  # fmt: skip
+        max_consecutive_losses=20, clock=lambda: now["t"], sleep=sleep, camera_timeout_s=CAMERA_TIMEOUT_S)  # fmt: skip
     arrays, _ = rt.run(max_ticks=14)
     dts, ok = arrays["control_dt"], ~np.isnan(arrays["error"][:, 0])
     assert np.isnan(dts[0]) and np.all(np.isnan(dts[~ok]))
@@ -366,7 +416,15 @@ def test_start_refused_without_zero_and_after_a_trip(estimator, tracker, spec):
 
     def runtime(**kw):
         cam = camera_at(estimator, [0.0, 0.0])
-        return RigRuntime(link, cam, tracker, estimator, MLPController(spec), **kw)
+        return RigRuntime(
+            link,
+            cam,
+            tracker,
+            estimator,
+            MLPController(spec),
+            **kw,
+            camera_timeout_s=CAMERA_TIMEOUT_S,
+        )
 
     _, header = runtime().run(max_ticks=5)
     assert header["stop_reason"] == "not_zeroed" and header["n_ticks"] == 0
@@ -401,7 +459,15 @@ def test_watchdog_trip_ends_the_run(estimator, tracker, spec):
         return np.array([0.4, 0.0])
 
     cam = camera_at(estimator, [0.0, 0.0])
-    rt = RigRuntime(link, cam, tracker, estimator, MLPController(spec), reference=reference)
+    rt = RigRuntime(
+        link,
+        cam,
+        tracker,
+        estimator,
+        MLPController(spec),
+        reference=reference,
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     arrays, header = rt.run(max_ticks=40)
     assert header["stop_reason"] == "watchdog_tripped" and header["n_ticks"] == 8
     assert arrays["firmware_flags"][-1] & P.StatusFlag.WATCHDOG
@@ -424,3 +490,26 @@ def test_host_refuses_targets_outside_the_window(estimator, tracker, spec):
     _, header = rt.run(max_ticks=5)
     assert header["stop_reason"] == "position_limit" and header["n_ticks"] == 0
     assert link.commands("SET_TARGETS") == []
+
+
+def test_slow_camera_read_is_a_lost_frame(estimator, tracker, spec):
+    """A read slower than camera_timeout_s (default: 5 periods, at most half the watchdog)
+    returns a frame that is dropped, flagged and counted."""
+    from softwrist_rig.runtime import FLAG_CAMERA_TIMEOUT
+
+    inner = camera_at(estimator, [0.1, 0.0])
+    n = {"k": 0}
+
+    class Slow:
+        def read(self):
+            n["k"] += 1
+            if n["k"] == 4:
+                time.sleep(0.2)
+            return inner.read()
+
+    rt = RigRuntime(
+        NullLink(), Slow(), tracker, estimator, MLPController(spec), camera_timeout_s=0.1
+    )
+    arrays, header = rt.run(max_ticks=6)
+    assert [k for k in range(6) if arrays["flags"][k] & FLAG_CAMERA_TIMEOUT] == [3]
+    assert header["dropped_frames"] == 1 and np.isnan(arrays["error"][3, 0])
