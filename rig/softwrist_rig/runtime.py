@@ -110,8 +110,8 @@ class RigRuntime:
     - `zero_confirmed`: the user confirmed that every tendon is just slack now; the run then
       sends ZERO.  Without it a firmware that is not zeroed (e.g. after the reset an Uno does
       when the port opens) refuses the start.
-    - `camera_timeout_s`: a ``camera.read()`` slower than this (s; default 5 periods, at most
-      half the firmware watchdog) counts as a lost frame.
+    - `camera_timeout_s`: a ``camera.read()`` slower than this (s; default 0.08 s, 80 % of
+      the firmware watchdog) counts as a lost frame.
     - `clock`, `sleep`: time source (s) and sleep function, injectable for tests.
     """
 
@@ -151,7 +151,9 @@ class RigRuntime:
                 f"absolute limit {info.soft_limit_steps}"
             )
         if camera_timeout_s is None:
-            camera_timeout_s = min(5.0 * dt, 0.5 * P.WATCHDOG_MS / 1000.0)
+            # 80 % of the firmware watchdog: a read this slow has all but starved it (a
+            # 100 Hz camera delivers in 10 ms; the HIL's rendered camera in tens of ms).
+            camera_timeout_s = 0.8 * P.WATCHDOG_MS / 1000.0
         if not (math.isfinite(camera_timeout_s) and camera_timeout_s > 0):
             raise ValueError(f"camera_timeout_s must be > 0 s, got {camera_timeout_s}")
         self.zero_confirmed = bool(zero_confirmed)

@@ -493,8 +493,8 @@ def test_host_refuses_targets_outside_the_window(estimator, tracker, spec):
 
 
 def test_slow_camera_read_is_a_lost_frame(estimator, tracker, spec):
-    """A read slower than camera_timeout_s (default: 5 periods, at most half the watchdog)
-    returns a frame that is dropped, flagged and counted."""
+    """A read slower than camera_timeout_s (default 80 % of the watchdog) returns a frame that
+    is dropped, flagged and counted."""
     from softwrist_rig.runtime import FLAG_CAMERA_TIMEOUT
 
     inner = camera_at(estimator, [0.1, 0.0])
