@@ -262,10 +262,9 @@ def run_rig_run(args) -> int:
     import cv2
     from softwrist_rig.controller import MLPController, load_weights
     from softwrist_rig.runtime import NullLink, RigRuntime, SyntheticCamera
+    from softwrist_rig.scene import DEFAULT_INTRINSICS, MARKER_OFFSET_M, ZERO_POSE, make_tracker
     from softwrist_rig.stepper import TendonStepperMap, load_rig_config
     from softwrist_rig.tracking import WristPoseEstimator
-
-    from softwrist_rig.scene import DEFAULT_INTRINSICS, MARKER_OFFSET_M, ZERO_POSE, make_tracker
 
     try:
         spec = load_weights(args.weights)
