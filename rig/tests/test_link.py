@@ -233,11 +233,15 @@ def test_over_a_real_pty():
 
 
 def test_rig_modules_stay_free_of_jax_and_softwrist():
+    """Every module of the package imports without JAX or softwrist (the hardware path and
+    scene included: rig run needs no simulator)."""
     import subprocess
     import sys
 
     code = (
-        "import sys; import softwrist_rig.protocol, softwrist_rig.link, softwrist_rig.emulator; "
+        "import sys, pkgutil, importlib, softwrist_rig; "
+        "[importlib.import_module('softwrist_rig.' + m.name) "
+        "for m in pkgutil.iter_modules(softwrist_rig.__path__)]; "
         "bad = [m for m in sys.modules if m.split('.')[0] in ('jax', 'softwrist')]; "
         "assert not bad, bad"
     )
