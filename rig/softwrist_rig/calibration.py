@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from ._atomic import atomic_open
+from ._image import as_gray
 
 __all__ = [
     "CameraCalibration",
@@ -67,9 +68,7 @@ class CameraCalibration:
             )
         if d.size not in (4, 5, 8, 12, 14):
             raise ValueError(f"dist_coeffs must hold 4, 5, 8, 12 or 14 values, got {d.size}")
-        size = tuple(int(v) for v in self.image_size)
-        if len(size) != 2 or min(size) <= 0:
-            raise ValueError(f"image_size must be (width, height) > 0, got {self.image_size}")
+        size = _image_size(self.image_size)
         rms = float(self.rms_error_px)
         if not math.isfinite(rms) or rms < 0:
             raise ValueError(f"rms_error_px must be finite and >= 0, got {self.rms_error_px}")
@@ -82,6 +81,25 @@ class CameraCalibration:
         object.__setattr__(self, "image_size", size)
         object.__setattr__(self, "rms_error_px", rms)
         object.__setattr__(self, "n_images", int(self.n_images))
+
+
+def _image_size(value) -> tuple[int, int]:
+    """(width, height) as two positive integer pixel counts below 2^16; ``ValueError`` for
+    anything else (1e400, 1.5, strings, a wrong length)."""
+    try:
+        w, h = value
+    except (TypeError, ValueError):
+        raise ValueError(f"image_size must be (width, height), got {value!r:.60}") from None
+    out = []
+    for v in (w, h):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"image_size must hold two pixel counts, got {value!r:.60}")
+        if not (math.isfinite(float(v)) and float(v) == round(float(v)) and 0 < v < 65536):
+            raise ValueError(
+                f"image_size must be whole pixel counts in 1..65535, got {value!r:.60}"
+            )
+        out.append(int(v))
+    return out[0], out[1]
 
 
 def chessboard_object_points(pattern_size: tuple[int, int], square_m: float) -> np.ndarray:
@@ -100,20 +118,9 @@ def chessboard_object_points(pattern_size: tuple[int, int], square_m: float) -> 
     return pts.astype(np.float32)
 
 
-def _gray(image: np.ndarray) -> np.ndarray:
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        raise ValueError(f"image must be uint8, got {img.dtype}")
-    if img.ndim == 2:
-        return img
-    if img.ndim == 3 and img.shape[2] == 3:
-        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-    raise ValueError(f"image must be (H, W) grayscale or (H, W, 3) BGR, got shape {img.shape}")
-
-
 def find_chessboard(image: np.ndarray, pattern_size: tuple[int, int]) -> np.ndarray | None:
     """(cols * rows, 2) sub-pixel inner corners in px, or ``None`` if the board is not found."""
-    gray = _gray(image)
+    gray = as_gray(image)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     found, corners = cv2.findChessboardCorners(
         gray, tuple(int(v) for v in pattern_size), flags=flags
@@ -195,10 +202,10 @@ def calibrate_charuco(
     detector = cv2.aruco.CharucoDetector(board)
     obj, img = [], []
     for im in images:
-        ch_corners, ch_ids, _, _ = detector.detectBoard(_gray(im))
+        ch_corners, ch_ids, _, _ = detector.detectBoard(as_gray(im))
         if ch_ids is None or len(ch_ids) < min_corners:
             continue
-        o, p = board.matchImagePoints(ch_corners, ch_ids)
+        o, p = board.matchImagePoints(ch_corners, ch_ids)  # pyright: ignore[reportCallIssue, reportArgumentType]  # cv2 stubs want a corner list; one array is what OpenCV takes
         obj.append(o.astype(np.float32))
         img.append(p.astype(np.float32))
     sx, sy = board.getChessboardSize()
@@ -266,5 +273,5 @@ def load_calibration(path: str | os.PathLike) -> CameraCalibration:
             doc.get("pattern", {}),
             doc.get("n_images", 0),
         )
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise ValueError(f"{path}: {e}") from None

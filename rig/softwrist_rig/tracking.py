@@ -27,7 +27,7 @@ from collections.abc import Iterable, Sequence
 import cv2
 import numpy as np
 
-from .synthetic import aruco_dictionary
+from ._image import aruco_dictionary, as_gray
 
 __all__ = [
     "DEFAULT_MARKER_TO_WRIST",
@@ -216,7 +216,7 @@ class MarkerTracker:
 
     def detect(self, image: np.ndarray) -> tuple[np.ndarray, int] | None:
         """Corners ``(4, 2)`` in px (TL, TR, BR, BL) and id of the tracked marker, or ``None``."""
-        gray = _as_gray(image)
+        gray = as_gray(image)
         corners, ids, _ = self._detector.detectMarkers(gray)
         if ids is None or len(ids) == 0:
             return None
@@ -249,7 +249,7 @@ class MarkerTracker:
             return None
         corners, marker_id = found
         if self.refinement == "edges":
-            gray = _as_gray(image)
+            gray = as_gray(image)
             und = _refine_edges(gray, corners, self.camera_matrix, self.dist_coeffs, self._cells)
             if und is not None:
                 return self._solve(und, None, marker_id, previous)
@@ -306,19 +306,6 @@ class MarkerTracker:
         # cannot have produced a decodable image.
         normal = cv2.Rodrigues(rvec)[0][:, 2]
         return float(normal @ tvec) < 0
-
-
-def _as_gray(image: np.ndarray) -> np.ndarray:
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        raise ValueError(f"image must be uint8, got {img.dtype}")
-    if img.ndim == 2:
-        return img
-    if img.ndim == 3 and img.shape[2] == 1:
-        return img[:, :, 0]
-    if img.ndim == 3 and img.shape[2] == 3:
-        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-    raise ValueError(f"image must be (H, W) grayscale or (H, W, 3) BGR, got shape {img.shape}")
 
 
 def _refine_edges(
@@ -417,6 +404,7 @@ def _refine_edges(
 def _fit_line(q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Total-least-squares line (point, unit direction) with one pass of outlier rejection."""
     keep = np.ones(len(q), bool)
+    mu = direction = np.zeros(2)
     for _ in range(2):
         mu = q[keep].mean(axis=0)
         _, _, vt = np.linalg.svd(q[keep] - mu, full_matrices=False)
@@ -533,6 +521,11 @@ class WristPoseEstimator:
       for the hand at the straight pose (default :data:`DEFAULT_MARKER_TO_WRIST`).
     - `marker_offset_m`: (3,) position of the marker centre relative to the disc-5 centre, in
       wrist coordinates at the straight pose (fixed to the hand), m.
+    - `angles_from`: ``"rotation"`` (default: the marker's own rotation, below) or
+      ``"constant-curvature"``: the angles whose constant-curvature marker pose best explains
+      the whole measured pose, position included
+      (:func:`softwrist_rig.kinematics.fit_wrist_angles`).  Use it when the camera may see the
+      marker face-on, where the marker's tilt alone is ill-conditioned (rig/TRACKING.md).
 
     The hand's rotation relative to the straight pose, in wrist coordinates, is
     ``R_rel = M R0^T R M^T`` (``R0``, ``R``: zero and current marker rotations in the camera,
@@ -553,7 +546,13 @@ class WristPoseEstimator:
         zero_pose: Pose,
         marker_to_wrist=DEFAULT_MARKER_TO_WRIST,
         marker_offset_m=(0.0, 0.0, 0.0),
+        angles_from: str = "rotation",
     ):
+        if angles_from not in ("rotation", "constant-curvature"):
+            raise ValueError(
+                f"angles_from must be 'rotation' or 'constant-curvature', got {angles_from!r}"
+            )
+        self.angles_from = angles_from
         if not isinstance(zero_pose, Pose):
             raise ValueError(f"zero_pose must be a Pose, got {type(zero_pose).__name__}")
         m = _frozen_array(marker_to_wrist, (3, 3), "marker_to_wrist")
@@ -583,6 +582,10 @@ class WristPoseEstimator:
         r_rel = self.relative_rotation(pose)
         d = r_rel[:, 0]
         angles = np.array([math.atan2(d[1], d[0]), math.atan2(d[2], d[0])])
+        if self.angles_from == "constant-curvature":
+            from .kinematics import fit_wrist_angles  # kinematics builds on this module
+
+            angles = fit_wrist_angles(self, pose, angles)
         twist = _twist_about_x(r_rel)
         tip = pose.tvec - pose.rotation @ self.marker_to_wrist.T @ self.marker_offset_m
         disp = self._cam_to_wrist @ (tip - self._tip0)

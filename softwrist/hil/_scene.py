@@ -12,13 +12,20 @@ zero pose is *recorded* from 20 rendered frames of the straight wrist, as on the
 
 from __future__ import annotations
 
-import math
+from softwrist_rig.scene import (
+    DEFAULT_INTRINSICS,
+    MARKER_ID,
+    MARKER_LENGTH_M,
+    MARKER_OFFSET_M,
+    TRACKERS,
+    ZERO_FRAMES,
+    ZERO_POSE,
+    make_tracker,
+)
+from softwrist_rig.tracking import WristPoseEstimator
 
-import cv2
-import numpy as np
-from softwrist_rig.runtime import RoiTracker
-from softwrist_rig.tracking import MarkerTracker, Pose, WristPoseEstimator
-
+# the constants live in the rig package (what `softwrist rig run` on hardware needs must not
+# come from the simulator); the HIL scene re-exports them
 __all__ = [
     "DEFAULT_INTRINSICS",
     "MARKER_ID",
@@ -30,20 +37,6 @@ __all__ = [
     "make_tracker",
     "scene",
 ]
-
-#: 640x480 webcam intrinsics (module docstring): camera matrix (3, 3) px and distortion (5,).
-DEFAULT_INTRINSICS = (
-    np.array([[615.0, 0.0, 320.0], [0.0, 615.0, 240.0], [0.0, 0.0, 1.0]]),
-    np.array([0.08, -0.15, 0.001, -0.0005, 0.05]),
-)
-MARKER_LENGTH_M = 0.028
-MARKER_ID = 0
-MARKER_OFFSET_M = (0.03, 0.0, 0.018)
-_CAMERA_ROTATION = cv2.Rodrigues(np.array([math.pi, 0.0, 0.0]))[0] @ cv2.Rodrigues(np.array([0.35, 0.0, 0.0]))[0]
-#: True marker pose (marker -> camera) with the wrist straight: 0.33 m away, 20 deg oblique.
-ZERO_POSE = Pose(cv2.Rodrigues(_CAMERA_ROTATION)[0].ravel(), [0.01, 0.0, 0.33], MARKER_ID)
-ZERO_FRAMES = 20
-TRACKERS = ("default", "subpix", "roi", "roi-subpix")
 
 
 def scene(calibration: str | None = None, tracker: str = "roi"):
@@ -62,13 +55,3 @@ def scene(calibration: str | None = None, tracker: str = "roi"):
         cal = load_calibration(calibration)
         k, d = cal.camera_matrix, cal.dist_coeffs
     return k, d, WristPoseEstimator(ZERO_POSE, marker_offset_m=MARKER_OFFSET_M), make_tracker(k, d, tracker)
-
-
-def make_tracker(k, d, kind: str, marker_length_m: float = MARKER_LENGTH_M, marker_id: int | None = MARKER_ID):
-    """A tracker by name (see [`scene`][])."""
-    if kind not in TRACKERS:
-        raise ValueError(f"unknown tracker {kind!r}; choose from {', '.join(TRACKERS)}")
-    refinement = "subpix" if kind.endswith("subpix") else "edges"
-    if kind.startswith("roi"):
-        return RoiTracker(k, d, marker_length_m, marker_id=marker_id, refinement=refinement)
-    return MarkerTracker(k, d, marker_length_m, marker_id=marker_id, refinement=refinement)

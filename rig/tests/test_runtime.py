@@ -3,6 +3,7 @@ STOP rules, the synthetic camera, the ROI tracker; softwrist_rig.stepper: the te
 
 import json
 import math
+import time
 
 import cv2
 import numpy as np
@@ -21,11 +22,14 @@ from softwrist_rig.runtime import (
     benchmark_host_path,
     marker_pose_from_wrist,
 )
+from softwrist_rig.scene import DEFAULT_INTRINSICS
 from softwrist_rig.stepper import TendonStepperMap, load_rig_config, save_rig_config
 from softwrist_rig.tracking import MarkerTracker, Pose, WristPoseEstimator
 
-K = np.array([[615.0, 0.0, 320.0], [0.0, 615.0, 240.0], [0.0, 0.0, 1.0]])
-D = np.array([0.08, -0.15, 0.001, -0.0005, 0.05])
+K, D = DEFAULT_INTRINSICS
+# Synthetic frames take tens of ms to render on a loaded machine: only the tests about slow
+# cameras use the runtime's default camera timeout.
+CAMERA_TIMEOUT_S = 1.0
 L = 0.028
 MID = 3
 # Camera looking at the back of the hand from 0.33 m, 20 deg off the marker normal (TRACKING.md:
@@ -65,13 +69,14 @@ def camera_at(estimator, angles, hidden=(), fail=()):
     return SyntheticCamera(K, D, L, pose_fn, marker_id=MID, fail_fn=fail_fn)
 
 
-def replay(spec, errors):
-    """Plane commands recomputed from the logged errors by a fresh controller."""
+def replay(spec, errors, dts):
+    """Plane commands recomputed from the logged errors and update intervals (s; NaN on the
+    first update) by a fresh controller."""
     ctrl = MLPController(spec)
     state = ctrl.init()
     out = []
-    for e in errors:
-        u, state = ctrl.step(state, e)
+    for e, h in zip(errors, dts):
+        u, state = ctrl.step(state, e, None if np.isnan(h) else h)
         out.append(u)
     return np.array(out)
 
@@ -97,6 +102,7 @@ def test_dry_run_fixed_pose(estimator, tracker, spec):
         estimator,
         MLPController(spec),
         reference=lambda t: np.array([0.3, 0.0]),
+        camera_timeout_s=1.0,  # the first synthetic frame builds the renderer caches
     )
     arrays, header = rt.run(max_ticks=25)
     n = 25
@@ -122,7 +128,9 @@ def test_dry_run_fixed_pose(estimator, tracker, spec):
         arrays["tip_deflection"], np.tile(arc_tip_deflection(angles), (n, 1)), atol=1e-3
     )
     # Commands are the controller's on the logged errors; targets follow the tendon model.
-    np.testing.assert_allclose(arrays["plane_command"], replay(spec, arrays["error"]), rtol=1e-12)
+    np.testing.assert_allclose(
+        arrays["plane_command"], replay(spec, arrays["error"], arrays["control_dt"]), rtol=1e-12
+    )
     stepper = TendonStepperMap()
     for u, i, t, s in zip(
         arrays["plane_command"], arrays["currents"], arrays["tensions"], arrays["targets"]
@@ -142,7 +150,15 @@ def test_dry_run_fixed_pose(estimator, tracker, spec):
 def test_lost_marker_holds_and_counts(estimator, tracker, spec):
     link = NullLink()
     cam = camera_at(estimator, [0.1, 0.1], hidden={5, 6, 7}, fail={12})
-    rt = RigRuntime(link, cam, tracker, estimator, MLPController(spec), max_consecutive_losses=4)
+    rt = RigRuntime(
+        link,
+        cam,
+        tracker,
+        estimator,
+        MLPController(spec),
+        max_consecutive_losses=4,
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     arrays, header = rt.run(max_ticks=20)
     assert header["stop_reason"] == "max_ticks"
     assert header["dropped_frames"] == 4
@@ -157,14 +173,24 @@ def test_lost_marker_holds_and_counts(estimator, tracker, spec):
     # The controller state did not advance on held ticks (no command from stale data).
     ok = ~held
     np.testing.assert_allclose(
-        arrays["plane_command"][ok], replay(spec, arrays["error"][ok]), rtol=1e-12
+        arrays["plane_command"][ok],
+        replay(spec, arrays["error"][ok], arrays["control_dt"][ok]),
+        rtol=1e-12,
     )
 
 
 def test_consecutive_losses_stop(estimator, tracker, spec):
     link = NullLink()
     cam = camera_at(estimator, [0.0, 0.0], hidden=set(range(6, 100)))
-    rt = RigRuntime(link, cam, tracker, estimator, MLPController(spec), max_consecutive_losses=4)
+    rt = RigRuntime(
+        link,
+        cam,
+        tracker,
+        estimator,
+        MLPController(spec),
+        max_consecutive_losses=4,
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     _arrays, header = rt.run(max_ticks=50)
     assert header["stop_reason"] == "marker_lost"
     assert header["n_ticks"] == 10 and header["dropped_frames"] == 4
@@ -190,13 +216,27 @@ def test_interrupt_and_exception_stop(estimator, tracker, spec):
             return base.read()
 
     link = NullLink()
-    rt = RigRuntime(link, Camera(KeyboardInterrupt()), tracker, estimator, MLPController(spec))
+    rt = RigRuntime(
+        link,
+        Camera(KeyboardInterrupt()),
+        tracker,
+        estimator,
+        MLPController(spec),
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     _arrays, header = rt.run(max_ticks=20)
     assert header["stop_reason"] == "interrupted" and header["n_ticks"] == 3
     assert link.sent[-1][1] == "STOP"
 
     link = NullLink()
-    rt = RigRuntime(link, Camera(Boom("camera on fire")), tracker, estimator, MLPController(spec))
+    rt = RigRuntime(
+        link,
+        Camera(Boom("camera on fire")),
+        tracker,
+        estimator,
+        MLPController(spec),
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
     with pytest.raises(Boom):
         rt.run(max_ticks=20)
     assert link.sent[-1][1] == "STOP"
@@ -217,6 +257,8 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
         estimator,
         MLPController(spec),
         reference=lambda t: np.array([0.4, -0.3]),
+        zero_confirmed=True,
+        camera_timeout_s=CAMERA_TIMEOUT_S,
     )
     arrays, header = rt.run(max_ticks=20)
     assert header["stop_reason"] == "max_ticks" and header["stop_sent"]
@@ -231,7 +273,7 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
     # The firmware goes silent mid-run: the loop ends with link_lost and tries to STOP.
     fw2 = FakeFirmware()
     port2 = FakeFirmwarePort(fw2)
-    link2 = RigLink(port2, timeout=0.03, retries=0)
+    link2 = RigLink(port2, timeout=0.03, retries=0, zero_on_handshake=True)
     link2.handshake()
     cam = camera_at(estimator, [0.0, 0.0])
 
@@ -244,7 +286,9 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
                 port2.drop_replies = True
             return cam.read()
 
-    rt2 = RigRuntime(link2, Dying(), tracker, estimator, MLPController(spec))
+    rt2 = RigRuntime(
+        link2, Dying(), tracker, estimator, MLPController(spec), camera_timeout_s=CAMERA_TIMEOUT_S
+    )
     _arrays2, header2 = rt2.run(max_ticks=50)
     assert header2["stop_reason"] == "link_lost"
     assert "RigTimeoutError" in header2["error"]
@@ -254,9 +298,24 @@ def test_fake_firmware_end_to_end(estimator, tracker, spec):
 
 def test_runtime_refuses_wrong_dt(estimator, tracker, spec):
     with pytest.raises(ValueError, match="trained for dt"):
-        RigRuntime(NullLink(), None, tracker, estimator, MLPController(spec), rate_hz=50)
+        RigRuntime(
+            NullLink(),
+            None,
+            tracker,
+            estimator,
+            MLPController(spec),
+            rate_hz=50,
+            camera_timeout_s=CAMERA_TIMEOUT_S,
+        )
     with pytest.raises(ValueError, match="duration_s or max_ticks"):
-        RigRuntime(NullLink(), None, tracker, estimator, MLPController(spec)).run()
+        RigRuntime(
+            NullLink(),
+            None,
+            tracker,
+            estimator,
+            MLPController(spec),
+            camera_timeout_s=CAMERA_TIMEOUT_S,
+        ).run()
 
 
 def test_roi_tracker_matches_full_frame(estimator, tracker):
@@ -310,3 +369,147 @@ def test_stepper_model_and_config(tmp_path):
         TendonStepperMap(tendon_stiffness=0.001)
     with pytest.raises(ValueError, match="direction"):
         TendonStepperMap(direction=(1, 0, 1, 1))
+
+
+def test_dropout_passes_the_measured_interval(estimator, tracker, spec):
+    """After N held ticks the runtime hands the controller the measured time since its last
+    update, about (N + 1) dt (issue 11, item 4)."""
+    cam = camera_at(estimator, [0.2, -0.1], hidden=set(range(5, 10)))
+    now = {"t": 0.0}  # a clock that only sleeping advances: ticks take no time
+
+    def sleep(w):
+        now["t"] += w
+
+    rt = RigRuntime(
+        NullLink(clock=lambda: now["t"]), cam, tracker, estimator, MLPController(spec),
+        max_consecutive_losses=20, clock=lambda: now["t"], sleep=sleep, camera_timeout_s=CAMERA_TIMEOUT_S)  # fmt: skip
+    arrays, _ = rt.run(max_ticks=14)
+    dts, ok = arrays["control_dt"], ~np.isnan(arrays["error"][:, 0])
+    assert np.isnan(dts[0]) and np.all(np.isnan(dts[~ok]))
+    np.testing.assert_allclose(dts[10], 6 * rt.dt, rtol=1e-9)  # first tick after the dropout
+    np.testing.assert_allclose(dts[1:5], rt.dt, rtol=1e-9)
+
+
+def test_measured_interval_keeps_the_derivative_a_slope(spec):
+    """A ramp error sampled before and after a 5-tick gap: the unfiltered derivative is the
+    ramp's slope with the measured interval, six times it with the nominal one."""
+    ctrl = MLPController(spec.replace(tau_d=1e-9))  # a = exp(-dt/tau_d) = 0: D is the slope
+    slope, dt = 0.05, spec.dt  # m/s, s
+    st = ctrl.init()
+    _, st = ctrl.step(st, np.zeros(2))
+    _, st = ctrl.step(st, np.full(2, slope * dt))
+    _, measured = ctrl.step(st, np.full(2, slope * 7 * dt), 6 * dt)
+    _, nominal = ctrl.step(st, np.full(2, slope * 7 * dt))
+    np.testing.assert_allclose(measured.deriv, slope, rtol=1e-9)
+    np.testing.assert_allclose(nominal.deriv, 6 * slope, rtol=1e-9)
+    np.testing.assert_allclose(measured.integral - st.integral, slope * 7 * dt * 6 * dt, rtol=1e-9)
+    with pytest.raises(ValueError, match="dt must be"):
+        ctrl.step(st, np.zeros(2), float("nan"))
+
+
+def test_start_refused_without_zero_and_after_a_trip(estimator, tracker, spec):
+    """A firmware without a zero (reset when the port opened) refuses the start unless the user
+    confirmed the zero; a latched trip refuses it until an explicit re-arm."""
+    fw = FakeFirmware(max_steps_per_s=60000)
+    link = RigLink(FakeFirmwarePort(fw), timeout=0.05, retries=1)
+    link.handshake()
+
+    def runtime(**kw):
+        cam = camera_at(estimator, [0.0, 0.0])
+        return RigRuntime(
+            link,
+            cam,
+            tracker,
+            estimator,
+            MLPController(spec),
+            **kw,
+            camera_timeout_s=CAMERA_TIMEOUT_S,
+        )
+
+    _, header = runtime().run(max_ticks=5)
+    assert header["stop_reason"] == "not_zeroed" and header["n_ticks"] == 0
+    assert "zero_confirmed" in header["error"] and not fw.zeroed
+    # limits come from the tendon map, with the stated margin
+    lo, hi = TendonStepperMap().position_window()
+    assert fw.limits == (lo, hi) and max(hi) < 1.2 * TendonStepperMap().max_displacement_steps
+    _, header = runtime(zero_confirmed=True).run(max_ticks=3)
+    assert header["stop_reason"] == "max_ticks" and fw.zeroed
+    fw.flags |= P.StatusFlag.WATCHDOG
+    fw.fault = P.FaultCode.WATCHDOG
+    _, header = runtime().run(max_ticks=3)
+    assert header["stop_reason"] == "tripped_before_start"
+    link.rearm()
+    _, header = runtime().run(max_ticks=3)
+    assert header["stop_reason"] == "max_ticks"
+
+
+def test_watchdog_trip_ends_the_run(estimator, tracker, spec):
+    """The loop stalls (the reference function blocks 0.3 s): nothing feeds the watchdog, the
+    firmware trips, and the next tick's status ends the run as watchdog_tripped."""
+    fw = FakeFirmware(max_steps_per_s=3000)
+    link = RigLink(FakeFirmwarePort(fw), timeout=0.05, retries=1, zero_on_handshake=True)
+    link.handshake()
+    link.start_heartbeat()  # a set-up phase may use the thread; the run must stop it
+    calls = {"n": 0}
+
+    def reference(t):
+        calls["n"] += 1
+        if calls["n"] == 8:
+            time.sleep(0.3)
+        return np.array([0.4, 0.0])
+
+    cam = camera_at(estimator, [0.0, 0.0])
+    rt = RigRuntime(
+        link,
+        cam,
+        tracker,
+        estimator,
+        MLPController(spec),
+        reference=reference,
+        camera_timeout_s=CAMERA_TIMEOUT_S,
+    )
+    arrays, header = rt.run(max_ticks=40)
+    assert header["stop_reason"] == "watchdog_tripped" and header["n_ticks"] == 8
+    assert arrays["firmware_flags"][-1] & P.StatusFlag.WATCHDOG
+    assert fw.fault == P.FaultCode.WATCHDOG
+    for key in ("tick_cost_p50_s", "tick_cost_p99_s", "tick_cost_max_s", "tick_period_p99_s"):
+        assert header[key] is not None
+
+
+def test_host_refuses_targets_outside_the_window(estimator, tracker, spec):
+    """A tendon map whose targets leave the window it sent (here: a window shrunk after the
+    fact) is stopped by the host before anything is sent."""
+
+    class Narrow(TendonStepperMap):
+        def within_window(self, targets):
+            return False
+
+    link = NullLink()
+    rt = RigRuntime(link, camera_at(estimator, [0.1, 0.0]), tracker, estimator,
+                    MLPController(spec), Narrow(), camera_timeout_s=1.0)  # fmt: skip
+    _, header = rt.run(max_ticks=5)
+    assert header["stop_reason"] == "position_limit" and header["n_ticks"] == 0
+    assert link.commands("SET_TARGETS") == []
+
+
+def test_slow_camera_read_is_a_lost_frame(estimator, tracker, spec):
+    """A read slower than camera_timeout_s (default 80 % of the watchdog) returns a frame that
+    is dropped, flagged and counted."""
+    from softwrist_rig.runtime import FLAG_CAMERA_TIMEOUT
+
+    inner = camera_at(estimator, [0.1, 0.0])
+    n = {"k": 0}
+
+    class Slow:
+        def read(self):
+            n["k"] += 1
+            if n["k"] == 4:
+                time.sleep(0.2)
+            return inner.read()
+
+    rt = RigRuntime(
+        NullLink(), Slow(), tracker, estimator, MLPController(spec), camera_timeout_s=0.1
+    )
+    arrays, header = rt.run(max_ticks=6)
+    assert [k for k in range(6) if arrays["flags"][k] & FLAG_CAMERA_TIMEOUT] == [3]
+    assert header["dropped_frames"] == 1 and np.isnan(arrays["error"][3, 0])

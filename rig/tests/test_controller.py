@@ -203,7 +203,7 @@ def test_refuse_edited_c_header(tmp_path):
     number = table[first:].split(",", 1)[0].strip()  # e.g. -5.31343687e-01f
     edited = table[:first] + table[first:].replace(number, "0.125f", 1)
     path.write_text(head + "static SWMLP_CONST float swmlp_w1" + edited)
-    with pytest.raises(ValueError, match="table swmlp_w1 does not match"):
+    with pytest.raises(ValueError, match="file hash mismatch"):
         load_weights(path)
 
 
@@ -305,3 +305,79 @@ def test_step_checks_shape():
     ctrl = MLPController(random_spec())
     with pytest.raises(ValueError, match=r"error must have shape \(2,\)"):
         ctrl.step(ctrl.init(), np.zeros(3))
+
+
+# SHA-256 of the encodings written before the C header moved to a template file
+# (softwrist_rig/templates/mlp_header.h.in): the move must not change a byte.
+_GOLDEN = {
+    (1, (5, 7, 10), 0): ("0138eccefab3c19b9adbc173e39fb486412812fb76dca7ba6c976d6f6bd06076",
+                         "29ca276344356dae63e177707e6002013ab3e3012180dc315dd762bee935a9cf"),
+    (2, (4,), 3): ("0454dea321168c3c2d11d456ae7c1a409ab460c6afc9fb860b47f7b979d3df82",
+                   "4558b1fb42422d4d7e8578cbdd26834b3b616d24e586daaee95432941d84be52"),
+    (3, (5, 7, 10), 7): ("cec34fa524a0c532fbbc91cd77cbf7f4a6c91ae92466e1a8d28963cf2236b1f8",
+                         "dbbd6b838f9befdcf35c2cf70fc729be1c5e47aecd20213b20dfed56baf2b3a5"),
+    (3, (), 1): ("db1e2845e1f216115f3ded999fb24af058500d3b46eddc823ae3258bf0e04b18",
+                 "c3c307c31557f1cc30b4091ddab77bf312f307492349c8d720492d28f887fc42"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(_GOLDEN), ids=str)
+def test_encodings_are_byte_identical_to_the_reference(case):
+    import hashlib
+
+    from softwrist_rig.controller import encode
+
+    n_in, hidden, seed = case
+    spec = random_spec(n_in, hidden, seed=seed)
+    if n_in == 2:
+        spec = spec.replace(activations=("tanh", "identity"))
+    c_hash, json_hash = _GOLDEN[case]
+    # Issue 11 (item 6) appended one line, the whole-file hash; everything before it is as before.
+    header = encode(spec, "c-header")
+    body, last = header[: header.rindex(b"/* softwrist-mlp-file-sha256 ")], header.splitlines()[-1]
+    assert hashlib.sha256(body).hexdigest() == c_hash
+    assert last == f"/* softwrist-mlp-file-sha256 {hashlib.sha256(body).hexdigest()} */".encode()
+    assert hashlib.sha256(encode(spec, "json")).hexdigest() == json_hash
+
+
+@pytest.mark.parametrize(
+    "edit",
+    [
+        ("#define SWMLP_OUTPUT_SCALE", "#define SWMLP_OUTPUT_SCALE 2.0f /* A */\n#define X"),
+        ("#define SWMLP_I_MAX ", "#define SWMLP_I_MAX 9.9e+00f //"),
+        ("#define SWMLP_SCALE_0 ", "#define SWMLP_SCALE_0 1.0f //"),
+        ("acc += SWMLP_RD", "acc -= SWMLP_RD"),
+        ("Float32 arithmetic", "Float64 arithmetic"),
+    ],
+)
+def test_c_header_hash_covers_the_whole_file(tmp_path, edit):
+    """Any edit of a generated header is refused: defines, C code and comments (issue 11)."""
+    p = save_weights(tmp_path / "w.h", random_spec(3, seed=5))
+    text = p.read_text()
+    old, new = edit
+    assert old in text
+    p.write_text(text.replace(old, new, 1))
+    with pytest.raises(ValueError, match="file hash mismatch"):
+        load_weights(p)
+
+
+def test_c_header_defines_are_reparsed(tmp_path):
+    """With the file hash recomputed after an edit, the define checks still refuse it."""
+    import hashlib
+
+    p = save_weights(tmp_path / "w.h", random_spec(3, seed=5))
+    text = p.read_text()
+    body = text[: text.rindex("/* softwrist-mlp-file-sha256 ")]
+    body = body.replace("#define SWMLP_DT 9.99999978e-03f", "#define SWMLP_DT 0.0f", 1)
+    assert "SWMLP_DT 0.0f" in body
+    p.write_text(
+        body + f"/* softwrist-mlp-file-sha256 {hashlib.sha256(body.encode()).hexdigest()} */\n"
+    )
+    with pytest.raises(ValueError, match="SWMLP_DT"):
+        load_weights(p)
+
+
+def test_c_header_refuses_dt_that_is_zero_in_float32(tmp_path):
+    with pytest.raises(ValueError, match="dt = 1e-300 .* float32"):
+        save_weights(tmp_path / "w.h", random_spec(3, seed=5, dt=1e-300, tau_d=1e-300))
+    assert not (tmp_path / "w.h").exists()
