@@ -19,6 +19,7 @@ for every metric and says so in `status`; a record that holds NaN or inf without
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,7 @@ def _finite_or_none(x: float | None) -> float | None:
     return float(x)
 
 
-def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[str, float | str | None]:
+def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[str, Any]:
     """The `METRIC_KEYS` and `status` of one (unbatched) episode in `plane` (0 or 1); see the
     module docstring. `record` is a `SimulationResult` or a `Trajectory` carrying the extra
     `reference_deflection` (every record softwrist writes does). **Raises** `ValueError` for a
@@ -56,7 +57,7 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
     if isinstance(record, SimulationResult):
         if np.asarray(record.time).ndim != 1:
             raise ValueError(f"episode_metrics takes one episode, got time of shape {np.shape(record.time)}")
-        status = status_names(record.status)
+        status = str(status_names(record.status))
         record = Trajectory.from_simulation(record)
     elif isinstance(record, Trajectory):
         status = str(record.header.get("metadata", {}).get("status", "successful"))
@@ -83,7 +84,7 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
 
     if abs(float(r[-1]) - float(y[0])) <= 1e-12:
         # no net step (a there-and-back motion): the step metrics are undefined
-        info = {"rmse": rms(r - y), "tracking_rmse": None if ym is None else rms(ym - y),
+        info: dict[str, Any] = {"rmse": rms(r - y), "tracking_rmse": None if ym is None else rms(ym - y),
                 "settling_time": None, "rise_time": None, "overshoot": None}  # fmt: skip
     else:
         info = step_info(t, y, r, y_init=float(y[0]), y_final=float(r[-1]), reference_model=ym)

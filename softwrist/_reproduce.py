@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -241,7 +242,7 @@ def reproduce(out: str = "paper_figs", quick: bool = False, parts=None) -> dict:
     unknown = set(names) - set(PARTS)
     if unknown:
         raise ValueError(f"unknown part(s) {sorted(unknown)}; known: {sorted(PARTS)}")
-    results = {"quick": quick}
+    results: dict[str, Any] = {"quick": quick}
     for name in tqdm(names, desc="softwrist reproduce", unit="part"):
         t0 = time.perf_counter()
         results[name] = PARTS[name](out, quick=quick)

@@ -81,7 +81,7 @@ class TanhMLP(eqx.Module):
     @property
     def sizes(self) -> list[int]:
         """Layer widths `[n_in, h_1, ..., n_out]`."""
-        return [self.layers[0].in_features] + [layer.out_features for layer in self.layers]
+        return [int(self.layers[0].in_features), *(int(layer.out_features) for layer in self.layers)]
 
     @staticmethod
     def _act(name: str, z):

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import final
 
 import equinox as eqx
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from .._params import WristParams
 from .base import (
@@ -89,11 +89,11 @@ class PID(AbstractFilteredController):
         params: WristParams | None = None,
         *,
         dt: float = 1e-3,
-        kp: float | None = None,
-        ki: float | None = None,
-        kd: float | None = None,
+        kp: ArrayLike | None = None,
+        ki: ArrayLike | None = None,
+        kd: ArrayLike | None = None,
         tau_d: float = PID_TAU_D,
-        i_max: float | None = None,
+        i_max: ArrayLike | None = None,
         bandwidth: float = PID_BANDWIDTH,
         damping: float = PID_DAMPING,
         integral_pole: float = PID_INTEGRAL_POLE,

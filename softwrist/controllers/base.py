@@ -105,7 +105,7 @@ def error_filter_update(
     a = jnp.exp(-dt / jnp.asarray(tau_d))
     diff = jnp.where(state.started > 0, (x - state.previous) / dt, 0.0)
     d = a * state.derivative + (1.0 - a) * diff
-    i = jnp.clip(state.integral + x * dt, -i_max, i_max)
+    i = jnp.clip(state.integral + x * dt, -jnp.asarray(i_max), i_max)
     return ErrorFilterState(integral=i, derivative=d, previous=x, started=jnp.ones(2))
 
 

@@ -203,6 +203,7 @@ def run_hil(
         try:
             arrays, header = runtime.run(duration_s=duration)
         except HILDiverged as e:  # RigRuntime has sent STOP
+            assert runtime.last_result is not None  # run() records before it raises
             h = runtime.last_result.header
             raise HILDiverged(
                 f"HIL loop diverged after {h['n_ticks']} ticks ({e}); {h['overruns']} ticks overran "

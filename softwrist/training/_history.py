@@ -124,7 +124,7 @@ class EpochLog:
         """Track the best-validation model after `epoch` (call before `record`)."""
         if not self.has_val:
             self.best, self.best_epoch = model, epoch
-        elif val < self.best_val:
+        elif self.best_val is None or val < self.best_val:
             self.best, self.best_val, self.best_epoch, self.fails = model, val, epoch, 0
         elif val > self.best_val:
             self.fails += 1
