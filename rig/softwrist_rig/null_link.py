@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 
@@ -75,13 +74,6 @@ class NullLink:
 
     def stop(self) -> None:
         self._record("STOP", P.stop(self._seq))
-
-    def heartbeat(self, force: bool = False) -> bool:
-        last = self.sent[-1][0] if self.sent else -math.inf
-        if not force and self._clock() - last < 0.02:
-            return False
-        self._record("HEARTBEAT", P.heartbeat(self._seq))
-        return True
 
     def close(self) -> None:
         self.closed = True
