@@ -218,7 +218,8 @@ class RigLink:
         return self.last_status
 
     def heartbeat(self, force: bool = False) -> bool:
-        """Keep the firmware watchdog fed; call once per control tick.
+        """Keep the firmware watchdog fed between requests (set-up phases, tests; the control
+        loop feeds it with its own SET_TARGETS or STATUS every tick).
 
         Sends a HEARTBEAT only when nothing was sent for ``heartbeat_period`` (any frame feeds
         the watchdog). Never blocks on a request in flight: that request feeds it too.
