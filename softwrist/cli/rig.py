@@ -144,6 +144,9 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--tracker", choices=("default", "subpix", "roi", "roi-subpix"), default="roi",
                    help="roi = window round the last detection, same poses (default)")  # fmt: skip
     p.add_argument("--zero-frames", type=integer("--zero-frames", 1, 10000), default=30, help="frames averaged for the straight pose")
+    p.add_argument("--confirm-zero", action="store_true",
+                   help="confirm that every tendon is just slack now: the firmware takes this pose as "
+                   "its zero (without it, a rig that has not been zeroed since reset refuses to start)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run_rig_run)
 
@@ -264,7 +267,7 @@ def run_rig_run(args) -> int:
             link.start_heartbeat()  # keeps the watchdog fed during the (short) set-up gaps
         runtime = RigRuntime(
             link, camera, tracker, estimator, MLPController(spec), stepper, rate_hz=rate,
-            reference=ref, reference_deflection=ref_defl,
+            reference=ref, reference_deflection=ref_defl, zero_confirmed=args.confirm_zero,
         )  # fmt: skip
         try:
             arrays, header = runtime.run(duration_s=args.duration)

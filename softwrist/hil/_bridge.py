@@ -122,7 +122,9 @@ class EmulatedCamera:
         self._camera = camera_factory(self._pose)
 
     def _pose(self):
-        st = self.link.status()  # a lost link raises here: RigRuntime STOPs
+        # protocol v2 answers every SET_TARGETS with the status, so the last reply is this tick's
+        # firmware state: no second round trip (a lost link raises in the runtime's own call)
+        st = self.link.last_status if self.link.last_status is not None else self.link.status()
         tension = tension_from_steps(self.stepper, st.positions)
         self.state, out = self.wrist.step(self.state, tension, st.uptime_ms)
         angles = np.asarray(out.angles)
