@@ -130,6 +130,7 @@ _ROWS = (
     ("rmse_m", "RMSE (m)", "exp"),
     ("tracking_rmse_m", "tracking RMSE (m)", "exp"),
     ("settling_time_s", "settling time (s)", "time"),
+    ("settling_time_own_final_s", "settling time, own final value (s)", "time"),
     ("rise_time_s", "rise time (s)", "time"),
     ("overshoot_pct", "overshoot (%)", "pct"),
     ("steady_state_error_m", "steady-state error (m)", "exp"),

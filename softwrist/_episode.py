@@ -4,6 +4,9 @@
 (MATLAB `stepinfo` definitions, 2 % band of the step size): `rmse_m` (RMS of `y_d - y` over the
 record, tip deflection, m), `tracking_rmse_m` (RMS of `y_m - y`, the second-order reference model
 of `softwrist._simulate`, m; `None` for records without it, e.g. a rig log), `settling_time_s`,
+`settling_time_own_final_s` (the same 2 % band, but around the response's *own* final value, the
+mean of its last 5 %: MATLAB `stepinfo`'s default for data, and what the paper's settling times
+imply; a response that settles with an offset settles here but not in `settling_time_s`),
 `rise_time_s` (10-90 %), `overshoot_pct`, `steady_state_error_m` (tip deflection) and
 `steady_state_error_rad` (bending angle; both `|reference - output|` averaged over the final 5 %
 of the record), and `status`. The settling band and the rise levels are placed on the
@@ -33,6 +36,7 @@ METRIC_KEYS = (
     "rmse_m",
     "tracking_rmse_m",
     "settling_time_s",
+    "settling_time_own_final_s",
     "rise_time_s",
     "overshoot_pct",
     "steady_state_error_m",
@@ -86,14 +90,18 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
         # no net step (a there-and-back motion): the step metrics are undefined
         info: dict[str, Any] = {"rmse": rms(r - y), "tracking_rmse": None if ym is None else rms(ym - y),
                 "settling_time": None, "rise_time": None, "overshoot": None}  # fmt: skip
+        own = None
     else:
         info = step_info(t, y, r, y_init=float(y[0]), y_final=float(r[-1]), reference_model=ym)
+        own_final = float(np.mean(y[window]))
+        own = step_info(t, y, r, y_init=float(y[0]), y_final=own_final)["settling_time"] if abs(own_final - y[0]) > 1e-12 else None
     ref_ang = record.reference[:, plane]
     ss_rad = abs(float(np.mean(ref_ang[window]) - np.mean(ang[window])))
     return {
         "rmse_m": float(info["rmse"]),
         "tracking_rmse_m": _finite_or_none(info.get("tracking_rmse")),
         "settling_time_s": _finite_or_none(info["settling_time"]),
+        "settling_time_own_final_s": _finite_or_none(own),
         "rise_time_s": _finite_or_none(info["rise_time"]),
         "overshoot_pct": _finite_or_none(info["overshoot"]),
         "steady_state_error_m": float(final),

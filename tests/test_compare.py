@@ -39,6 +39,8 @@ def test_episode_metrics_cross_check():
     ref = step_info(t, y, r, y_init=0.0, y_final=-0.01, reference_model=ym)
     assert m["rmse_m"] == pytest.approx(ref["rmse"]) and m["tracking_rmse_m"] == pytest.approx(ref["tracking_rmse"])
     assert m["settling_time_s"] == pytest.approx(np.log(50) / 3, rel=1e-3)  # 2 % of a first-order lag
+    # settled on the reference, so the band round its own final value gives the same time
+    assert m["settling_time_own_final_s"] == pytest.approx(m["settling_time_s"], rel=1e-3)
     assert m["rise_time_s"] == pytest.approx(np.log(9) / 3, rel=1e-3)
     window = t >= 4.75
     assert m["steady_state_error_m"] == pytest.approx(abs(np.mean(y[window]) + 0.01))
@@ -82,3 +84,24 @@ def test_failed_episode_is_a_status_not_a_nan():
     # a record claiming success while holding NaN is refused, not turned into None
     with pytest.raises(ValueError, match="NaN"):
         episode_metrics(SimulationResult(**kw, status=RESULTS.successful), 0)
+
+
+def test_own_final_settling_counts_an_offset_response_as_settled():
+    # a first-order response that ends 10 % short of the reference: never settled on the
+    # reference (2 % band), settled on its own final value (stepinfo's default for data)
+    t = np.linspace(0.0, 5.0, 5001)
+    r = np.full_like(t, 0.01)
+    y = 0.009 * (1 - np.exp(-3 * t))
+    z = np.zeros((t.size, 2))
+    res = SimulationResult(
+        time=t, reference=np.stack([r * 30, 0 * t], -1), reference_deflection=np.stack([r, 0 * t], -1),
+        reference_model=z, angles=np.stack([y * 30, 0 * t], -1), tip_deflection=np.stack([y, 0 * t], -1),
+        measurement=z, plane_current=z, currents=np.zeros((t.size, 4)), tensions=np.zeros((t.size, 4)),
+        status=RESULTS.successful,
+    )  # fmt: skip
+    m = episode_metrics(res, 0)
+    assert m["settling_time_s"] is None
+    final = np.mean(y[t >= 4.75])
+    # own band: |y - final| <= 2 % of |final|, i.e. 0.009 e^{-3 t} <= 0.02 final + (0.009 - final)
+    want = -np.log((0.02 * final + (0.009 - final)) / 0.009) / 3
+    assert m["settling_time_own_final_s"] == pytest.approx(want, rel=2e-3)
