@@ -1,7 +1,6 @@
-"""Closed-loop performance against spring stiffness: every controller on the same step with all
-springs scaled by `s`, one vmapped, jitted batch of episodes per controller; the controllers keep
-their nominal designs (the paper attributes its rig errors to weak springs). Used by
-`sweeps/stiffness_sweep.py` and `softwrist reproduce`.
+"""The old stiffness-sweep entry points (`sweep`, `plot`), kept for `softwrist reproduce`, now a
+thin layer over [`softwrist.sweep`][]: one vmapped, sharded batch per controller of the 30 deg
+step with all springs scaled by `s`; the controllers keep their nominal designs.
 """
 
 from __future__ import annotations
@@ -14,25 +13,26 @@ DEFAULT_CONTROLLERS = ("pid", "nn_lm", "nn_e2e", "nn_adaptive", "smc", "mrac", "
 
 
 def sweep(scales, controllers=DEFAULT_CONTROLLERS, *, duration=5.0, direction="ulnar", angle_deg=30.0):
-    """Metrics `{controller: [metrics per scale]}` (keys as `softwrist compare`)."""
-    from ._compare import episode_metrics, make_controller
-    from ._params import WristParams
-    from ._simulate import DIRECTIONS, SimulationResult, make_scenario, simulate_many, stack_scenarios, step_reference
+    """Metrics `{controller: [metrics per scale]}` (keys as `softwrist compare`; `None` where a
+    metric is undefined)."""
+    from .sweep import METRICS, make_plan, parse_config, run_group_chunk
+    from .sweep._run import score
 
-    params = WristParams()
-    plane = DIRECTIONS[direction][0]
-    ref = step_reference(direction, angle_deg, duration=duration)
-    batch = stack_scenarios([make_scenario(ref, stiffness_scale=float(s)) for s in scales])
-    out = {}
-    for name in controllers:
-        res = simulate_many(params, make_controller(name, params), batch)
-        out[name] = [
-            episode_metrics(
-                SimulationResult(**{f: np.asarray(getattr(res, f))[i] for f in SimulationResult.__dataclass_fields__}),
-                plane,
-            )
-            for i in range(len(scales))
-        ]
+    cfg = parse_config({
+        "study": {"name": "stiffness_sweep", "duration_s": float(duration), "controllers": list(controllers),
+                  "scenarios": ["step"], "metrics": list(METRICS), "chunk_size": max(1, len(scales))},
+        "parameters": {"stiffness_scale": {"values": [float(s) for s in scales]}},
+        "scenario": {"direction": direction, "angle_deg": float(angle_deg)},
+    })  # fmt: skip
+    plan = make_plan(cfg)
+    out = {name: [None] * len(scales) for name in controllers}
+    for g, members in plan.chunks:
+        group = plan.groups[g]
+        scored = score(plan, group, members, run_group_chunk(plan, group, members))
+        for row, m in enumerate(members):
+            metrics = {k: (float(scored["values"][row, j]) if scored["valid"][row, j] else None)
+                       for j, k in enumerate(METRICS) if k != "max_angle_deg"}  # fmt: skip
+            out[group.controller][int(plan.sample_of[m])] = metrics
     return out
 
 
@@ -44,7 +44,7 @@ def plot(scales, results, path):
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     for name, rows in results.items():
-        ss = [r["steady_state_error_rad"] for r in rows]
+        ss = [np.nan if r["steady_state_error_rad"] is None else r["steady_state_error_rad"] for r in rows]
         ts = [np.nan if r["settling_time_s"] is None else r["settling_time_s"] for r in rows]
         ax1.semilogy(scales, ss, "o-", label=name, ms=3)
         ax2.plot(scales, ts, "o-", label=name, ms=3)

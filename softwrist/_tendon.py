@@ -14,13 +14,16 @@ terminated at disc 5 and running parallel to the axis, applies to disc 5 an axia
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._params import TENDON_DIRECTIONS, WristParams
 
-# Which motors a positive / negative signed command of each plane pulls.
-_PLANE_POSITIVE = jnp.asarray(TENDON_DIRECTIONS > 0, dtype=float).T  # (2 planes, 4 motors)
-_PLANE_NEGATIVE = jnp.asarray(TENDON_DIRECTIONS < 0, dtype=float).T
+# Which motors a positive / negative signed command of each plane pulls. NumPy constants, not
+# jnp: a jnp array at import starts the XLA backend, after which jax.distributed.initialize
+# (multi-process sweeps) refuses to run.
+_PLANE_POSITIVE = np.asarray(TENDON_DIRECTIONS > 0, dtype=float).T  # (2 planes, 4 motors)
+_PLANE_NEGATIVE = np.asarray(TENDON_DIRECTIONS < 0, dtype=float).T
 
 
 def tension_from_current(params: WristParams, currents: Float[ArrayLike, "4"]) -> Float[Array, "4"]:
