@@ -1,0 +1,112 @@
+"""Trajectory logs as identification data: read and check them, and write synthetic ones.
+
+**What identification takes from a log** (format: `softwrist._trajlog`): the known input, the
+motor currents `currents` (T, 4) A, and the measured marker signal, the tip deflection
+`tip_deflection` (T, 2) m. Samples where the marker was lost (NaN, declared in the header) are
+left out of the fit; the input must be finite everywhere.
+
+**Timing.** The log must be sampled uniformly at the plant tick `dt` (the median spacing of
+`time`). Sample `k` is the wrist after `round(time[k] / dt)` ticks of the currents
+`currents[0], currents[1], ...`, each held for one tick: logs of closed-loop simulations and the
+rig start at `time[0] = 0` (sample `k` is taken before `currents[k]` is applied), the open-loop
+`simulate --current` log starts at `time[0] = dt` (sample `k` follows `currents[k]`). Any other
+start, an irregular clock, or a rate other than the other logs' is refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+
+from .._params import WristParams
+from .._simulate import SimulationResult
+from .._trajlog import Trajectory, load_trajectory, save_trajectory
+
+#: Fewest samples a log must have (0.1 s at 1 kHz): below that no mode is resolved.
+MIN_SAMPLES = 100
+
+
+@dataclasses.dataclass(frozen=True)
+class LogData:
+    """One log ready for the fit: `currents` (T, 4) A, `measured` (T, 2) m, `mask` (T,) bool
+    (True where the marker was seen), `dt` (s), `offset` (0 or 1: ticks before sample 0)."""
+
+    path: str
+    currents: np.ndarray
+    measured: np.ndarray
+    mask: np.ndarray
+    dt: float
+    offset: int
+    source: str
+
+
+def log_data(traj: Trajectory, path: str = "log") -> LogData:
+    """Check a loaded trajectory for identification (module docstring). **Raises**
+    `ValueError("<path>: <field>: <what is wrong>")`."""
+    t = traj.time
+    n = t.shape[0]
+    if n < MIN_SAMPLES:
+        raise ValueError(f"{path}: time: {n} samples; identification needs at least {MIN_SAMPLES}")
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    if not np.all(np.abs(steps - dt) <= 1e-6 * dt + 1e-9):
+        raise ValueError(f"{path}: time: not uniformly sampled (spacing {steps.min():.3g} to {steps.max():.3g} s)")
+    offset = round(float(t[0]) / dt)
+    if offset not in (0, 1) or abs(float(t[0]) - offset * dt) > 1e-6 * dt + 1e-9:
+        raise ValueError(f"{path}: time: starts at {t[0]:.6g} s; expected 0 or one tick ({dt:.6g} s)")
+    if not np.all(np.isfinite(traj.currents)):
+        raise ValueError(f"{path}: currents: NaN or inf in the known input")
+    if not np.any(traj.currents != 0):
+        raise ValueError(f"{path}: currents: all zero, the log holds no excitation")
+    mask = np.all(np.isfinite(traj.tip_deflection), axis=1)
+    if mask.sum() < MIN_SAMPLES:
+        raise ValueError(f"{path}: tip_deflection: only {int(mask.sum())} finite samples (marker lost)")
+    measured = np.where(mask[:, None], traj.tip_deflection, 0.0)
+    return LogData(path, np.asarray(traj.currents), measured, mask, dt, int(offset), traj.header.get("source", ""))
+
+
+def read_logs(paths: list[str]) -> list[LogData]:
+    """Load and check logs (module docstring); all must share one rate."""
+    if not paths:
+        raise ValueError("LOG: give at least one trajectory log")
+    out = []
+    for p in paths:
+        d = log_data(load_trajectory(p), os.fspath(p))
+        if out and abs(d.dt - out[0].dt) > 1e-9 * out[0].dt:
+            raise ValueError(f"{p}: time: rate {1 / d.dt:.6g} Hz differs from {out[0].path}'s {1 / out[0].dt:.6g} Hz")
+        out.append(d)
+    return out
+
+
+def measured_log(result: SimulationResult, noise_std: float, seed: int, *, params: WristParams | None = None,
+                 metadata: dict | None = None) -> Trajectory:
+    """A trajectory log of one simulated episode as a camera would see it: the known inputs
+    (`currents`, `tensions`, `reference`) as simulated, the marker signal `tip_deflection` with
+    white Gaussian noise of `noise_std` (m) and `angles` with `noise_std / L` (rad, `L` the wrist
+    length: the same marker error across the wrist), drawn from `numpy.random.default_rng(seed)`.
+    `metadata` (JSON-serialisable) goes into the header with the noise level and the seed."""  # fmt: skip
+    if not (isinstance(noise_std, (int, float)) and np.isfinite(noise_std) and noise_std >= 0):
+        raise ValueError(f"--noise-std: must be a finite number >= 0 (m), got {noise_std!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"--seed: must be an integer, got {seed!r}")
+    tip = np.asarray(result.tip_deflection)
+    if tip.ndim != 2:
+        raise ValueError(f"result: one episode expected, got tip_deflection of shape {tip.shape}")
+    length = float(np.sum(np.asarray((params or WristParams()).disc_spacing)))
+    rng = np.random.default_rng(int(seed))
+    noisy_tip = tip + noise_std * rng.standard_normal(tip.shape)
+    noisy_angles = np.asarray(result.angles) + noise_std / length * rng.standard_normal(tip.shape)
+    meta = {**(metadata or {}), "noise_std_m": float(noise_std), "noise_seed": int(seed)}
+    return Trajectory(
+        time=np.asarray(result.time), reference=np.asarray(result.reference), angles=noisy_angles,
+        tip_deflection=noisy_tip, currents=np.asarray(result.currents), tensions=np.asarray(result.tensions),
+        header={"source": "simulation", "metadata": meta},
+    )  # fmt: skip
+
+
+def save_measured_log(path: str | os.PathLike, result: SimulationResult, noise_std: float, seed: int = 0, *,
+                      params: WristParams | None = None, metadata: dict | None = None) -> None:
+    """`softwrist simulate ... --noise-std M --save LOG`: write [`measured_log`][] atomically."""  # fmt: skip
+    save_trajectory(path, measured_log(result, noise_std, seed, params=params, metadata=metadata))
