@@ -10,7 +10,9 @@ delay), (3) runs the controller, (4) maps its signed plane currents to the four 
 
 **Rig-like mode** ([`rig_scenario`][] / `rig=True` in [`make_scenario`][]): the paper's rig
 closes the loop through a depth camera, ROS and MATLAB; we model it as a 100 Hz controller
-(`RIG_DT = 0.01` s), a measurement delay of `RIG_DELAY_TICKS = 3` ticks (30 ms: one 30 fps camera
+(`#: `lax.scan` unroll of the closed-loop tick (measured in benchmarks/README.md).
+_UNROLL = 1
+RIG_DT = 0.01` s), a measurement delay of `RIG_DELAY_TICKS = 3` ticks (30 ms: one 30 fps camera
 frame plus transport; an estimate, the paper gives none) kept in a ring buffer in the scan carry,
 and Gaussian noise of `RIG_NOISE_STD = 2e-4` m on the tip deflection (ArUco marker position
 noise of a few tenths of a millimetre at arm's length; estimate). Noise comes from the
@@ -44,8 +46,8 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._params import WristParams
-from ._plant import WristPlant, currents_for
-from ._tendon import plane_to_motor
+from ._plant import WristPlant, _sinc, angles_from_rotations, currents_for
+from ._tendon import tension_from_current
 from .controllers.base import AbstractController, Observation
 
 __all__ = [
@@ -65,6 +67,8 @@ __all__ = [
     "step_reference",
 ]
 
+#: `lax.scan` unroll of the closed-loop tick (measured in benchmarks/README.md).
+_UNROLL = 1
 RIG_DT = 0.01
 RIG_DELAY_TICKS = 3
 RIG_NOISE_STD = 2e-4
@@ -351,6 +355,70 @@ def _reference_model_matrices(omega, zeta, dt):
     return f[:2, :2], f[:2, 2]
 
 
+def _output_map(plant: WristPlant) -> Float[Array, "27 25"]:
+    """The linear part of the plant's output map, one matrix for the whole tick: rows 0-9 the
+    chord rotations `(w_i - w_{i-1}) / l_i` (plane 0, then plane 1), rows 10-19 the relative
+    disc rotations `theta_i - theta_{i-1}`, rows 20-24 the axial strains `(u_i - u_{i-1}) / l_i`,
+    rows 25-26 disc 5's rotations `theta_5` (both planes), all from the 25 modal coordinates.
+    One small matrix-vector product per tick instead of the nodal transform, the differences and
+    the disc orientations of `WristPlant.observe` (see `_tip_from_outputs`)."""
+    phi = plant.bend.shapes  # (10 nodal, 10 modes): rows w1, theta1, ..., w5, theta5
+    length = jnp.asarray(plant.params.disc_spacing)[:, None]
+
+    def diff(rows):  # node i minus node i-1 (node 0, the platform, is fixed)
+        return rows - jnp.concatenate([jnp.zeros_like(rows[:1]), rows[:-1]])
+
+    dw, dth, du = diff(phi[0::2]) / length, diff(phi[1::2]), diff(plant.axial.shapes) / length
+    zb, za = jnp.zeros_like(dw), jnp.zeros((5, 5), dtype=dw.dtype)
+    tip = phi[-1][None, :]
+    return jnp.concatenate([
+        jnp.concatenate([dw, zb, za], 1), jnp.concatenate([zb, dw, za], 1),
+        jnp.concatenate([dth, zb, za], 1), jnp.concatenate([zb, dth, za], 1),
+        jnp.concatenate([zb, zb, du], 1),
+        jnp.concatenate([tip, jnp.zeros_like(tip), jnp.zeros((1, 5), dtype=dw.dtype)], 1),
+        jnp.concatenate([jnp.zeros_like(tip), tip, jnp.zeros((1, 5), dtype=dw.dtype)], 1),
+    ], 0)  # fmt: skip
+
+
+def _tip_from_outputs(y: Float[Array, "27"], length: Float[Array, "5"]) -> Float[Array, "2"]:
+    """Tip deflection (m, (2,)) from `_output_map(plant) @ q`: the constant-curvature chain of
+    `WristPlant.disc_poses` with each chord direction `R(psi) e1 = (cos|c|, sinc|c| c_0,
+    sinc|c| c_1)` written out for its chord rotation `c`. Equal to
+    `plant.observe(state).tip_deflection` to rounding (tests/test_simulate_fast.py)."""
+    c = y[:10].reshape(2, 5)
+    dtheta = y[10:20].reshape(2, 5)
+    stretch = 1.0 + y[20:25]
+    bend = jnp.sqrt(jnp.sum(dtheta**2, axis=0) + 1e-30)  # as disc_poses (finite gradient at 0)
+    c_sq = jnp.sum(c**2, axis=0)
+    small = c_sq < 1e-12
+    c_abs = jnp.sqrt(jnp.where(small, 1.0, c_sq))
+    sinc_c = jnp.where(small, 1.0 - c_sq / 6.0, jnp.sin(c_abs) / c_abs)
+    chord = length * stretch * _sinc(0.5 * bend) * sinc_c
+    return jnp.sum(chord[None, :] * c, axis=1)
+
+
+def _motor_currents(u: Float[Array, "2"]) -> Float[Array, "4"]:
+    """`plane_to_motor(u)` written elementwise (motors 1, 2, 4, 5: radial pulls 1+2, ulnar 4+5,
+    extension 1+4, flexion 2+5), so the tick needs no matrix product for it."""
+    pos, neg = jnp.maximum(u, 0.0), jnp.maximum(-u, 0.0)
+    return jnp.stack([pos[0] + pos[1], pos[0] + neg[1], neg[0] + pos[1], neg[0] + neg[1]])
+
+
+def _fast_step(plant: WristPlant, gains: Float[Array, "25 8"], state, t_cmd, wrench):
+    """`plant.step(state, currents, wrench=wrench)` with `t_cmd = tension_from_current(params,
+    currents)` given, and the two input products (held force, decaying tendon force) done as one
+    `(25, 8) @ (8, 2)` product; the same update otherwise (tests/test_simulate_fast.py)."""
+    rhs = jnp.stack([jnp.concatenate([t_cmd, wrench]), jnp.concatenate([state.tension - t_cmd, jnp.zeros_like(wrench)])], 1)
+    forces = gains @ rhs
+    u_const, u_exp = forces[:, 0] + plant.gravity, forces[:, 1]
+    e, gc, ge = plant.disc.e, plant.disc.g_const, plant.disc.g_exp
+    q, v = state.q, state.v
+    q_new = e[:, 0, 0] * q + e[:, 0, 1] * v + gc[:, 0] * u_const + ge[:, 0] * u_exp
+    v_new = e[:, 1, 0] * q + e[:, 1, 1] * v + gc[:, 1] * u_const + ge[:, 1] * u_exp
+    tension = t_cmd + (state.tension - t_cmd) * plant.lag
+    return type(state)(q=q_new, v=v_new, tension=tension, time=state.time + plant.dt)
+
+
 def _simulate(
     params: WristParams,
     controller: AbstractController,
@@ -367,7 +435,12 @@ def _simulate(
     plant = WristPlant(plant_params, dt=dt / substeps)
     n = scenario.reference.shape[0]
     r_ang = scenario.reference
-    r = jax.vmap(lambda a: reference_deflection(nominal, a))(r_ang)  # (T, 2) m
+    # reference_deflection per tick, with the cheap tip map (the disc orientations are not needed)
+    nominal_plant = WristPlant(nominal, dt=dt)
+    nominal_map, nominal_length = _output_map(nominal_plant), jnp.asarray(nominal.disc_spacing)
+    r = jax.vmap(
+        lambda a: _tip_from_outputs(nominal_map @ nominal_plant.static_state(currents_for(nominal, a)).q, nominal_length)
+    )(r_ang)  # (T, 2) m
 
     # reference model, run ahead of the loop (it does not depend on the plant)
     phi, gam = _reference_model_matrices(scenario.prefilter_omega, scenario.prefilter_zeta, dt)
@@ -392,30 +465,43 @@ def _simulate(
     slots = scenario.delay + 1
     limit = plant_params.current_limit
 
+    out_map, length = _output_map(plant), jnp.asarray(plant_params.disc_spacing)
+    gains = jnp.concatenate([plant.tension_gain, plant.wrench_gain], axis=1)  # (25, 8)
+
     def tick(carry, inputs):
         state, cstate, buf, k = carry
         ref, rate, acc, ang, wrench, nz = inputs
-        out = plant.observe(state)
-        buf = buf.at[k % slots].set(out.tip_deflection + nz)
-        measured = buf[(k + 1) % slots]  # the sample of tick k - delay
+        # the tick's only output products: one (27, 25) map gives the tip deflection (the
+        # controller's measurement) and disc 5's rotations (recorded; angles after the loop)
+        y = out_map @ state.q
+        tip = _tip_from_outputs(y, length)
+        if slots == 1:
+            measured = tip + nz
+        else:
+            buf = buf.at[k % slots].set(tip + nz)
+            measured = buf[(k + 1) % slots]  # the sample of tick k - delay
         obs = Observation(
             reference=ref, reference_rate=rate, reference_accel=acc, reference_angle=ang,
             measurement=measured,
         )
         u, cstate = controller.step(cstate, obs)
-        currents = plane_to_motor(u)
-        record = (out.angles, out.tip_deflection, measured, u, jnp.clip(currents, 0.0, limit), state.tension)
+        currents = _motor_currents(u)
+        t_cmd = tension_from_current(plant_params, currents)
+        # one record vector per tick (one dynamic-update-slice), split after the loop
+        record = jnp.concatenate([y[25:27], tip, measured, u, jnp.clip(currents, 0.0, limit), state.tension])
 
         def sub(_, s):
-            return plant.step(s, currents, wrench=wrench)
+            return _fast_step(plant, gains, s, t_cmd, wrench)
 
-        state = jax.lax.fori_loop(0, substeps, sub, state)
+        state = jax.lax.fori_loop(0, substeps, sub, state) if substeps > 1 else sub(0, state)
         return (state, cstate, buf, k + 1), record
 
     buf0 = jnp.broadcast_to(y0 + noise[0], (slots, 2))
     carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32))
     xs = (obs_ref, obs_rate, obs_acc, r_ang, scenario.wrench, noise)
-    _, (angles, tip, meas, u, currents, tensions) = jax.lax.scan(tick, carry0, xs)
+    _, rec = jax.lax.scan(tick, carry0, xs, unroll=_UNROLL)
+    rot, tip, meas, u, currents, tensions = (rec[:, i:j] for i, j in ((0, 2), (2, 4), (4, 6), (6, 8), (8, 12), (12, 16)))
+    angles = jax.vmap(angles_from_rotations)(rot)
     return SimulationResult(
         time=dt * jnp.arange(n, dtype=r.dtype),
         reference=r_ang,
