@@ -220,3 +220,183 @@ def _extra_benchmarks() -> dict:
     from ._hil import bench_rig_host_path
 
     return {"rig_host_path": bench_rig_host_path}
+
+
+# ------------------------------------------------------------------ closed loop and sweeps
+# (issue 10: the shipped network in the loop, vmapped/sharded sweeps, float32)
+def _closed_loop_setup(params: WristParams, controller: str = "nn_e2e", duration: float = EPISODE_S):
+    from ._simulate import make_scenario, step_reference
+    from .sweep._controllers import make_controller
+
+    ctrl = make_controller(controller, params)
+    scen = make_scenario(step_reference("ulnar", 30.0, duration=duration))
+    return ctrl, scen
+
+
+def bench_closed_loop(params: WristParams) -> dict:
+    """A 5 s closed-loop episode at 1 kHz with the shipped `nn_e2e` network (`simulate`);
+    baseline: the same loop stepped from Python, one jitted tick (plant step + observe +
+    controller) per call."""
+    from ._simulate import simulate
+
+    ctrl, scen = _closed_loop_setup(params)
+    cold, warm = _time(lambda: simulate(params, ctrl, scen), repeats=20)
+    plant = WristPlant(params, dt=DT)
+    from ._simulate import reference_deflection
+    from ._tendon import plane_to_motor
+    from .controllers import Observation
+
+    r = jnp.asarray(reference_deflection(params, scen.reference[-1]))
+
+    @jax.jit
+    def tick(s, c):
+        o = Observation(reference=r, reference_rate=jnp.zeros(2), reference_accel=jnp.zeros(2),
+                        reference_angle=scen.reference[-1], measurement=plant.observe(s).tip_deflection)  # fmt: skip
+        u, c = ctrl.step(c, o)
+        return plant.step(s, plane_to_motor(u)), c
+
+    s, c = plant.init(), ctrl.init()
+    _block(tick(s, c))
+    n = scen.reference.shape[0]
+    t0 = time.perf_counter()
+    for _ in range(n):
+        s, c = tick(s, c)
+    _block(s)
+    baseline = time.perf_counter() - t0
+    return dict(cold_s=cold, warm_s=warm, baseline_s=baseline, ratio=baseline / warm, target_warm_s=2e-3)
+
+
+def _sweep_scenarios(params: WristParams, members: int, duration: float = EPISODE_S, seed: int = 0):
+    from ._simulate import make_scenario, stack_scenarios, step_reference
+
+    rng = np.random.default_rng(seed)
+    ref = step_reference("ulnar", 30.0, duration=duration)
+    base = make_scenario(ref)
+    scales = jnp.asarray(rng.uniform(0.5, 1.5, size=(members, 5)))
+    del stack_scenarios  # one shared reference; only the stiffness factors vary per member
+    return base, scales
+
+
+def _sweep_fn(params, ctrl, base, chunk: int):
+    """Closed-loop members in chunks of `chunk` (`lax.map` over vmapped chunks): the tip
+    deflection (M, T, 2) of every member."""
+    from ._simulate import simulate
+
+    def one(scale):
+        return simulate(params, ctrl, eqx.tree_at(lambda s: s.stiffness_scale, base, scale)).tip_deflection
+
+    def run(scales):
+        m = scales.shape[0]
+        return jax.lax.map(jax.vmap(one), scales.reshape(m // chunk, chunk, 5)).reshape(m, -1, 2)
+
+    return run
+
+
+def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int = 64) -> dict:
+    """`sweep_1024` closed loop: 1024 episodes of 5 s (nn_e2e, random per-spring stiffness
+    factors in [0.5, 1.5]), vmapped in chunks of 64; baseline: a Python loop of the jitted
+    single episode, timed over 64 members and scaled to 1024 (`baseline_members`)."""
+    ctrl, _ = _closed_loop_setup(params)
+    base, scales = _sweep_scenarios(params, members)
+    run = jax.jit(_sweep_fn(params, ctrl, base, chunk))
+    cold, warm = _time(run, scales, repeats=3)
+    single = jax.jit(_sweep_fn(params, ctrl, base, 1))
+    _block(single(scales[:1]))
+    loop_n = min(members, 64)
+    t0 = time.perf_counter()
+    for k in range(loop_n):
+        _block(single(scales[k : k + 1]))
+    baseline = (time.perf_counter() - t0) * members / loop_n
+    return dict(cold_s=cold, warm_s=warm, baseline_s=baseline, ratio=baseline / warm, baseline_members=loop_n,
+                target_warm_s=0.5, target_ratio=20.0)  # fmt: skip
+
+
+_SHARD_SCRIPT = """
+import json, time, sys
+import jax, numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+jax.config.update("jax_enable_x64", True)
+from softwrist._params import WristParams
+from softwrist._bench import _closed_loop_setup, _sweep_scenarios, _sweep_fn, _time
+members, chunk = int(sys.argv[1]), int(sys.argv[2])
+params = WristParams()
+ctrl, _ = _closed_loop_setup(params)
+base, scales = _sweep_scenarios(params, members)
+out = {}
+for n in (1, 2):
+    mesh = Mesh(np.array(jax.devices()[:n]), ("members",))
+    x = jax.device_put(scales.reshape(n, -1, 5), NamedSharding(mesh, PartitionSpec("members")))
+    # each device runs its members in chunks; the member axis is split across devices
+    f = jax.jit(jax.vmap(_sweep_fn(params, ctrl, base, chunk)))
+    cold, warm = _time(f, x, repeats=3)
+    out[n] = (cold, warm)
+print(json.dumps(out))
+"""
+
+
+def _python_json(code: str, *args: str, env: dict | None = None) -> dict:
+    import json
+    import os
+    import subprocess
+    import sys
+
+    full = {**os.environ, **(env or {})}
+    proc = subprocess.run([sys.executable, "-c", code, *args], env=full, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"benchmark subprocess failed: {proc.stderr.strip().splitlines()[-1:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def bench_sharded(params: WristParams, members: int = 256, chunk: int = 32) -> dict:
+    """256 closed-loop members sharded over 2 host devices (`NamedSharding` on a 2-device
+    `Mesh`) against the same on 1 device, in a subprocess with
+    `XLA_FLAGS=--xla_force_host_platform_device_count=2`. `ratio` = 1-device / 2-device time."""
+    out = _python_json(_SHARD_SCRIPT, str(members), str(chunk),
+                       env={"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"})  # fmt: skip
+    (c1, w1), (c2, w2) = out["1"], out["2"]
+    return dict(cold_s=c2, warm_s=w2, baseline_s=w1, ratio=w1 / w2, members=members, target_ratio=1.6)
+
+
+_F32_SCRIPT = """
+import json, sys
+import jax, numpy as np
+from softwrist._params import WristParams
+from softwrist._bench import _closed_loop_setup, _time
+from softwrist._simulate import simulate
+params = WristParams()
+ctrl, scen = _closed_loop_setup(params)
+cold, warm = _time(lambda: simulate(params, ctrl, scen), repeats=20)
+tip = np.asarray(simulate(params, ctrl, scen).tip_deflection)
+assert tip.dtype == np.float32
+np.save(sys.argv[1], tip.astype(np.float64))
+print(json.dumps({"cold": cold, "warm": warm}))
+"""
+
+
+def bench_float32(params: WristParams) -> dict:
+    """The closed-loop episode of `closed_loop_5s_1khz` in float32 (a subprocess without
+    `jax_enable_x64`) against float64: `ratio` = float64 / float32 warm time, and the largest
+    difference of the tip deflection (m) and its relative size."""
+    import os
+    import tempfile
+
+    from ._simulate import simulate
+
+    ctrl, scen = _closed_loop_setup(params)
+    _, warm64 = _time(lambda: simulate(params, ctrl, scen), repeats=20)
+    tip64 = np.asarray(simulate(params, ctrl, scen).tip_deflection)
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "tip32.npy")
+        out = _python_json(_F32_SCRIPT, path, env={"JAX_ENABLE_X64": "0"})
+        tip32 = np.load(path)
+    err = float(np.max(np.abs(tip32 - tip64)))
+    return dict(cold_s=out["cold"], warm_s=out["warm"], baseline_s=warm64, ratio=warm64 / out["warm"],
+                max_abs_error_m=err, max_rel_error=err / float(np.max(np.abs(tip64))))  # fmt: skip
+
+
+BENCHMARKS.update({
+    "closed_loop_5s_1khz": bench_closed_loop,
+    "sweep_1024_closed_loop": bench_sweep_closed_loop,
+    "sweep_sharded_2_vs_1": bench_sharded,
+    "closed_loop_float32": bench_float32,
+})  # fmt: skip
