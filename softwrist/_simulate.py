@@ -409,7 +409,9 @@ def _fast_step(plant: WristPlant, gains: Float[Array, "25 8"], state, t_cmd, wre
     currents)` given, and the two input products (held force, decaying tendon force) done as one
     `(25, 8) @ (8, 2)` product; the same update otherwise (tests/test_simulate_fast.py)."""
     rhs = jnp.stack([jnp.concatenate([t_cmd, wrench]), jnp.concatenate([state.tension - t_cmd, jnp.zeros_like(wrench)])], 1)
-    forces = gains @ rhs
+    # broadcast-multiply-reduce, not a dot: under vmap every member has its own gains, and a
+    # batched tiny dot is a loop of GEMVs on CPU while this fuses and vectorises over members
+    forces = jnp.sum(gains[:, :, None] * rhs[None, :, :], axis=1)
     u_const, u_exp = forces[:, 0] + plant.gravity, forces[:, 1]
     e, gc, ge = plant.disc.e, plant.disc.g_const, plant.disc.g_exp
     q, v = state.q, state.v
@@ -473,7 +475,7 @@ def _simulate(
         ref, rate, acc, ang, wrench, nz = inputs
         # the tick's only output products: one (27, 25) map gives the tip deflection (the
         # controller's measurement) and disc 5's rotations (recorded; angles after the loop)
-        y = out_map @ state.q
+        y = jnp.sum(out_map * state.q[None, :], axis=1)  # = out_map @ q (see _fast_step)
         tip = _tip_from_outputs(y, length)
         if slots == 1:
             measured = tip + nz
