@@ -267,14 +267,12 @@ def bench_closed_loop(params: WristParams) -> dict:
 
 
 def _sweep_scenarios(params: WristParams, members: int, duration: float = EPISODE_S, seed: int = 0):
-    from ._simulate import make_scenario, stack_scenarios, step_reference
+    """One shared scenario (the 30 deg ulnar step) and per-member stiffness factors (M, 5)."""
+    from ._simulate import make_scenario, step_reference
 
     rng = np.random.default_rng(seed)
-    ref = step_reference("ulnar", 30.0, duration=duration)
-    base = make_scenario(ref)
-    scales = jnp.asarray(rng.uniform(0.5, 1.5, size=(members, 5)))
-    del stack_scenarios  # one shared reference; only the stiffness factors vary per member
-    return base, scales
+    base = make_scenario(step_reference("ulnar", 30.0, duration=duration))
+    return base, jnp.asarray(rng.uniform(0.5, 1.5, size=(members, 5)))
 
 
 def _sweep_fn(params, ctrl, base, chunk: int):
@@ -353,7 +351,7 @@ def bench_sharded(params: WristParams, members: int = 256, chunk: int = 32) -> d
     `XLA_FLAGS=--xla_force_host_platform_device_count=2`. `ratio` = 1-device / 2-device time."""
     out = _python_json(_SHARD_SCRIPT, str(members), str(chunk),
                        env={"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"})  # fmt: skip
-    (c1, w1), (c2, w2) = out["1"], out["2"]
+    (_, w1), (c2, w2) = out["1"], out["2"]
     return dict(cold_s=c2, warm_s=w2, baseline_s=w1, ratio=w1 / w2, members=members, target_ratio=1.6)
 
 
