@@ -124,7 +124,9 @@ def _numpy_episode(params: WristParams, currents: np.ndarray, model: dict | None
 def bench_episode(params: WristParams, method: str = "parallel") -> dict:
     n = int(EPISODE_S / DT)
     currents = jnp.asarray(_input_sequence(n))
-    fn = eqx.filter_jit(lambda p, c: episode(p, c, method))
+    from ._simulate import COMPILER_OPTIONS  # no YNNPACK fusions (see there)
+
+    fn = eqx.filter_jit(lambda p, c: episode(p, c, method), compiler_options=COMPILER_OPTIONS)
     cold, warm = _time(fn, params, currents, repeats=20)
     model = _numpy_model(params)
     currents_np = np.asarray(currents)
@@ -157,13 +159,16 @@ def bench_sweep(params: WristParams, members: int = 1024) -> dict:
     # members in chunks of 32 (lax.map over vmapped chunks): the per-tick working set stays in
     # cache; one vmap over all 1024 is ~3x slower on this CPU
     chunk = 32 if members % 32 == 0 else 1
+    from ._simulate import COMPILER_OPTIONS  # no YNNPACK fusions (see there)
+
     sweep = jax.jit(
         lambda s: jax.lax.map(jax.vmap(final_angles), s.reshape(-1, chunk, 5)).reshape(
             members, n, 2
-        )
+        ),
+        compiler_options=COMPILER_OPTIONS,
     )
     cold, warm = _time(sweep, stiff, repeats=3)
-    single = jax.jit(final_angles)
+    single = jax.jit(final_angles, compiler_options=COMPILER_OPTIONS)
     _block(single(stiff[0]))
     t0 = time.perf_counter()
     for k in range(members):
@@ -296,9 +301,11 @@ def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int
     single episode, timed over 64 members and scaled to 1024 (`baseline_members`)."""
     ctrl, _ = _closed_loop_setup(params)
     base, scales = _sweep_scenarios(params, members)
-    run = jax.jit(_sweep_fn(params, ctrl, base, chunk))
+    from ._simulate import COMPILER_OPTIONS
+
+    run = jax.jit(_sweep_fn(params, ctrl, base, chunk), compiler_options=COMPILER_OPTIONS)
     cold, warm = _time(run, scales, repeats=3)
-    single = jax.jit(_sweep_fn(params, ctrl, base, 1))
+    single = jax.jit(_sweep_fn(params, ctrl, base, 1), compiler_options=COMPILER_OPTIONS)
     _block(single(scales[:1]))
     loop_n = min(members, 64)
     t0 = time.perf_counter()
@@ -316,6 +323,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 jax.config.update("jax_enable_x64", True)
 from softwrist._params import WristParams
 from softwrist._bench import _closed_loop_setup, _sweep_scenarios, _sweep_fn, _time
+from softwrist._simulate import COMPILER_OPTIONS
 members, chunk = int(sys.argv[1]), int(sys.argv[2])
 params = WristParams()
 ctrl, _ = _closed_loop_setup(params)
@@ -325,7 +333,7 @@ for n in (1, 2):
     mesh = Mesh(np.array(jax.devices()[:n]), ("members",))
     x = jax.device_put(scales.reshape(n, -1, 5), NamedSharding(mesh, PartitionSpec("members")))
     # each device runs its members in chunks; the member axis is split across devices
-    f = jax.jit(jax.vmap(_sweep_fn(params, ctrl, base, chunk)))
+    f = jax.jit(jax.vmap(_sweep_fn(params, ctrl, base, chunk)), compiler_options=COMPILER_OPTIONS)
     cold, warm = _time(f, x, repeats=3)
     out[n] = (cold, warm)
 print(json.dumps(out))

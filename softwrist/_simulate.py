@@ -10,9 +10,7 @@ delay), (3) runs the controller, (4) maps its signed plane currents to the four 
 
 **Rig-like mode** ([`rig_scenario`][] / `rig=True` in [`make_scenario`][]): the paper's rig
 closes the loop through a depth camera, ROS and MATLAB; we model it as a 100 Hz controller
-(`#: `lax.scan` unroll of the closed-loop tick (measured in benchmarks/README.md).
-_UNROLL = 1
-RIG_DT = 0.01` s), a measurement delay of `RIG_DELAY_TICKS = 3` ticks (30 ms: one 30 fps camera
+(`RIG_DT = 0.01` s), a measurement delay of `RIG_DELAY_TICKS = 3` ticks (30 ms: one 30 fps camera
 frame plus transport; an estimate, the paper gives none) kept in a ring buffer in the scan carry,
 and Gaussian noise of `RIG_NOISE_STD = 2e-4` m on the tip deflection (ArUco marker position
 noise of a few tenths of a millimetre at arm's length; estimate). Noise comes from the
@@ -67,8 +65,13 @@ __all__ = [
     "step_reference",
 ]
 
-#: `lax.scan` unroll of the closed-loop tick (measured in benchmarks/README.md).
+#: `lax.scan` unroll of the closed-loop tick (measured in benchmarks/README.md: 1 is fastest).
 _UNROLL = 1
+#: XLA options for every jitted episode: no YNNPACK fusions. XLA:CPU otherwise hands the tick's
+#: tiny products to YNNPACK kernels whose per-call cost dominates at these sizes: measured on
+#: the 2-core CPU, 256 vmapped closed-loop members 3.57 s -> 0.69 s, one episode 18.7 -> 15.5 ms
+#: (benchmarks/README.md). The option only concerns the CPU backend.
+COMPILER_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
 RIG_DT = 0.01
 RIG_DELAY_TICKS = 3
 RIG_NOISE_STD = 2e-4
@@ -529,14 +532,32 @@ def _check_args(params, controller, scenario, substeps):
         raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
 
 
-@eqx.filter_jit
-def _simulate_jit(params, controller, scenario, substeps, nominal_params):
+def _one(params, controller, scenario, substeps, nominal_params):
     return _simulate(params, controller, scenario, substeps, nominal_params)
 
 
-@eqx.filter_jit
-def _simulate_many_jit(params, controller, scenarios, substeps, nominal_params):
+def _many(params, controller, scenarios, substeps, nominal_params):
     return jax.vmap(lambda s: _simulate(params, controller, s, substeps, nominal_params))(scenarios)
+
+
+# JAX accepts compiler options on top-level jits only: the optioned entry points serve calls
+# from Python, the plain ones calls from inside another jit/grad/vmap (which take the outer
+# jit's options).
+_simulate_jit = eqx.filter_jit(_one, compiler_options=COMPILER_OPTIONS)
+_simulate_many_jit = eqx.filter_jit(_many, compiler_options=COMPILER_OPTIONS)
+_simulate_jit_nested = eqx.filter_jit(_one)
+_simulate_many_jit_nested = eqx.filter_jit(_many)
+
+
+def _dispatch(top, nested, *args):
+    if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args)):
+        return nested(*args)
+    try:
+        return top(*args)
+    except ValueError as e:  # inside a trace with only closed-over (concrete) arguments
+        if "compiler_options" not in str(e):
+            raise
+        return nested(*args)
 
 
 def simulate(
@@ -564,7 +585,7 @@ def simulate(
     `delay`) use [`simulate_many`][] or `jax.vmap` over `scenario` yourself.
     """
     _check_args(params, controller, scenario, substeps)
-    return _simulate_jit(params, controller, scenario, substeps, nominal_params)
+    return _dispatch(_simulate_jit, _simulate_jit_nested, params, controller, scenario, substeps, nominal_params)
 
 
 def simulate_many(
@@ -579,7 +600,8 @@ def simulate_many(
     `jax.tree.map(lambda *x: jnp.stack(x), s1, s2)`), one compilation for the batch.
     **Returns:** a [`SimulationResult`][] whose leaves have a leading batch axis."""
     _check_args(params, controller, scenarios, substeps)
-    return _simulate_many_jit(params, controller, scenarios, substeps, nominal_params)
+    return _dispatch(_simulate_many_jit, _simulate_many_jit_nested, params, controller, scenarios, substeps,
+                     nominal_params)  # fmt: skip
 
 
 def stack_scenarios(scenarios: list[Scenario]) -> Scenario:

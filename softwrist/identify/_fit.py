@@ -43,6 +43,7 @@ import optimistix as optx
 
 from .._params import WristParams
 from .._plant import WristPlant
+from .._simulate import COMPILER_OPTIONS
 from ._logs import LogData
 
 Z95 = 1.959963984540054  # two-sided 95 % point of the standard normal
@@ -96,7 +97,7 @@ def _full_theta(free, fixed_index, fixed_value):
     return jnp.concatenate([free[:fixed_index], fixed_value[None], free[fixed_index:]])
 
 
-@eqx.filter_jit
+@eqx.filter_jit(compiler_options=COMPILER_OPTIONS)
 def _solve(theta0, data, base, names, timing, fixed_index, fixed_value, rtol, max_steps):
     def fn(free, args):
         return _residual(_full_theta(free, fixed_index, fixed_value), args, base, names, timing)

@@ -43,6 +43,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .._atomic import atomic_open
 from .._params import WristParams
 from .._simulate import (
+    COMPILER_OPTIONS,
     DIRECTIONS,
     Scenario,
     SimulationResult,
@@ -144,7 +145,7 @@ _UNUSED = np.zeros((0,))
 _RECORD = ("time", "reference", "reference_deflection", "reference_model", "angles", "tip_deflection")
 
 
-@eqx.filter_jit
+@eqx.filter_jit(compiler_options=COMPILER_OPTIONS)
 def _episodes(params, controller, scenarios, axes):
     res = jax.vmap(lambda s: simulate(params, controller, s), in_axes=(axes,))(scenarios)
     ok = jnp.all(jnp.isfinite(res.angles), axis=(1, 2)) & jnp.all(jnp.isfinite(res.tip_deflection), axis=(1, 2))
