@@ -6,6 +6,8 @@ Public API; implementation lives in private modules.
 from . import beam as beam
 from . import controllers as controllers
 from . import metrics as metrics
+from . import identify as identify
+from . import sweep as sweep
 from . import training as training
 from ._atomic import atomic_open as atomic_open
 from ._compare import SCENARIO_NAMES as SCENARIO_NAMES
@@ -49,9 +51,6 @@ from ._simulate import sinusoid_reference as sinusoid_reference
 from ._simulate import stack_scenarios as stack_scenarios
 from ._simulate import status_names as status_names
 from ._simulate import step_reference as step_reference
-from ._sweep import STIFFNESS_SWEEP_CONTROLLERS as STIFFNESS_SWEEP_CONTROLLERS
-from ._sweep import plot_stiffness_sweep as plot_stiffness_sweep
-from ._sweep import stiffness_sweep as stiffness_sweep
 from ._tendon import moments_from_tension as moments_from_tension
 from ._tendon import plane_to_motor as plane_to_motor
 from ._tendon import tension_from_current as tension_from_current
@@ -62,6 +61,9 @@ from ._trajlog import load_trajectory as load_trajectory
 from ._trajlog import save_trajectory as save_trajectory
 
 from .controllers import CONTROLLER_NAMES as CONTROLLER_NAMES
+from .identify import load_params_json as load_params_json
+from .identify import save_params_json as save_params_json
+from .sweep import run_sweep as run_sweep
 from .controllers import make_controller as make_controller
 from .training import fit_lm as fit_lm
 from .training import make_pid_dataset as make_pid_dataset

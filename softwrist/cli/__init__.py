@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, compare, export, reproduce, rig, simulate, train
+from . import bench, compare, export, identify, reproduce, rig, simulate, sweep, train
 from ._common import CLIError
 
 __all__ = ["build_parser", "main"]
 
 #: the command modules, in `softwrist --help` order.
-COMMANDS = (simulate, compare, bench, reproduce, train, export, rig)
+COMMANDS = (simulate, compare, sweep, identify, bench, reproduce, train, export, rig)
 
 
 def build_parser() -> argparse.ArgumentParser:

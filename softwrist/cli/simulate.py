@@ -61,12 +61,17 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--prefilter", action="store_true", help="feed the controller the reference-model output")
     p.add_argument("--seed", type=integer("--seed", 0, 2**32 - 1), default=0, help="noise seed (default 0)")
     p.add_argument("--save", metavar="FILE", default=None, help="write the trajectory log (npz + JSON header)")
+    p.add_argument("--noise-std", type=bounded("--noise-std", 0.0, 0.1), default=None, metavar="M",
+                   help="with --save (closed loop): log the marker signal as a camera would see it, with white "
+                   "noise of M metres (for softwrist identify); the loop itself runs on the true signal")  # fmt: skip
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     writable_output(args.save, "--save")
+    if args.noise_std is not None and (args.save is None or args.current is not None):
+        raise CLIError("--noise-std goes with --save on a closed-loop run (it shapes the log, not the loop)")
     if args.current is not None:
         return _run_open_loop(args)
     return _run_closed_loop(args)
@@ -147,7 +152,13 @@ def _run_closed_loop(args) -> int:
     ctrl = make_controller(args.controller, params, dt=dt)
     res = simulate(params, ctrl, scen, throw=False)
     metrics = episode_metrics(res, plane)
-    if args.save:
+    if args.save and args.noise_std is not None:
+        from ..identify import save_measured_log
+
+        meta = {"controller": args.controller, "direction": direction, "angle_deg": args.angle, "motion": args.motion,
+                "stiffness_scale": args.stiffness_scale, "dt_s": dt, "metrics": metrics}  # fmt: skip
+        save_measured_log(args.save, res, args.noise_std, args.seed, params=params, metadata=meta)
+    elif args.save:
         meta = {
             "controller": args.controller, "direction": direction, "angle_deg": args.angle,
             "motion": args.motion, "stiffness_scale": args.stiffness_scale,
