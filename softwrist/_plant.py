@@ -38,7 +38,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._beam import assemble_chain, generalized_eigh
 from ._params import TENDON_DIRECTIONS, WristParams, segment_properties
-from ._tendon import tension_from_current
+from ._tendon import tension_from_current, tension_from_position
 
 N_SEG = 5
 N_BEND = 2 * N_SEG  # (w, theta) per node, nodes 1..5
@@ -226,12 +226,15 @@ class WristOutputs(eqx.Module):
     - `tip_deflection` (2,) m: displacement of disc 5's centre along y and z.
     - `tip_position` (3,) m: position of disc 5's centre (platform centre at the origin).
     - `tension` (4,) N: tendon tensions.
+    - `marker_deflection` (2,) m: sideways (y, z) displacement of the point `marker_offset`
+      beyond disc 5's centre along its axis, the ArUco marker the camera measures.
     """
 
     angles: Float[Array, "2"]
     tip_deflection: Float[Array, "2"]
     tip_position: Float[Array, "3"]
     tension: Float[Array, "4"]
+    marker_deflection: Float[Array, "2"]
 
 
 def _rot_apply_e1(psi):
@@ -405,23 +408,62 @@ class WristPlant(eqx.Module):
 
         **Returns:** the new state.
         """
-        if dt is None or (isinstance(dt, (int, float)) and float(dt) == self.dt):
-            disc, lag, h = self.disc, self.lag, self.dt
-        else:
-            tau = self.params.motor_time_constant
-            disc = _discretise(self.omega, self.damping, tau, dt)
-            lag, h = jnp.exp(-dt / tau), dt
+        disc, lag, h = self._tick(dt)
         t_cmd = tension_from_current(self.params, currents)
-        # inside the tick the tension is t_cmd + (t_0 - t_cmd) e^{-t/tau}: a held part and a
-        # decaying part, each with its own exact input column
+        return self._advance(state, t_cmd, state.tension, disc, lag, h, wrench)
+
+    def _tick(self, dt):
+        if dt is None or (isinstance(dt, (int, float)) and float(dt) == self.dt):
+            return self.disc, self.lag, self.dt
+        tau = self.params.motor_time_constant
+        disc = _discretise(self.omega, self.damping, tau, dt)
+        return disc, jnp.exp(-dt / tau), dt
+
+    def _advance(self, state, t_cmd, t_start, disc, lag, h, wrench):
+        # inside the tick the tension is t_cmd + (t_start - t_cmd) e^{-t/tau}: a held part and
+        # a decaying part, each with its own exact input column
         u_const = self._held_force(t_cmd, wrench)
-        u_exp = self.tension_gain @ (state.tension - t_cmd)
+        u_exp = self.tension_gain @ (t_start - t_cmd)
         e, gc, ge = disc.e, disc.g_const, disc.g_exp
         q, v = state.q, state.v
         q_new = e[:, 0, 0] * q + e[:, 0, 1] * v + gc[:, 0] * u_const + ge[:, 0] * u_exp
         v_new = e[:, 1, 0] * q + e[:, 1, 1] * v + gc[:, 1] * u_const + ge[:, 1] * u_exp
-        tension = t_cmd + (state.tension - t_cmd) * lag
+        tension = t_cmd + (t_start - t_cmd) * lag
         return WristState(q=q_new, v=v_new, tension=tension, time=state.time + h)
+
+    def step_tension(
+        self,
+        state: WristState,
+        tensions: Float[ArrayLike, "4"],
+        dt: float | None = None,
+        wrench: Float[ArrayLike, "4"] | None = None,
+    ) -> WristState:
+        """Advance one tick with the tendon tensions (N, tendons 1, 2, 4, 5) held exactly (zero-
+        order hold, no motor lag): the input of a tension-controlled or position-driven
+        actuator. Tensions are clipped to `[0, max_tension]` (tendons only pull; a stepper
+        stalls beyond its holding torque). `dt`, `wrench` as in [`step`][]."""
+        disc, lag, h = self._tick(dt)
+        t = jnp.clip(jnp.asarray(tensions), 0.0, self.params.max_tension)
+        return self._advance(state, t, t, disc, lag, h, wrench)
+
+    def step_position(
+        self,
+        state: WristState,
+        wound_in: Float[ArrayLike, "4"],
+        dt: float | None = None,
+        wrench: Float[ArrayLike, "4"] | None = None,
+    ) -> WristState:
+        """Advance one tick in the **position-driven mode** of the rig's steppers: `wound_in`
+        (m, tendons 1, 2, 4, 5) is the tendon length each spool has wound in from its homed
+        (just slack) position, held over the tick; the tension is
+        [`softwrist.tension_from_position`][] `= clip(tendon_stiffness (x - tendon_slack_length),
+        0, max_tension)` and is applied without lag ([`step_tension`][]).
+
+        What this mode leaves out (as `softwrist._hil` does today): the change of each tendon's
+        path length with the bend (a tendon at offset `r` shortens by about `r theta`), which
+        would add a stiffness `tendon_stiffness r^2` per taut tendon about disc 5; the lumped
+        `tendon_stiffness` is meant to be calibrated at the working pose."""
+        return self.step_tension(state, tension_from_position(self.params, wound_in), dt, wrench)
 
     def rollout(
         self,
@@ -551,9 +593,21 @@ class WristPlant(eqx.Module):
         pos, rot = self.disc_poses(state)
         d = rot[-1][:, 0]
         angles = jnp.stack([jnp.arctan2(d[1], d[0]), jnp.arctan2(d[2], d[0])])
+        marker = pos[-1, 1:] + self.params.marker_offset * d[1:]
         return WristOutputs(
-            angles=angles, tip_deflection=pos[-1, 1:], tip_position=pos[-1], tension=state.tension
+            angles=angles, tip_deflection=pos[-1, 1:], tip_position=pos[-1], tension=state.tension,
+            marker_deflection=marker,
         )
+
+    def marker_deflection_linear(
+        self, state: WristState, offset: Float[ArrayLike, ""] | None = None
+    ) -> Float[Array, "2"]:
+        """Small-displacement sideways position (m, planes 0 and 1) of the point `offset` (m,
+        default `params.marker_offset`) beyond disc 5 on its axis, `w_5 + offset theta_5`: the
+        linear output map of the measured marker (what `softwrist._lti` uses)."""
+        a = self.params.marker_offset if offset is None else offset
+        qb, _ = self.nodal(state)
+        return qb[:, -2] + a * qb[:, -1]
 
     def energy(self, state: WristState) -> Float[Array, ""]:
         """Mechanical energy (J): kinetic + elastic, in physical coordinates."""
@@ -568,28 +622,80 @@ class WristPlant(eqx.Module):
         """Undamped natural frequencies (Hz) of the bending and axial modes."""
         return self.bend.omega / (2 * jnp.pi), self.axial.omega / (2 * jnp.pi)
 
-def static_compliance(params: WristParams):
+def _hand_wrench_forces(params: WristParams, wrench) -> Float[Array, "2 10"]:
+    """Generalised bending forces (2 planes, 10) of a hand wrench `(F_y, F_z, M_0, M_1)` at the
+    hand's centre of mass (as [`WristPlant.step`][]'s `wrench`)."""
+    w = jnp.asarray(wrench)
+    f = jnp.zeros((2, N_BEND))
+    f = f.at[:, -2].set(w[:2]).at[:, -1].set(w[:2] * params.hand_com_offset + w[2:])
+    return f
+
+
+def static_compliance(params: WristParams, wrench: Float[ArrayLike, "4"] | None = None):
     """Static linear response of disc 5's rotation (rad) per plane moment (N m), and the
-    rotation (2,) that gravity alone causes."""
+    rotation (2,) that gravity alone (plus the optional constant hand `wrench`, as in
+    [`WristPlant.step`][]) causes."""
     kb, _ = _bending_matrices(params)
     fb, _ = _gravity_loads(params)
+    if wrench is not None:
+        fb = fb + _hand_wrench_forces(params, wrench)
     kinv_tip = jnp.linalg.solve(kb, jnp.zeros(N_BEND).at[-1].set(1.0))
     theta_g = jnp.linalg.solve(kb, fb.T)[-1]
     return kinv_tip[-1], theta_g
 
 
 @eqx.filter_jit
-def currents_for(params: WristParams, angles: Float[ArrayLike, "2"]) -> Float[Array, "4"]:
+def currents_for(
+    params: WristParams, angles: Float[ArrayLike, "2"], wrench: Float[ArrayLike, "4"] | None = None
+) -> Float[Array, "4"]:
     """Static motor currents (A, motors 1, 2, 4, 5) that hold disc 5 at the bending `angles`
     (rad, planes 0 and 1) — inverse statics, used by the model-based controller.
 
-    The antagonist of each active pair is left slack (minimum-effort solution) and gravity is
-    compensated. Currents above `current_limit` mean the pose is out of reach; they are
-    returned unclipped so the caller can see it.
+    The antagonist of each active pair is left slack (minimum-effort solution) and gravity (and
+    the optional constant hand `wrench` `(F_y, F_z, M_0, M_1)`, N and N m) is compensated.
+    Currents above `current_limit` mean the pose is out of reach; they are returned unclipped
+    so the caller can see it. (With both planes loaded the busiest motor carries
+    `(|m_0| + |m_1|) / plane_moment_per_amp`, which is also the least any tendon assignment
+    can give it, since `i_1 - i_5` is fixed by the two moments.)
     """
     from ._tendon import motor_from_plane_moment
 
-    compliance, theta_g = static_compliance(params)
+    compliance, theta_g = static_compliance(params, wrench)
     theta = rotations_from_angles(angles)
     moments = (theta - theta_g) / compliance
     return motor_from_plane_moment(params, moments)
+
+
+def gravity_sag(params: WristParams) -> Float[Array, "2"]:
+    """Bending angles (rad, planes 0 and 1) of the uncontrolled wrist (tendons slack) under
+    gravity and the hand: the static sag."""
+    plant = WristPlant(params, dt=1e-3)
+    return plant.observe(plant.static_state(jnp.zeros(4))).angles
+
+
+#: The motions of the paper (section 5, its fig. of motions): +-45 deg in each plane.
+HOLDING_ANGLE = math.radians(45.0)
+#: The push of the paper's disturbance test, a human hand on the prosthesis: 2 N (the default of
+#: `softwrist.pulse_wrench`).
+HOLDING_PUSH = 2.0
+
+
+def holding_currents(
+    params: WristParams, angle: float = HOLDING_ANGLE, push: float = HOLDING_PUSH
+) -> dict[str, Float[Array, ""]]:
+    """Largest motor current (A) that holds each of the four motions at `angle` (rad) against
+    gravity and the worst constant `push` (N) on the hand's centre of mass in the plane of
+    the wrist's cross-section (the worst of +-y, +-z), from the linear statics of
+    [`currents_for`][]. Keys `radial`, `ulnar`, `extension`, `flexion`; compare with
+    `params.current_limit`."""
+    pushes = push * jnp.array([[1.0, 0, 0, 0], [-1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, -1.0, 0, 0]])
+    targets = {
+        "radial": (angle, 0.0), "ulnar": (-angle, 0.0),
+        "extension": (0.0, angle), "flexion": (0.0, -angle),
+    }
+    out = {}
+    for name, target in targets.items():
+        tgt = jnp.asarray(target)
+        per_push = jax.vmap(lambda w: jnp.max(currents_for(params, tgt, w)))(pushes)
+        out[name] = jnp.max(per_push)
+    return out

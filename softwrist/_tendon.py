@@ -9,6 +9,13 @@ A tendon at disc-plane position ``r (y_j, z_j)`` (``TENDON_DIRECTIONS`` times th
 terminated at disc 5 and running parallel to the axis, applies to disc 5 an axial compression
 ``T`` and a bending moment ``r y_j T`` in plane 0 (radial +) and ``r z_j T`` in plane 1
 (extension +). Pairs: 1+2 radial, 4+5 ulnar, 1+4 extension, 2+5 flexion.
+
+**Two actuator modes.** *Current-driven* (the paper's model, used by `simulate`, `compare`, the
+sweeps and training): `tension_from_current` plus the plant's first-order motor lag
+(`WristPlant.step`). *Position-driven* (the rig's steppers, `WristPlant.step_position`): the
+spool winds in `x` (m) of tendon, `T = clip(tendon_stiffness (x - tendon_slack_length), 0,
+max_tension)` (`tension_from_position`), no lag (the stepper's motion profile is the
+firmware's).
 """
 
 from __future__ import annotations
@@ -27,6 +34,22 @@ def tension_from_current(params: WristParams, currents: Float[ArrayLike, "4"]) -
     """Steady tendon tensions (N, each >= 0) for motor currents (A, any sign)."""
     i = jnp.clip(jnp.asarray(currents) + params.pretension_current, 0.0, params.current_limit)
     return params.torque_constant * i / params.pulley_radius
+
+
+def tension_from_position(params: WristParams, wound_in: Float[ArrayLike, "4"]) -> Float[Array, "4"]:
+    """Tendon tensions (N, each in `[0, max_tension]`) of the position-driven mode: spool
+    positions `wound_in` (m of tendon wound in from the homed, just-slack position) stretch
+    the tendon path of stiffness `tendon_stiffness` (N/m) once the slack `tendon_slack_length`
+    (m) is taken up; beyond `max_tension` (the holding torque over the spool radius) the
+    stepper stalls. `T = clip(k_s (x - x_0), 0, T_max)`."""
+    x = jnp.asarray(wound_in)
+    t = params.tendon_stiffness * (x - params.tendon_slack_length)
+    return jnp.clip(t, 0.0, params.max_tension)
+
+
+def position_from_tension(params: WristParams, tensions: Float[ArrayLike, "4"]) -> Float[Array, "4"]:
+    """Inverse of [`tension_from_position`][] for tensions in `[0, max_tension]` (N -> m)."""
+    return params.tendon_slack_length + jnp.asarray(tensions) / params.tendon_stiffness
 
 
 def moments_from_tension(params: WristParams, tensions: Float[ArrayLike, "4"]) -> Float[Array, "2"]:
