@@ -253,14 +253,14 @@ def _rayleigh_for(zeta: float, omega_1: float, beta: float) -> float:
 #: - `"credible"`: a wrist that could be built (issue 9): the 14 mm spring of
 #:   `CREDIBLE_SPRING_DESIGN` (k_b = 2.76 N m/rad), 90 mm wrist (5 x (4 mm disc + 14 mm
 #:   spring)), gravity of a horizontal forearm with the palm down, Rayleigh damping re-derived
-#:   for 5 % of critical in its first bending mode (1.551 Hz: alpha = 0.9555 1/s with the same
-#:   beta = 2e-4 s; the 1.551 Hz is `WristPlant(...).natural_frequencies()` of this preset,
+#:   for 5 % of critical in its first bending mode (1.546 Hz: alpha = 0.9526 1/s with the same
+#:   beta = 2e-4 s; the 1.546 Hz is `WristPlant(...).natural_frequencies()` of this preset,
 #:   checked in tests/test_plant.py).
 PRESETS: dict[str, dict] = {
     "seed": dict(**_spring_fields(_SEED_SPRING, _SEED_PITCH), damping_alpha=0.8,
                  gravity=list(FOREARM_ORIENTATIONS["none"])),
     "credible": dict(**_spring_fields(_CREDIBLE_SPRING, _CREDIBLE_PITCH),
-                     damping_alpha=_rayleigh_for(0.05, 2 * math.pi * 1.5510, 2e-4),
+                     damping_alpha=_rayleigh_for(0.05, 2 * math.pi * 1.5461, 2e-4),
                      gravity=list(FOREARM_ORIENTATIONS["horizontal_palm_down"])),
 }
 #: The preset whose values are the class defaults (`WristParams()`).
@@ -314,7 +314,7 @@ class WristParams(eqx.Module):
     - `damping_alpha` 1/s, `damping_beta` 2e-4 s: about 5 % of critical in the first bending
       mode and heavier damping of the stiff higher modes; soft printed wrists with
       spring-on-disc friction are lightly damped (estimate). seed alpha 0.8 1/s (mode 1 at
-      1.32 Hz), credible 0.9555 1/s (mode 1 at 1.551 Hz), each from `zeta_1 = 0.05`.
+      1.32 Hz), credible 0.9526 1/s (mode 1 at 1.546 Hz), each from `zeta_1 = 0.05`.
 
     Motors and tendons (per motor, four motors for tendons 1, 2, 4, 5)
     - `torque_constant` 0.25 N m/A: NEMA-17 class stepper, ~0.4 N m holding torque at 1.5-1.7 A.

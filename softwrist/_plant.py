@@ -696,6 +696,6 @@ def holding_currents(
     out = {}
     for name, target in targets.items():
         tgt = jnp.asarray(target)
-        per_push = jax.vmap(lambda w: jnp.max(currents_for(params, tgt, w)))(pushes)
+        per_push = jax.vmap(lambda w, t=tgt: jnp.max(currents_for(params, t, w)))(pushes)
         out[name] = jnp.max(per_push)
     return out
