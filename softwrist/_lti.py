@@ -75,13 +75,18 @@ class DiscreteSS:
 
     def freqresp(self, omega: np.ndarray) -> np.ndarray:
         """Frequency response at `omega` (rad/s), complex, shape like `omega`."""
-        z = np.exp(1j * np.asarray(omega, dtype=float) * self.dt)
+        w = np.asarray(omega, dtype=float)
+        z = np.exp(1j * w.ravel() * self.dt)
         n = self.a.shape[0]
+        if n == 0:
+            return np.full(w.shape, self.d[0, 0], dtype=complex)
         out = np.empty(z.shape, dtype=complex)
-        for i, zi in enumerate(z.ravel()):
-            x = np.linalg.solve(zi * np.eye(n) - self.a, self.b[:, 0]) if n else np.zeros(0)
-            out.ravel()[i] = (self.c @ x)[0] + self.d[0, 0] if n else self.d[0, 0]
-        return out
+        eye = np.eye(n)
+        for lo in range(0, z.size, 256):  # batched solves of (z I - A) x = B, in chunks
+            zz = z[lo : lo + 256]
+            x = np.linalg.solve(zz[:, None, None] * eye[None] - self.a[None], self.b[None])
+            out[lo : lo + 256] = (self.c[None] @ x)[:, 0, 0] + self.d[0, 0]
+        return out.reshape(w.shape)
 
 
 _OUTPUTS = ("marker", "deflection", "rotation")

@@ -1,0 +1,156 @@
+"""LQG: LQR with integral action and a Kalman filter on the full modal model."""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import scipy.linalg
+from jaxtyping import Array, Float
+
+from .._params import WristParams
+from .base import AbstractController, Observation, check_dt, check_positive
+
+#: Default weights (see [`LQG`][]): output error (1/m^2), integral (1/(m s)^2), current (1/A^2),
+#: input-disturbance intensity (A^2 per tick), measurement noise (m, rms).
+LQG_DEFAULTS = {"q_y": 1e5, "q_i": 1e5, "r": 1.0, "w": 1e-2, "noise": 2e-4}
+
+
+class LQGState(eqx.Module):
+    """Predicted model state `x` (2 planes, n) and the error integral `(2,)` (m s)."""
+
+    x: Float[Array, "2 n"]
+    integral: Float[Array, "2"]
+
+
+def lqg_matrices(
+    params: WristParams,
+    dt: float,
+    delay: int = 0,
+    output: str = "marker",
+    offset: float | None = None,
+    q_y: float = LQG_DEFAULTS["q_y"],
+    q_i: float = LQG_DEFAULTS["q_i"],
+    r: float = LQG_DEFAULTS["r"],
+    w: float = LQG_DEFAULTS["w"],
+    noise: float = LQG_DEFAULTS["noise"],
+) -> dict[str, np.ndarray]:
+    """The discrete model (`a`, `b`, `c`: per plane, input the signed plane current in A,
+    output in m, `delay` input shift registers included), the LQR gain `k` on `(x, integral)`
+    and the Kalman measurement-update gain `m`, plus the reference feed-forward `nx`, `nu`.
+
+    LQR (discrete Riccati equation) on the model augmented with `i+ = i + dt (r - y)`, cost
+    `sum q_y y^2 + q_i i^2 + r u^2`. Kalman filter (the dual equation) with process noise of
+    intensity `w` entering where the current does (a disturbance at the plant input: the push,
+    gravity, spring error) and measurement noise `noise` (m, rms). Feed-forward from the static
+    model: `x_ss = nx y_d`, `u_ss = nu y_d` (Franklin, Powell & Workman, *Digital Control of
+    Dynamic Systems*, 3rd ed., section 8.4)."""
+    from .._lti import discretise, plane_model
+
+    d = discretise(plane_model(params, output=output, offset=offset), dt, delay)
+    return lqg_gains(d.a, d.b, d.c, dt, q_y, q_i, r, w, noise)
+
+
+def lqg_gains(a, b, c, dt, q_y, q_i, r, w, noise) -> dict[str, np.ndarray]:
+    """The gains of [`lqg_matrices`][] for a given discrete model `(a, b, c)` (numpy)."""
+    n = a.shape[0]
+    aa = np.block([[a, np.zeros((n, 1))], [-dt * c, np.ones((1, 1))]])
+    ba = np.vstack([b, np.zeros((1, 1))])
+    q = np.zeros((n + 1, n + 1))
+    q[:n, :n] = q_y * (c.T @ c)
+    q[n, n] = q_i
+    p = scipy.linalg.solve_discrete_are(aa, ba, q, np.array([[r]]))
+    k = np.linalg.solve(r + ba.T @ p @ ba, ba.T @ p @ aa)  # (1, n + 1)
+    wq = w * (b @ b.T) + 1e-12 * np.eye(n)
+    pk = scipy.linalg.solve_discrete_are(a.T, c.T, wq, np.array([[noise**2]]))
+    m = pk @ c.T / (c @ pk @ c.T + noise**2)  # (n, 1): x_{k|k} = x_{k|k-1} + m (y - c x)
+    # static feed-forward: (A - I) x + B u = 0, C x = 1
+    big = np.block([[a - np.eye(n), b], [c, np.zeros((1, 1))]])
+    sol = np.linalg.solve(big, np.concatenate([np.zeros(n), [1.0]]))
+    return dict(a=a, b=b, c=c, k=k, m=m, nx=sol[:n], nu=sol[n:])
+
+
+class LQG(AbstractController):
+    """Linear-quadratic-Gaussian control of each plane on the full modal model (all 10 bending
+    modes and the motor lag of `softwrist._lti.plane_model`, discretised at `dt` with the loop's
+    `delay` ticks), from the measured output (default the marker, `params.marker_offset`
+    beyond disc 5; `output="deflection"` for disc 5 as `softwrist.simulate` measures it):
+
+        x_{k|k}   = x_{k|k-1} + M (y_k - C x_{k|k-1})                      (Kalman update)
+        i_k       = clip(i_{k-1} + dt (y_d,k - y_k), +-i_max)               (integral action)
+        u_k       = sat( nu y_d - K_x (x_{k|k} - nx y_d) - K_i i_k )
+        x_{k+1|k} = A x_{k|k} + B u_k                                       (prediction)
+
+    with the gains of [`lqg_matrices`][]. The prediction uses the *saturated* current, so the
+    observer stays right when the motors saturate; the integral is clamped at
+    `i_max = current_limit / |K_i|` (it can command the full current alone, no more). Gravity
+    and the pretension are constant loads the model leaves out: the integral takes them up.
+
+    **Defaults** (`LQG_DEFAULTS`): `q_y = 1e5 1/m^2` and `q_i = 1e5 1/(m s)^2` against
+    `r = 1 1/A^2` (1 mm of error weighs like 0.3 A), `w = 1e-2 A^2` input-disturbance
+    intensity, `noise = 0.2 mm` (the rig camera's position noise); `softwrist._design`'s LQG
+    search retunes `q_y`, `q_i`, `w` for `Ms <= 2` on the full model.
+
+    **Arguments:** `params` (model and current limit; default `WristParams()`), `dt` (s),
+    `delay` (ticks), `output`, `offset` (m), and the weights above.
+    """
+
+    a: Float[Array, "n n"]
+    b: Float[Array, " n"]
+    c: Float[Array, " n"]
+    kx: Float[Array, " n"]
+    ki: Float[Array, ""]
+    m: Float[Array, " n"]
+    nx: Float[Array, " n"]
+    nu: Float[Array, ""]
+    i_max: Float[Array, ""]
+    current_limit: Float[Array, ""]
+    dt: float = eqx.field(static=True)
+
+    def __init__(
+        self,
+        params: WristParams | None = None,
+        *,
+        dt: float = 1e-3,
+        delay: int = 0,
+        output: str = "marker",
+        offset: float | None = None,
+        q_y: float = LQG_DEFAULTS["q_y"],
+        q_i: float = LQG_DEFAULTS["q_i"],
+        r: float = LQG_DEFAULTS["r"],
+        w: float = LQG_DEFAULTS["w"],
+        noise: float = LQG_DEFAULTS["noise"],
+    ):
+        params = WristParams() if params is None else params
+        self.dt = check_dt(dt)
+        for name, v in (("q_y", q_y), ("q_i", q_i), ("r", r), ("w", w), ("noise", noise)):
+            check_positive(name, v)
+        mats = lqg_matrices(params, self.dt, delay, output, offset, q_y, q_i, r, w, noise)
+        n = mats["a"].shape[0]
+        self.a = jnp.asarray(mats["a"])
+        self.b = jnp.asarray(mats["b"][:, 0])
+        self.c = jnp.asarray(mats["c"][0])
+        self.kx = jnp.asarray(mats["k"][0, :n])
+        self.ki = jnp.asarray(mats["k"][0, n])
+        self.m = jnp.asarray(mats["m"][:, 0])
+        self.nx = jnp.asarray(mats["nx"])
+        self.nu = jnp.asarray(mats["nu"][0])
+        self.current_limit = jnp.asarray(params.current_limit, dtype=float)
+        ki = abs(float(mats["k"][0, n]))
+        self.i_max = jnp.asarray(float(params.current_limit) / ki if ki > 0 else math.inf)
+
+    def init(self) -> LQGState:
+        return LQGState(x=jnp.zeros((2, self.a.shape[0])), integral=jnp.zeros(2))
+
+    def step(self, state: LQGState, obs: Observation) -> tuple[Float[Array, "2"], LQGState]:
+        y, yd = obs.measurement, obs.reference
+        innov = y - state.x @ self.c
+        x = state.x + innov[:, None] * self.m[None, :]
+        integral = jnp.clip(state.integral + self.dt * (yd - y), -self.i_max, self.i_max)
+        dx = x - yd[:, None] * self.nx[None, :]
+        u = self.nu * yd - dx @ self.kx - self.ki * integral
+        u = jnp.clip(u, -self.current_limit, self.current_limit)
+        x_next = x @ self.a.T + u[:, None] * self.b[None, :]
+        return u, LQGState(x=x_next, integral=integral)
