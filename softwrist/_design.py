@@ -36,15 +36,20 @@ from ._lti import DiscreteSS, LoopMargins, discretise, loop_margins, pid_control
 from ._params import WristParams
 
 __all__ = [
+    "LQGDesign",
     "PIDDesign",
     "RIG_DELAY_TICKS",
     "RIG_DT",
     "RIG_NOISE",
-    "LQGDesign",
+    "SMCDesign",
     "design_lqg",
     "design_pid",
+    "design_smc",
     "lqg_controller",
+    "marker_loop",
     "pid_margins",
+    "smc_interior_gains",
+    "step_figures",
 ]
 
 #: The rig's loop (issue 9): 100 Hz, 30 ms delay (3 ticks: camera exposure, detection, serial),
@@ -93,11 +98,12 @@ def _quick_margins(lw):
     return ms, gm, pm
 
 
-def _step_iae(controller: DiscreteSS, plant: DiscreteSS, horizon: float) -> float:
+def _step_iae(controller: DiscreteSS, plant: DiscreteSS, horizon: float, decay_min: float = 0.0) -> float:
     """IAE (s) of the linear loop over `horizon` s: the error after a unit reference step plus
     the output deviation after a load step at the plant input of one static-gain unit
     (`1 / P(0)` A, so that it too is normalised to a unit output), summed; `inf` if the loop is
-    unstable. Computed from the eigen-decomposition of the closed loop (no time loop)."""
+    unstable; plus a penalty `20 (decay_min - sigma) / decay_min` if the slowest closed-loop pole
+    decays at `sigma < decay_min` (rad/s). Computed from the eigen-decomposition of the closed loop (no time loop)."""
     ak, bk, ck, dk = controller.a, controller.b, controller.c, controller.d
     ap, bp, cp = plant.a, plant.b, plant.c
     # states (x_p, x_k); inputs (r, d); output e = r - y
@@ -105,6 +111,8 @@ def _step_iae(controller: DiscreteSS, plant: DiscreteSS, horizon: float) -> floa
     lam, v = np.linalg.eig(a)
     if np.any(np.abs(lam) >= 1 - 1e-9):
         return math.inf
+    slowest = -math.log(float(np.max(np.abs(lam)))) / plant.dt  # decay rate (1/s)
+    penalty = 20.0 * max(0.0, decay_min - slowest) / decay_min if decay_min > 0 else 0.0
     p0 = (cp @ np.linalg.solve(np.eye(ap.shape[0]) - ap, bp))[0, 0]
     b = np.hstack([np.vstack([bp @ dk, bk]), np.vstack([bp / p0, np.zeros_like(bk)])])
     c = np.hstack([-cp, np.zeros((1, ak.shape[0]))])
@@ -117,7 +125,7 @@ def _step_iae(controller: DiscreteSS, plant: DiscreteSS, horizon: float) -> floa
     resp = ((geo * cv[None, :]) @ vinv_b).real  # (n, 2): -y from r, and -y from d
     e_ref = 1.0 + resp[:, 0]
     y_dist = resp[:, 1]
-    return float((np.abs(e_ref).sum() + np.abs(y_dist).sum()) * plant.dt)
+    return float((np.abs(e_ref).sum() + np.abs(y_dist).sum()) * plant.dt) + penalty
 
 
 @dataclass(frozen=True)
@@ -152,6 +160,38 @@ def pid_margins(params, kp, ki, kd, tau_d, dt, delay=0, output="marker", offset=
     return loop_margins(pid_controller(kp, ki, kd, tau_d, dt), plant)
 
 
+def _optimise(pr, to_gains, lo, hi, dt, ms_max, gm_min, pm_min, seed, samples, horizon, decay_min):
+    """Minimise the IAE of [`_step_iae`][] over `x` (PID gains `to_gains(x) = (kp, ki, kd,
+    tau_d)`) under the margin constraints: `samples` seeded random points in the box
+    `[lo, hi]`, then Nelder-Mead from the best five. Returns the best `x`."""
+    w = pr.omega
+    ms_t, gm_t, pm_t = ms_max * 0.99, gm_min * 1.01, pm_min * 1.01
+
+    def cost(x):
+        kp, ki, kd, tau = to_gains(x)
+        if tau < 2 * dt or tau > 1.0 or ki <= 0:
+            return 1e3
+        lw = _pid_resp(kp, ki, kd, tau, dt, w) * pr.resp
+        ms, gm, pm = _quick_margins(lw)
+        pen = max(0.0, ms - ms_t) + max(0.0, math.log(gm_t / gm)) + max(0.0, (pm_t - pm) / 45)
+        if pen > 0:
+            return 100.0 + 10.0 * pen
+        return min(_step_iae(pid_controller(kp, ki, kd, tau, dt), pr.plant, horizon, decay_min), 99.0)
+
+    rng = np.random.default_rng(seed)
+    pts = lo + (hi - lo) * rng.random((samples, lo.size))
+    costs = np.array([cost(x) for x in pts])
+    best = pts[np.argsort(costs)[:5]]
+    results = [scipy.optimize.minimize(cost, x0, method="Nelder-Mead",
+                                       options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 1500})
+               for x0 in best]
+    res = min(results, key=lambda r: r.fun)
+    if res.fun >= 99.0:
+        raise ValueError(f"dt/delay: no design meets Ms <= {ms_max}, GM >= {gm_min}, "
+                         f"PM >= {pm_min} deg at dt = {dt} s")
+    return res.x
+
+
 def design_pid(
     params: WristParams,
     dt: float = 1e-3,
@@ -163,15 +203,17 @@ def design_pid(
     pm_min: float = 45.0,
     seed: int = 0,
     samples: int = 1500,
-    horizon: float = 4.0,
+    horizon: float = 6.0,
+    decay_min: float = 1.0,
 ) -> PIDDesign:
     """PID by constrained loop shaping on the full model (module docstring).
 
     Searches `log(kp, ki, kd, tau_d)`: `samples` random points (seeded) in a box scaled by the
     plant's static gain, then Nelder-Mead from the best five, minimising the IAE over
     `horizon` s of a unit reference step plus a unit (static-gain normalised) load step at the
-    plant input (`_step_iae`) with the constraints (closed-loop stability, `Ms <= ms_max`, `GM >= gm_min`, `PM >= pm_min` deg) as
-    penalties on a 3000-point frequency grid; the result is re-checked with the refined
+    plant input (`_step_iae`) with the constraints (closed-loop stability with every pole
+    decaying at `decay_min` rad/s or faster, default 1 rad/s so that the slowest mode is within
+    2 % after ~4 s; `Ms <= ms_max`, `GM >= gm_min`, `PM >= pm_min` deg) as penalties on a 3000-point frequency grid; the result is re-checked with the refined
     [`softwrist._lti.loop_margins`][] and the constraints are tightened by 1 % in the search
     so that the refined figures meet them.
 
@@ -179,36 +221,11 @@ def design_pid(
     """
     a_off = float(params.marker_offset) if offset is None else float(offset)
     pr = _plant_response(params, dt, delay, output, a_off)
-    w = pr.omega
     g0 = abs(pr.resp[0])  # static gain m/A (at 0.01 rad/s)
-    ms_t, gm_t, pm_t = ms_max * 0.99, gm_min * 1.01, pm_min * 1.01
-
-    def cost(x):
-        kp, ki, kd, tau = np.exp(x)
-        if tau < 2 * dt or tau > 1.0:
-            return 1e3
-        lw = _pid_resp(kp, ki, kd, tau, dt, w) * pr.resp
-        ms, gm, pm = _quick_margins(lw)
-        pen = max(0.0, ms - ms_t) + max(0.0, math.log(gm_t / gm)) + max(0.0, (pm_t - pm) / 45)
-        if pen > 0:
-            return 100.0 + 10.0 * pen
-        iae = _step_iae(pid_controller(kp, ki, kd, tau, dt), pr.plant, horizon)
-        return min(iae, 99.0)
-
-    rng = np.random.default_rng(seed)
     lo = np.log([0.05 / g0, 0.01 / g0, 1e-4 / g0, 2 * dt])
     hi = np.log([5.0 / g0, 50.0 / g0, 2.0 / g0, 0.5])
-    pts = lo + (hi - lo) * rng.random((samples, 4))
-    costs = np.array([cost(x) for x in pts])
-    best = pts[np.argsort(costs)[:5]]
-    results = [scipy.optimize.minimize(cost, x0, method="Nelder-Mead",
-                                       options=dict(xatol=1e-4, fatol=1e-6, maxiter=1500))
-               for x0 in best]
-    res = min(results, key=lambda r: r.fun)
-    if res.fun >= 99.0:
-        raise ValueError(f"dt/delay: no PID meets Ms <= {ms_max}, GM >= {gm_min}, PM >= {pm_min} deg "
-                         f"at dt = {dt} s, delay = {delay} ticks")
-    kp, ki, kd, tau = (float(v) for v in np.exp(res.x))
+    x = _optimise(pr, np.exp, lo, hi, dt, ms_max, gm_min, pm_min, seed, samples, horizon, decay_min)
+    kp, ki, kd, tau = (float(v) for v in np.exp(x))
     m = pid_margins(params, kp, ki, kd, tau, dt, delay, output, a_off)
     nyq = abs(_pid_resp(kp, ki, kd, tau, dt, np.array([math.pi / dt * (1 - 1e-9)]))[0])
     return PIDDesign(kp=kp, ki=ki, kd=kd, tau_d=tau, dt=float(dt), delay=int(delay), output=output,
@@ -267,7 +284,8 @@ def design_lqg(
     ms_max: float = 2.0,
     gm_min: float = 2.0,
     pm_min: float = 45.0,
-    horizon: float = 4.0,
+    horizon: float = 6.0,
+    decay_min: float = 1.0,
 ) -> LQGDesign:
     """LQG weights by a decade grid over `q_y` (1-1e8 1/m^2), `q_i / q_y` (0.1-1000 1/s^2) and
     `w` (1e-4-1e2 A^2), then a half-decade grid around the best point, keeping the designs whose loop (broken at the measurement) has
@@ -286,7 +304,7 @@ def design_lqg(
     def visit(q_y, ratio, w):
         nonlocal best
         k = lqg_controller(gains(q_y, q_y * ratio, w), dt)
-        iae = _step_iae(k, plant, horizon)
+        iae = _step_iae(k, plant, horizon, decay_min)
         if not math.isfinite(iae) or (best is not None and iae >= best[0]):
             return
         m = loop_margins(k, plant, points=1500)
@@ -311,3 +329,260 @@ def design_lqg(
     m = loop_margins(lqg_controller(gains(q_y, q_i, w), dt), plant)
     return LQGDesign(q_y=float(q_y), q_i=float(q_i), w=float(w), noise=float(noise), dt=float(dt),
                      delay=int(delay), output=output, offset=a_off, margins=m)
+
+
+# ----------------------------------------------------------------------------------------- SMC
+@dataclass(frozen=True)
+class SMCDesign:
+    """A sliding-mode design for `softwrist.controllers.SlidingMode`: `lam` (rad/s), `eta`
+    (rad/s, `k / phi`), `k` (m/s^2), `phi = k / eta` (m/s), `tau_d` (s), `i_max` (m s); the
+    switching amplitude `k / b` (A); the margins of the boundary layer's interior (a PID,
+    module docstring) and that PID's gains."""
+
+    lam: float
+    eta: float
+    k: float
+    phi: float
+    tau_d: float
+    i_max: float
+    switching_current: float
+    pid_gains: tuple[float, float, float]
+    dt: float
+    delay: int
+    output: str
+    offset: float
+    margins: LoopMargins
+
+    def summary(self) -> dict:
+        return dict(lam=self.lam, eta=self.eta, k=self.k, phi=self.phi, tau_d=self.tau_d,
+                    i_max=self.i_max, switching_current_A=self.switching_current,
+                    interior_pid_kp_ki_kd=list(self.pid_gains), dt=self.dt, delay_ticks=self.delay,
+                    output=self.output, marker_offset_m=self.offset, **self.margins.summary())
+
+    def controller(self, params: WristParams):
+        from .controllers import SlidingMode
+
+        return SlidingMode(params, dt=self.dt, lam=self.lam, k=self.k, eta=self.eta,
+                           tau_d=self.tau_d, i_max=self.i_max)
+
+
+def smc_interior_gains(model, lam, eta):
+    """PID gains `(kp, ki, kd)` of `SlidingMode`'s law inside the boundary layer, on its
+    nominal model `model` (`a0`, `a1`, `b`) with `eta = k / phi` (module docstring)."""
+    a0, a1, b = float(model.a0), float(model.a1), float(model.b)
+    return ((lam**2 - a0 + 2 * lam * eta) / b, eta * lam**2 / b, (2 * lam - a1 + eta) / b)
+
+
+def design_smc(
+    params: WristParams,
+    dt: float = 1e-3,
+    delay: int = 0,
+    output: str = "marker",
+    offset: float | None = None,
+    switching_current: float = 0.1,
+    ms_max: float = 2.0,
+    gm_min: float = 2.0,
+    pm_min: float = 45.0,
+    seed: int = 0,
+    samples: int = 800,
+    horizon: float = 6.0,
+    decay_min: float = 1.0,
+) -> SMCDesign:
+    """`SlidingMode` by loop shaping its boundary-layer interior (`lam`, `eta`, `tau_d`, the
+    optimiser of [`design_pid`][]), then the switching gain from a stated switching amplitude:
+    `k = switching_current * b` (default 0.1 A: Slotine & Li's reaching condition needs `k`
+    above the model error, for springs +-30 % at a 30 deg bend `0.3 a0 |y| ~ 0.42 m/s^2` on the
+    credible preset's deflection model (a0 = 94.4 1/s^2, y = 15 mm); 0.1 A gives
+    `k = 0.1 b = 0.65 m/s^2`, 1.5 times that), so that the layer is `phi = k / eta`. Inside
+    the layer the s-term is `eta s / b` A, so the switching acts wherever that would exceed
+    0.1 A; the 0.3 A tried first kept `|s| < phi` on 99.99 % of the ticks of a 30 deg step. The integral clamp `i_max` lets the integral alone command the
+    full current (`current_limit / ki`)."""
+    from .controllers import SlidingMode
+
+    a_off = float(params.marker_offset) if offset is None else float(offset)
+    model = SlidingMode(params, dt=dt).model
+    pr = _plant_response(params, dt, delay, output, a_off)
+
+    def to_gains(x):
+        lam, eta, tau = np.exp(x)
+        kp, ki, kd = smc_interior_gains(model, lam, eta)
+        return kp, ki, kd, tau
+
+    lo = np.log([0.3, 0.3, 2 * dt])
+    hi = np.log([30.0, 100.0, 0.5])
+    x = _optimise(pr, to_gains, lo, hi, dt, ms_max, gm_min, pm_min, seed, samples, horizon, decay_min)
+    lam, eta, tau = (float(v) for v in np.exp(x))
+    kp, ki, kd = smc_interior_gains(model, lam, eta)
+    k = switching_current * float(model.b)
+    m = pid_margins(params, kp, ki, kd, tau, dt, delay, output, a_off)
+    return SMCDesign(lam=lam, eta=eta, k=k, phi=k / eta, tau_d=tau,
+                     i_max=float(params.current_limit) / ki, switching_current=switching_current,
+                     pid_gains=(kp, ki, kd), dt=float(dt), delay=int(delay), output=output,
+                     offset=a_off, margins=m)
+
+
+# ------------------------------------------------------------------------- closed-loop check
+def marker_loop(
+    params: WristParams,
+    controller,
+    angle: float = math.radians(-30.0),
+    plane: int = 0,
+    hold: float = 3.0,
+    duration: float = 5.0,
+    delay: int = 0,
+    noise: float = 0.0,
+    push: float = 0.0,
+    seed: int = 0,
+    output: str = "marker",
+) -> dict[str, np.ndarray]:
+    """A nonlinear closed-loop episode with the measured output the camera sees: the marker
+    ([`softwrist.WristOutputs`][]`.marker_deflection`, exact kinematics), `delay` ticks late,
+    with white noise of `noise` m rms. The wrist starts straight and at rest, held by the
+    static currents of `currents_for(params, 0)` (gravity included), the reference is the
+    straight pose for `hold` s and then a step to `angle` (rad) in `plane` for `duration` s;
+    `push` (N) is a 0.3 s push on the hand along the step's direction, opposing it, 2 s after
+    the step. `output="deflection"` measures disc 5's deflection instead (as `softwrist.simulate`
+    does). Plant tick = controller tick (`controller.dt`; the plant's discretisation is
+    exact for any tick).
+
+    **Returns** numpy arrays: `time` (s), `reference` and `marker` (T, 2) m (true), `u` (T, 2)
+    A, and `sliding` (T, 2): `|s| / phi` for a `SlidingMode` (else NaN).
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from ._plant import WristPlant, currents_for
+    from ._tendon import plane_to_motor
+    from .controllers import SlidingMode
+    from .controllers.base import Observation
+
+    if output not in ("marker", "deflection"):
+        raise ValueError(f"output must be 'marker' or 'deflection', got {output!r}")
+    field = "marker_deflection" if output == "marker" else "tip_deflection"
+    dt = controller.dt
+    plant = WristPlant(params, dt=dt)
+    n_hold, n = int(round(hold / dt)), int(round((hold + duration) / dt))
+    target = jnp.zeros(2).at[plane].set(angle)
+    s_hold = plant.static_state(currents_for(params, jnp.zeros(2)))
+    r0 = getattr(plant.observe(s_hold), field)
+    r1 = getattr(plant.observe(plant.static_state(currents_for(params, target))), field)
+    ref = jnp.where((jnp.arange(n) >= n_hold)[:, None], r1[None, :], r0[None, :])
+    wrench = jnp.zeros((n, 4))
+    k0 = n_hold + int(round(2.0 / dt))
+    on = (jnp.arange(n) >= k0) & (jnp.arange(n) < k0 + int(round(0.3 / dt)))
+    wrench = wrench.at[:, plane].set(jnp.where(on, -jnp.sign(angle) * push, 0.0))
+    nz = noise * jax.random.normal(jax.random.PRNGKey(seed), (n, 2))
+    slots = delay + 1
+    is_smc = isinstance(controller, SlidingMode)
+
+    def tick(carry, xs):
+        state, cstate, buf, k = carry
+        r, w, e = xs
+        y = getattr(plant.observe(state), field)
+        buf = buf.at[k % slots].set(y + e)
+        meas = buf[(k + 1) % slots]
+        r_prev = jnp.where(k == n_hold, r0, r)
+        obs = Observation(reference=r, reference_rate=(r - r_prev) / dt,
+                          reference_accel=jnp.zeros(2), reference_angle=jnp.zeros(2),
+                          measurement=meas)
+        u, cstate = controller.step(cstate, obs)
+        if is_smc:
+            sl = (obs.reference_rate - cstate.output.derivative + 2 * controller.lam * obs.error
+                  + controller.lam**2 * cstate.error.integral)
+            sl = jnp.abs(sl) / controller.phi
+        else:
+            sl = jnp.full(2, jnp.nan)
+        state = plant.step(state, plane_to_motor(u), wrench=w)
+        return (state, cstate, buf, k + 1), (y, u, sl)
+
+    buf0 = jnp.broadcast_to(r0, (slots, 2))
+    carry = (s_hold, controller.init(), buf0, jnp.zeros((), jnp.int32))
+    run = jax.jit(lambda c, xs: jax.lax.scan(tick, c, xs))
+    _, (y, u, sl) = run(carry, (ref, wrench, nz))
+    return {"time": np.arange(n) * dt, "reference": np.asarray(ref), "marker": np.asarray(y),
+            "u": np.asarray(u), "sliding": np.asarray(sl), "step_tick": n_hold}
+
+
+def step_figures(run: dict, plane: int = 0, band: float = 0.02) -> dict[str, float]:
+    """Settling time (s after the step; last exit from the band `band` x step size around the
+    reference), steady-state error (m, mean |e| over the last 0.5 s), overshoot (fraction of
+    the step) of a [`marker_loop`][] run, and for a `SlidingMode` the fraction of ticks with
+    `|s| < phi` (inside the boundary layer) over the whole run and after the step."""
+    t, r, y = run["time"], run["reference"][:, plane], run["marker"][:, plane]
+    k0 = run["step_tick"]
+    dt = t[1] - t[0]
+    step = r[-1] - r[k0 - 1]
+    err = r - y
+    after = np.abs(err[k0:]) > band * abs(step)
+    idx = np.nonzero(after)[0]
+    settle = (idx[-1] + 1) * dt if idx.size else 0.0
+    if idx.size and idx[-1] == after.size - 1:
+        settle = math.inf
+    tail = max(1, int(round(0.5 / dt)))
+    over = float(np.max(np.sign(step) * (y[k0:] - r[-1])) / abs(step))
+    out = {"settling_s": float(settle), "ss_error_m": float(np.mean(np.abs(err[-tail:]))),
+           "overshoot": max(over, 0.0), "peak_current_A": float(np.max(np.abs(run["u"])))}
+    sl = run["sliding"][:, plane]
+    if np.all(np.isfinite(sl)):
+        out["inside_layer_fraction"] = float(np.mean(sl < 1.0))
+        out["inside_layer_fraction_after_step"] = float(np.mean(sl[k0:] < 1.0))
+    return out
+
+
+# ------------------------------------------------------------------------------------ report
+def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict:
+    """Every design at one loop (`dt` s, `delay` ticks, measurement `noise` m rms): PID on the
+    marker and on the disc-5 deflection, SMC on the deflection (its internal first-mode model
+    is of the deflection, `softwrist.controllers.base.nominal_model`), LQG on the marker; each
+    with its margins and closed-loop poles (`summary()`) and the figures of a nonlinear
+    30 deg ulnar step ([`marker_loop`][], [`step_figures`][]) without and with a 2 N push."""
+    out = {"dt": dt, "delay_ticks": delay, "noise_m": noise}
+    from .controllers import PID
+
+    def check(ctrl, output):
+        a = step_figures(marker_loop(params, ctrl, delay=delay, noise=noise, output=output))
+        b = step_figures(marker_loop(params, ctrl, delay=delay, noise=noise, push=2.0, output=output))
+        return {"step": a, "step_with_push": b}
+
+    for output in ("marker", "deflection"):
+        d = design_pid(params, dt, delay, output=output)
+        ctrl = PID(params, dt=dt, kp=d.kp, ki=d.ki, kd=d.kd, tau_d=d.tau_d)
+        out[f"pid_{output}"] = {**d.summary(), **check(ctrl, output)}
+    # with loop delay the thin layer chatters (measured at 100 Hz, 3 ticks, 0.2 mm: with 0.1 A
+    # the sliding variable stays outside the layer on 87 % of the ticks after a 30 deg step
+    # and the wrist never settles, 0.83 mm off); there the layer is widened to 0.3 A
+    d = design_smc(params, dt, delay, output="deflection", switching_current=0.1 if delay == 0 else 0.3)
+    out["smc_deflection"] = {**d.summary(), **check(d.controller(params), "deflection")}
+    d = design_lqg(params, dt, delay, output="marker", noise=max(noise, 5e-5))
+    out["lqg_marker"] = {**d.summary(), **check(d.controller(params), "marker")}
+    return out
+
+
+def main(argv=None) -> int:
+    """`python -m softwrist._design [--preset credible] [--rate HZ --delay S --noise M] --json`:
+    every design at 1 kHz (no delay, no noise) and at the rig's loop, or at the given one."""
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(prog="python -m softwrist._design")
+    ap.add_argument("--preset", default="credible")
+    ap.add_argument("--rate", type=float, default=None, help="loop rate (Hz)")
+    ap.add_argument("--delay", type=float, default=0.0, help="loop delay (s)")
+    ap.add_argument("--noise", type=float, default=0.0, help="measurement noise (m rms)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    params = WristParams.preset(args.preset)
+    if args.rate is None:
+        loops = [(1e-3, 0, 0.0), (RIG_DT, RIG_DELAY_TICKS, RIG_NOISE)]
+    else:
+        if not args.rate > 0:
+            raise ValueError(f"--rate must be > 0 Hz, got {args.rate}")
+        dt = 1.0 / args.rate
+        loops = [(dt, int(round(args.delay / dt)), args.noise)]
+    result = {"preset": args.preset, "loops": [design_all(params, *lp) for lp in loops]}
+    print(json.dumps(result, indent=1 if args.json else None, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -25,6 +25,22 @@ act: `e = r - y`) and the plant `P`; [`loop_margins`][] gives the peak sensitivi
 margin (s, `PM / omega_c` at each gain crossover, the smallest) and the closed-loop poles
 (z-plane, and their `log(z)/dt` s-plane equivalents).
 
+**Zeros of the measured output** (`output_zeros`, checked against python-control and
+`scipy.signal.ss2zpk` in tests/test_lti.py). The tendons act on disc 5 as a moment; the heavy
+hand rotates about a point beyond its centre of mass in the second bending mode, so a point on
+the axis close to disc 5 first moves *against* the moment: a right-half-plane zero, which caps
+the loop bandwidth near a quarter of it (Åström & Murray, *Feedback Systems*, 2nd ed.,
+section 14.4). Further out along the hand the zero moves up and, past the critical offset
+(`critical_marker_offset`), leaves through infinity into the left half plane:
+
+| output | seed preset | credible preset |
+|---|---|---|
+| disc 5 deflection | +34.5 rad/s | +38.4 rad/s |
+| marker at 20 mm | +53.8 rad/s | +55.6 rad/s |
+| marker at 30 mm (the rig's, `marker_offset`) | +67.0 rad/s | +67.8 rad/s |
+| marker at 50 mm | +118.5 rad/s | +115.5 rad/s |
+| critical offset (no RHP zero beyond) | 68.5 mm | 68.6 mm |
+
 Everything here is numpy/scipy (design-time analysis in float64, not traced).
 """
 

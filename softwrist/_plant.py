@@ -133,7 +133,9 @@ def _discretise(omega, damping, tau, dt) -> _Discrete:
                 [z, z, z, -1.0 / tau],
             ]
         )
-        f = jax.scipy.linalg.expm(a * dt)
+        # stiff modes (c_n dt, omega_n^2 dt of 1e5-1e6 at a 10 ms tick) need more than the
+        # default 16 squarings, beyond which jax returns NaN
+        f = jax.scipy.linalg.expm(a * dt, max_squarings=64)
         return f[:2, :2], f[:2, 2], f[:2, 3]
 
     e, gc, ge = jax.vmap(one)(omega, damping)

@@ -1,4 +1,4 @@
-"""Controllers for the wrist: PID, the neuro-controller, sliding mode, MRAC, model-based.
+"""Controllers for the wrist: PID, the neuro-controller, sliding mode, MRAC, model-based, LQG.
 
 Each is a final `eqx.Module` implementing [`AbstractController`][]: `init() -> state`,
 `step(state, observation) -> (signed plane currents (2,) A, state)`, at the control period
@@ -7,6 +7,7 @@ Each is a final `eqx.Module` implementing [`AbstractController`][]: `init() -> s
 
 from ._adaptive import AdaptiveNeuroController as AdaptiveNeuroController
 from ._adaptive import load_shipped_network as load_shipped_network
+from ._lqg import LQG as LQG
 from ._model_based import ModelBased as ModelBased
 from ._mrac import MRAC as MRAC
 from ._neuro import NeuroController as NeuroController

@@ -14,8 +14,13 @@ from .._params import WristParams
 from .base import AbstractController, Observation, check_dt, check_positive
 
 #: Default weights (see [`LQG`][]): output error (1/m^2), integral (1/(m s)^2), current (1/A^2),
-#: input-disturbance intensity (A^2 per tick), measurement noise (m, rms).
-LQG_DEFAULTS = {"q_y": 1e5, "q_i": 1e5, "r": 1.0, "w": 1e-2, "noise": 2e-4}
+#: input-disturbance intensity (A^2 per tick), measurement noise (m, rms). From
+#: `softwrist._design.design_lqg` on the credible preset, marker output, 1 kHz, no delay, with
+#: a 0.05 mm noise floor: Ms 1.34, GM 15.4 dB, PM 52.7 deg, delay margin 64 ms.
+LQG_DEFAULTS = {"q_y": 31.62, "q_i": 3162.0, "r": 1.0, "w": 316.2, "noise": 5e-5}
+#: The same design at the rig's loop (100 Hz, 3 ticks of delay, 0.2 mm noise): Ms 1.44,
+#: GM 12.2 dB, PM 58.2 deg, delay margin 87 ms. Use with `dt=0.01, delay=3`.
+LQG_RIG = {"q_y": 10.0, "q_i": 1000.0, "r": 1.0, "w": 10.0, "noise": 2e-4}
 
 
 class LQGState(eqx.Module):
@@ -80,7 +85,7 @@ class LQG(AbstractController):
 
         x_{k|k}   = x_{k|k-1} + M (y_k - C x_{k|k-1})                      (Kalman update)
         i_k       = clip(i_{k-1} + dt (y_d,k - y_k), +-i_max)               (integral action)
-        u_k       = sat( nu y_d - K_x (x_{k|k} - nx y_d) - K_i i_k )
+        u_k       = sat( - K_x x_{k|k} - K_i i_k )    [+ nu y_d + K_x nx y_d with feedforward]
         x_{k+1|k} = A x_{k|k} + B u_k                                       (prediction)
 
     with the gains of [`lqg_matrices`][]. The prediction uses the *saturated* current, so the
@@ -88,13 +93,20 @@ class LQG(AbstractController):
     `i_max = current_limit / |K_i|` (it can command the full current alone, no more). Gravity
     and the pretension are constant loads the model leaves out: the integral takes them up.
 
-    **Defaults** (`LQG_DEFAULTS`): `q_y = 1e5 1/m^2` and `q_i = 1e5 1/(m s)^2` against
-    `r = 1 1/A^2` (1 mm of error weighs like 0.3 A), `w = 1e-2 A^2` input-disturbance
-    intensity, `noise = 0.2 mm` (the rig camera's position noise); `softwrist._design`'s LQG
-    search retunes `q_y`, `q_i`, `w` for `Ms <= 2` on the full model.
+    **Feed-forward off by default** (`feedforward=False`): the static reference feed-forward
+    `x_ss = nx y_d`, `u_ss = nu y_d` of [`lqg_matrices`][] gave, on a 30 deg step of the marker
+    (credible preset, 1 kHz, `softwrist._design.marker_loop`), 52 % overshoot and 1.22 s
+    settling; with `nu` alone 14 % and 0.96 s; with neither (the reference enters through the
+    integral only) 0.04 % and 0.91 s. The loop margins do not depend on it.
+
+    **Defaults** (`LQG_DEFAULTS`, the 1 kHz design; `LQG_RIG` for the rig's loop): `q_y`,
+    `q_i` against `r = 1 1/A^2` and the disturbance intensity `w` from
+    `softwrist._design.design_lqg` (least IAE under Ms <= 2, GM >= 6 dB, PM >= 45 deg on the
+    full model), `noise` the measurement noise the filter assumes (0.05 mm at 1 kHz, a floor
+    for a simulated camera; 0.2 mm on the rig).
 
     **Arguments:** `params` (model and current limit; default `WristParams()`), `dt` (s),
-    `delay` (ticks), `output`, `offset` (m), and the weights above.
+    `delay` (ticks), `output`, `offset` (m), the weights above, `feedforward`.
     """
 
     a: Float[Array, "n n"]
@@ -122,6 +134,7 @@ class LQG(AbstractController):
         r: float = LQG_DEFAULTS["r"],
         w: float = LQG_DEFAULTS["w"],
         noise: float = LQG_DEFAULTS["noise"],
+        feedforward: bool = False,
     ):
         params = WristParams() if params is None else params
         self.dt = check_dt(dt)
@@ -135,8 +148,9 @@ class LQG(AbstractController):
         self.kx = jnp.asarray(mats["k"][0, :n])
         self.ki = jnp.asarray(mats["k"][0, n])
         self.m = jnp.asarray(mats["m"][:, 0])
-        self.nx = jnp.asarray(mats["nx"])
-        self.nu = jnp.asarray(mats["nu"][0])
+        use = 1.0 if feedforward else 0.0
+        self.nx = jnp.asarray(use * mats["nx"])
+        self.nu = jnp.asarray(use * mats["nu"][0])
         self.current_limit = jnp.asarray(params.current_limit, dtype=float)
         ki = abs(float(mats["k"][0, n]))
         self.i_max = jnp.asarray(float(params.current_limit) / ki if ki > 0 else math.inf)

@@ -1,0 +1,137 @@
+"""Designs on the full model: the linear forms of the controllers against their JAX laws, and
+the LQG loop against python-control."""
+
+import math
+
+import control
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import softwrist as sw
+from softwrist._design import (
+    _step_iae,
+    lqg_controller,
+    marker_loop,
+    smc_interior_gains,
+    step_figures,
+)
+from softwrist._lti import discretise, loop_margins, pid_controller, plane_model
+from softwrist.controllers import PID, SlidingMode
+from softwrist.controllers._lqg import LQG, lqg_matrices
+from softwrist.controllers.base import Observation
+
+CREDIBLE = sw.WristParams.preset("credible")
+
+
+def _obs(y, r=0.0, rate=0.0):
+    z = jnp.zeros(2)
+    return Observation(reference=jnp.full(2, r), reference_rate=jnp.full(2, rate), reference_accel=z,
+                       reference_angle=z, measurement=jnp.full(2, y))
+
+
+def _run_linear(ss, inputs):
+    x = np.zeros(ss.a.shape[0])
+    out = []
+    for e in inputs:
+        out.append((ss.c @ x)[0] + ss.d[0, 0] * e)
+        x = ss.a @ x + ss.b[:, 0] * e
+    return np.array(out)
+
+
+def test_pid_state_space_is_the_pid_law():
+    dt = 1e-2
+    pid = PID(CREDIBLE, dt=dt, kp=0.6, ki=5.0, kd=0.12, tau_d=0.04)
+    errors = 1e-3 * np.random.default_rng(0).normal(size=30)
+    s, got = pid.init(), []
+    for e in errors:
+        u, s = pid.step(s, _obs(-e))
+        got.append(float(u[0]))
+    want = _run_linear(pid_controller(0.6, 5.0, 0.12, 0.04, dt), errors)
+    # the JAX law has no derivative on its first sample (no kick from the zero 'previous');
+    # the linear form starts from e_{-1} = 0: they agree from the second tick on
+    np.testing.assert_allclose(np.array(got[2:]) - want[2:], (np.array(got[1]) - want[1])
+                               * math.exp(-dt / 0.04) ** np.arange(1, 29), rtol=1e-6, atol=1e-12)
+
+
+def test_smc_interior_is_a_pid():
+    dt = 1e-3
+    smc = SlidingMode(CREDIBLE, dt=dt, lam=5.0, k=100.0, eta=3.0, tau_d=0.05, i_max=10.0)
+    kp, ki, kd = smc_interior_gains(smc.model, 5.0, 3.0)
+    pid = PID(CREDIBLE, dt=dt, kp=kp, ki=ki, kd=kd, tau_d=0.05, i_max=10.0)
+    errors = 1e-4 * np.random.default_rng(1).normal(size=20)  # thin signals: |s| << phi
+    s1, s2 = smc.init(), pid.init()
+    for e in errors:
+        u1, s1 = smc.step(s1, _obs(-e))
+        u2, s2 = pid.step(s2, _obs(-e))
+        np.testing.assert_allclose(float(u1[0]), float(u2[0]), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("dt, delay", [(1e-3, 0), (1e-2, 3)])
+def test_lqg_state_space_is_the_lqg_law(dt, delay):
+    ctrl = LQG(CREDIBLE, dt=dt, delay=delay)
+    ss = lqg_controller(lqg_matrices(CREDIBLE, dt, delay), dt)
+    ys = 1e-5 * np.random.default_rng(2).normal(size=25)  # small: no saturation
+    s, got = ctrl.init(), []
+    for y in ys:
+        u, s = ctrl.step(s, _obs(y))
+        got.append(float(u[0]))
+    np.testing.assert_allclose(got, _run_linear(ss, -ys), rtol=1e-8, atol=1e-12)
+
+
+@pytest.mark.parametrize("dt, delay", [(1e-3, 0), (1e-2, 3)])
+def test_lqg_margins_against_python_control(dt, delay):
+    k = lqg_controller(lqg_matrices(CREDIBLE, dt, delay), dt)
+    p = discretise(plane_model(CREDIBLE), dt, delay)
+    m = loop_margins(k, p)
+    loop = control.ss(k.a, k.b, k.c, k.d, dt) * control.ss(p.a, p.b, p.c, p.d, dt)
+    # python-control's own grid misses a crossover near the 107 rad/s mode (its GM comes out
+    # 5 % high, disproved by the closed-loop poles at 1.5x the gain): give it a dense one
+    w = np.logspace(-3, math.log10(math.pi / dt * (1 - 1e-6)), 20000)
+    gm, pm, sm, wpc, wgc, _ = control.stability_margins(control.frd(loop, w))
+    assert m.stable
+    np.testing.assert_allclose(m.gain_margin, gm, rtol=1e-4)
+    np.testing.assert_allclose(m.phase_margin_deg, pm, rtol=1e-4)
+    np.testing.assert_allclose(1.0 / m.ms, sm, rtol=1e-3)
+    cl = control.feedback(loop, 1)
+    np.testing.assert_allclose(np.sort_complex(m.poles_z), np.sort_complex(cl.poles()), atol=1e-7)
+    # the gain margin is where the closed loop really goes unstable
+    for factor, stable in ((0.99, True), (1.01, False)):
+        g = m.gain_margin * factor
+        scaled = type(k)(a=k.a, b=k.b, c=k.c * g, d=k.d * g, dt=dt)
+        assert loop_margins(scaled, p).stable is stable
+
+
+def test_step_iae_of_an_unstable_loop_is_inf():
+    p = discretise(plane_model(CREDIBLE), 1e-3)
+    assert _step_iae(pid_controller(1e3, 1.0, 0.0, 0.01, 1e-3), p, 1.0) == math.inf
+    assert math.isfinite(_step_iae(pid_controller(1.06, 88.6, 1.34, 0.0299, 1e-3), p, 6.0, 1.0))
+
+
+def test_plant_is_finite_at_the_rig_tick():
+    # the stiff axial mode of the credible spring (omega 9 krad/s, c 16e3 1/s) needs more than
+    # jax's default 16 squarings in expm at a 10 ms tick
+    plant = sw.WristPlant(CREDIBLE, dt=0.01)
+    assert np.all(np.isfinite(np.asarray(plant.disc.e))) and np.all(np.isfinite(np.asarray(plant.disc.g_exp)))
+
+
+def test_lqg_closed_loop_on_the_nonlinear_plant():
+    # 30 deg ulnar step of the marker, gravity on, straight start held by static currents
+    ctrl = LQG(CREDIBLE, dt=1e-3)
+    fig = step_figures(marker_loop(CREDIBLE, ctrl, hold=1.0, duration=4.0))
+    # measured: settling 0.91 s, steady-state error 5e-8 m, overshoot 0.04 %
+    assert fig["settling_s"] < 1.2
+    assert fig["ss_error_m"] < 1e-6
+    assert fig["overshoot"] < 0.01
+
+
+def test_smc_switching_acts_at_1khz():
+    # the 1 kHz design (lam 5.03, eta 5.02 rad/s, tau_d 0.050 s; switching 0.1 A): the sliding
+    # variable leaves the boundary layer during the transient (measured: 3.4 % of the ticks
+    # after the step) and the step settles in 0.60 s
+    b = float(SlidingMode(CREDIBLE).model.b)
+    ki = 5.02321 * 5.03293**2 / b
+    c = SlidingMode(CREDIBLE, dt=1e-3, lam=5.03293, k=0.1 * b, eta=5.02321, tau_d=0.04994, i_max=1.5 / ki)
+    fig = step_figures(marker_loop(CREDIBLE, c, output="deflection", hold=1.0, duration=4.0))
+    assert 0.9 < fig["inside_layer_fraction_after_step"] < 0.99
+    assert fig["settling_s"] < 1.0 and fig["ss_error_m"] < 1e-5
