@@ -21,6 +21,31 @@ controllers today).
   ticks inside the layer is measured by simulation ([`marker_loop`][]).
 - the LQG design is in `softwrist.controllers._lqg` ([`softwrist.controllers.LQG`][]).
 
+**What the designs reach** on the credible preset (`python -m softwrist._design --json`,
+measured 2026-12-15; step = 30 deg ulnar from the straight pose held against gravity, nonlinear
+plant, `marker_loop`; "ss" = mean |error| over the last 0.5 s; PM is the crossover of smallest
+|PM|, a negative sign meaning a crossover on the mode-2 resonance):
+
+| loop | design | Ms | GM dB | PM deg | delay margin | slowest poles (rad/s) | settling, ss |
+|---|---|---|---|---|---|---|---|
+| 1 kHz | PID, marker | 1.62 | 11.0 | -46.0 | 25.7 ms | -4.45+-6.89j, -13.1+-15.2j | 0.89 s, <1e-5 m |
+| 1 kHz | PID, disc 5 | 1.64 | 10.4 | 45.3 | 23.7 ms | -6.11+-10.5j, -8.65+-5.83j | 0.83 s, <1e-5 m |
+| 1 kHz | SMC, disc 5 (0.1 A) | 1.80 | 9.4 | 45.2 | 23.4 ms | -2.33+-1.71j | 0.60 s, <1e-5 m; 96.6 % in layer |
+| 1 kHz | LQG, marker | 1.34 | 15.4 | 52.7 | 63.6 ms | -3.85+-11.0j, -4.72 | 0.91 s, <1e-5 m |
+| 100 Hz, 30 ms, 0.2 mm | PID, marker | 1.74 | 7.6 | 46.6 | 76.3 ms | -0.92, -0.92+-10.7j | 4.74 s, 7e-4 m |
+| same | PID, disc 5 | 1.96 | 6.3 | 67.6 | 117 ms | -0.70, -0.70+-10.4j | > 5 s, 1.0e-3 m |
+| same | SMC, disc 5 (0.3 A) | 1.59 | 8.7 | 54.3 | 88.8 ms | -1.0+-10.8j, -1.4+-1.28j | 3.35 s, 9e-5 m; 99.8 % in layer |
+| same | LQG, marker | 1.44 | 12.2 | 58.2 | 86.9 ms | -2.43+-10.5j, -3.09 | 1.50 s, 8e-5 m |
+
+At the rig's loop no PID found has its slowest pole faster than ~1.0 rad/s under the margin
+constraints (with `decay_min` 1.5 or 2 rad/s the search ends at -1.0 rad/s, settling 4.2 s):
+the 3-tick delay and the lightly damped first mode (1.55 Hz, 5 %) leave a PID no room; the LQG,
+which knows the modes and the delay, settles in 1.5 s. The SMC's thin layer (0.1 A) chatters
+with the rig's delay (87 % of the ticks outside the layer, never settles), so the rig design
+widens it to 0.3 A; at 1 kHz a 2 N push drives `s` out of the thin layer and the integral
+inside `s` winds up (37 % of the ticks inside after the step, 1.2 mm off 3 s after the push):
+`SlidingMode` would need conditional integration outside the layer.
+
 Design-time code in numpy/scipy, float64.
 """
 

@@ -379,7 +379,7 @@ def loop_margins(controller: DiscreteSS, plant: DiscreteSS, points: int = 4000) 
         pm, wc = pms[j], wcs[j]
         # a delay tau turns the phase at each crossover by -omega_c tau; the loop first meets
         # -180 deg at the crossover with the least (PM mod 360) / omega_c
-        dm = min(math.radians(p % 360.0) / x for p, x in zip(pms, wcs))
+        dm = min(math.radians(p % 360.0) / x for p, x in zip(pms, wcs, strict=True))
     else:
         pm, wc, dm = math.inf, math.nan, math.inf
     return LoopMargins(

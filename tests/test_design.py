@@ -135,3 +135,20 @@ def test_smc_switching_acts_at_1khz():
     fig = step_figures(marker_loop(CREDIBLE, c, output="deflection", hold=1.0, duration=4.0))
     assert 0.9 < fig["inside_layer_fraction_after_step"] < 0.99
     assert fig["settling_s"] < 1.0 and fig["ss_error_m"] < 1e-5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("dt, delay", [(1e-3, 0), (1e-2, 3)])
+def test_design_pid_meets_its_constraints(dt, delay):
+    from softwrist._design import design_pid
+
+    d = design_pid(CREDIBLE, dt, delay)
+    m = d.margins
+    assert m.stable and m.ms <= 2.0 and m.gain_margin >= 2.0 and abs(m.phase_margin_deg) >= 45.0
+    # the reported figures are python-control's on the same loop
+    k = pid_controller(d.kp, d.ki, d.kd, d.tau_d, dt)
+    p = discretise(plane_model(CREDIBLE), dt, delay)
+    loop = control.ss(k.a, k.b, k.c, k.d, dt) * control.ss(p.a, p.b, p.c, p.d, dt)
+    w = np.logspace(-3, math.log10(math.pi / dt * (1 - 1e-6)), 20000)
+    gm, pm, sm, *_ = control.stability_margins(control.frd(loop, w))
+    np.testing.assert_allclose([m.gain_margin, m.phase_margin_deg, 1 / m.ms], [gm, pm, sm], rtol=1e-3)
