@@ -583,30 +583,50 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
     return out
 
 
-def main(argv=None) -> int:
-    """`python -m softwrist._design [--preset credible] [--rate HZ --delay S --noise M] --json`:
-    every design at 1 kHz (no delay, no noise) and at the rig's loop, or at the given one."""
-    import argparse
-    import json
+def add_design_arguments(parser) -> None:
+    """The arguments of `softwrist design` (see [`run_design`][])."""
+    from ._params import PRESETS
 
-    ap = argparse.ArgumentParser(prog="python -m softwrist._design")
-    ap.add_argument("--preset", default="credible")
-    ap.add_argument("--rate", type=float, default=None, help="loop rate (Hz)")
-    ap.add_argument("--delay", type=float, default=0.0, help="loop delay (s)")
-    ap.add_argument("--noise", type=float, default=0.0, help="measurement noise (m rms)")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args(argv)
-    params = WristParams.preset(args.preset)
+    parser.add_argument("--preset", default="credible", choices=sorted(PRESETS),
+                        help="plant parameters (default credible)")
+    parser.add_argument("--rate", type=float, default=None,
+                        help="loop rate (Hz); default: 1 kHz and the rig's 100 Hz")
+    parser.add_argument("--delay", type=float, default=0.0, help="loop delay (s, with --rate)")
+    parser.add_argument("--noise", type=float, default=0.0,
+                        help="measurement noise (m rms, with --rate)")
+    parser.add_argument("--json", action="store_true", help="indented JSON")
+
+
+def run_design(args) -> int:
+    """`softwrist design [--preset P] [--rate HZ --delay S --noise M] [--json]`: every design
+    ([`design_all`][]) at 1 kHz (no delay, no noise) and at the rig's loop (100 Hz, 30 ms,
+    0.2 mm), or at the loop given; prints JSON. Takes minutes (the searches)."""
+    import json
+    import sys
+
     if args.rate is None:
         loops = [(1e-3, 0, 0.0), (RIG_DT, RIG_DELAY_TICKS, RIG_NOISE)]
     else:
-        if not args.rate > 0:
-            raise ValueError(f"--rate must be > 0 Hz, got {args.rate}")
+        bad = [n for n, v, ok in (("--rate", args.rate, args.rate > 0), ("--delay", args.delay, args.delay >= 0),
+                                   ("--noise", args.noise, args.noise >= 0)) if not (math.isfinite(v) and ok)]
+        if bad:
+            print(f"softwrist design: {bad[0]} out of range", file=sys.stderr)
+            return 2
         dt = 1.0 / args.rate
         loops = [(dt, int(round(args.delay / dt)), args.noise)]
+    params = WristParams.preset(args.preset)
     result = {"preset": args.preset, "loops": [design_all(params, *lp) for lp in loops]}
     print(json.dumps(result, indent=1 if args.json else None, default=float))
     return 0
+
+
+def main(argv=None) -> int:
+    """`python -m softwrist._design`, the same as `softwrist design`."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m softwrist._design")
+    add_design_arguments(ap)
+    return run_design(ap.parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -254,6 +254,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     _cli_rig.add_export_arguments(sub)
     _cli_rig.add_rig_arguments(sub)
+
+    from . import _design
+
+    pd = sub.add_parser("design", help="design every baseline on the full modal model, with margins")
+    _design.add_design_arguments(pd)
+    pd.set_defaults(func=lambda a: (_setup_jax(), _design.run_design(a))[1])
     return parser
 
 

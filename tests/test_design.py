@@ -152,3 +152,11 @@ def test_design_pid_meets_its_constraints(dt, delay):
     w = np.logspace(-3, math.log10(math.pi / dt * (1 - 1e-6)), 20000)
     gm, pm, sm, *_ = control.stability_margins(control.frd(loop, w))
     np.testing.assert_allclose([m.gain_margin, m.phase_margin_deg, 1 / m.ms], [gm, pm, sm], rtol=1e-3)
+
+
+def test_design_cli_refuses_bad_loops(capsys):
+    from softwrist.cli import main
+
+    assert main(["design", "--rate", "0"]) == 2
+    assert "--rate" in capsys.readouterr().err
+    assert main(["design", "--rate", "100", "--delay", "-1"]) == 2
