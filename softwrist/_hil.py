@@ -21,8 +21,8 @@ firmware has reached a target, ``T`` is the commanded tension to within half a s
 with the defaults); on the way the tension follows the firmware's motion profile: at most
 3000 steps/s (177 N/s) and 20000 steps/s^2. That replaces the plant's first-order current lag
 (`motor_time_constant`, 10 ms): a position-controlled stepper winding a tendon through a spring
-has no current loop, so the plant is fed the tension directly (its lag state is set to the
-held tension each substep, which makes the exact discretisation a zero-order hold of it). The
+has no current loop, so the plant is fed the tension directly (`WristPlant.step_tension`, a
+zero-order hold of it per substep: the position-driven mode of `WristPlant.step_position`). The
 coupling of tendon path length to the bend (a 15 mm offset shortens a tendon by ~4 mm at
 30 deg) is *not* modelled: the lumped `tendon_stiffness` is meant to be calibrated on the rig
 at the working pose (rig/WEIGHTS.md). So HIL differs from the pure simulation by the camera
@@ -269,18 +269,15 @@ class _Plant(eqx.Module):
     """The JAX plant driven by tendon tension (module docstring), one jitted `advance`."""
 
     plant: WristPlant
-    amps_per_newton: Float[Array, ""]
 
     def advance(self, state, t_from: Float[Array, 4], t_to: Float[Array, 4], n):
         """`n` (traced int) substeps of 1 ms with the tension going linearly from `t_from` to
         `t_to` (N), each substep holding its end value; returns the state and its outputs."""
-        p = self.plant.params
 
         def sub(j, s):
             frac = (j + 1.0) / jnp.maximum(n, 1)
             t = t_from + frac * (t_to - t_from)
-            s = eqx.tree_at(lambda x: x.tension, s, t)  # no current lag: hold t exactly
-            return self.plant.step(s, t * self.amps_per_newton - p.pretension_current)
+            return self.plant.step_tension(s, t)  # the position-driven mode: no current lag
 
         state = jax.lax.fori_loop(0, n, sub, state)
         return state, self.plant.observe(state)
@@ -293,7 +290,7 @@ def _advance(model: _Plant, state, t_from, t_to, n):
 
 def _make_plant(params: WristParams) -> _Plant:
     plant = WristPlant(params, dt=PLANT_DT)
-    return _Plant(plant=plant, amps_per_newton=jnp.asarray(params.pulley_radius / params.torque_constant))
+    return _Plant(plant=plant)
 
 
 # ------------------------------------------------------------------------------------ metrics

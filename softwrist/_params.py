@@ -188,14 +188,19 @@ _SEED_SPRING = helical_spring_beam(2e-3, 14e-3, 2.0, _SEED_FREE_LENGTH, pitch=_S
 # The "credible" spring: music wire d = 2.0 mm, D = 8 mm (index 4), 2 active coils, 14 mm free
 # length, closed and ground: pitch 5 mm (2.5 d), solid height 8 mm (0.57 of the free length,
 # 6 mm of coil gap), helix angle 11.3 deg, h/D = 1.75; every criterion of
-# `spring_design_check` holds. k_b = 1.76e-? see CREDIBLE_SPRING_DESIGN below; how it was reached:
+# `spring_design_check` holds. Haringx gives k_b = 2.76 N m/rad and k_a = 155 N/mm, so all four
+# tendons at full tension (4 x 62.5 N) close each spring by 1.6 mm of its 6 mm coil gap. How it
+# was reached (a scan of wire 1.0-3.5 mm, index 4-8, 2-6 coils, pitch 1.6-3 d):
 # with the hand (0.35 kg at 70 mm) on a horizontal forearm the gravity moment averaged over the
 # wrist is ~0.4 N m and a 2 N push on the hand adds ~0.23 N m; a +-45 deg bend against both must
 # stay inside the 1.33 N m that a pair of tendons gives at the 1.5 A limit, so the wrist's tip
 # stiffness k_b / 5 may be at most ~0.6 N m/rad. Within the criteria above a 14 mm spring of
 # 2 mm wire is the stiffest that fits (a 2.2 mm wire needs 15.4 mm and gives 3.3 N m/rad but
 # 87 % of the current limit); shorter springs with a real gap are far weaker (an 8 mm spring with
-# a 40 % gap is below 0.8 N m/rad: the seed's 1.58 N m/rad was only reachable with a solid coil).
+# a 40 % gap and index 4 is at most ~0.6 N m/rad: the seed's 1.58 N m/rad in 8 mm was only
+# reachable with a solid coil). The price: a 90 mm wrist that sags 41.7 deg under the hand when
+# the tendons are slack (`softwrist.gravity_sag`), and holds +-45 deg against gravity and a 2 N
+# push with at most 1.21 A of the 1.5 A (`softwrist.holding_currents`).
 _CREDIBLE_WIRE, _CREDIBLE_COIL, _CREDIBLE_COILS, _CREDIBLE_FREE_LENGTH = 2.0e-3, 8.0e-3, 2.0, 0.014
 CREDIBLE_SPRING_DESIGN = spring_design_check(
     _CREDIBLE_WIRE, _CREDIBLE_COIL, _CREDIBLE_COILS, _CREDIBLE_FREE_LENGTH

@@ -31,6 +31,14 @@ def test_credible_spring_is_in_haringx_range():
     np.testing.assert_allclose(np.asarray(CREDIBLE.spring_stiffness), 2.7642, rtol=1e-4)
 
 
+def test_tendon_compression_leaves_a_coil_gap():
+    from softwrist._params import _CREDIBLE_SPRING
+
+    closing = 4 * float(CREDIBLE.max_tension) / _CREDIBLE_SPRING["axial_stiffness"]
+    np.testing.assert_allclose(closing, 1.614e-3, rtol=1e-3)
+    assert closing < 0.5 * CREDIBLE_SPRING_DESIGN["coil_gap"]
+
+
 def test_seed_spring_is_refused():
     # the seed spring: 2 active + 2 end coils of 2 mm wire in 8 mm, a solid stack
     with pytest.raises(ValueError, match="free_length.*solid height"):

@@ -21,7 +21,7 @@ def _rhp(z):
 
 @pytest.mark.parametrize(
     "offset, want",
-    [(0.0, 34.51), (0.020, 53.83), (0.050, 118.5)],
+    [(0.0, 34.51), (0.020, 53.83), (0.030, 67.00), (0.050, 118.5)],
 )
 def test_seed_zeros_reproduce_the_issue(offset, want):
     # issue 9 (old plant): disc 5 +34.5 rad/s, marker 20 mm 53.8, 50 mm 118
