@@ -420,7 +420,9 @@ class WristParams(eqx.Module):
         unknown = set(changes) - set(fields)
         if unknown:
             raise ValueError(f"WristParams has no field(s) {sorted(unknown)}")
-        fields.update(changes)
+        # lists and tuples (as in `PRESETS`) become float arrays, like the defaults
+        fields.update({k: np.asarray(v, dtype=float) if isinstance(v, (list, tuple)) else v
+                       for k, v in changes.items()})
         return WristParams(**fields)
 
     @property

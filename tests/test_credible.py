@@ -77,6 +77,13 @@ def test_credible_frequencies_and_damping():
     np.testing.assert_array_equal(np.asarray(CREDIBLE.gravity), [0.0, 0.0, -9.81])
 
 
+def test_preset_fields_are_arrays():
+    for name in PRESETS:
+        p = sw.WristParams.preset(name)
+        for f in p.__dataclass_fields__:
+            assert isinstance(getattr(p, f), np.ndarray), (name, f)
+
+
 def test_presets_and_orientations_validate():
     with pytest.raises(ValueError, match="preset"):
         sw.WristParams.preset("nominal")
