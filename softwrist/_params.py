@@ -420,9 +420,11 @@ class WristParams(eqx.Module):
         unknown = set(changes) - set(fields)
         if unknown:
             raise ValueError(f"WristParams has no field(s) {sorted(unknown)}")
-        # lists and tuples (as in `PRESETS`) become float arrays, like the defaults
-        fields.update({k: np.asarray(v, dtype=float) if isinstance(v, (list, tuple)) else v
-                       for k, v in changes.items()})
+        # plain numbers, lists and tuples (as in `PRESETS`) become float arrays, like the
+        # defaults; arrays and tracers pass through
+        plain = (int, float, list, tuple)
+        fields.update({k: np.asarray(v, dtype=float) if isinstance(v, plain) and not isinstance(v, bool)
+                       else v for k, v in changes.items()})
         return WristParams(**fields)
 
     @property
