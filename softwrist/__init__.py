@@ -5,8 +5,8 @@ Public API; implementation lives in private modules.
 
 from . import beam as beam
 from . import controllers as controllers
-from . import metrics as metrics
 from . import identify as identify
+from . import metrics as metrics
 from . import sweep as sweep
 from . import training as training
 from ._atomic import atomic_open as atomic_open
@@ -22,15 +22,21 @@ from ._episode import episode_metrics as episode_metrics
 from ._export import controller_to_spec as controller_to_spec
 from ._export import export_controller as export_controller
 from ._export import spec_to_controller as spec_to_controller
+from ._params import FOREARM_ORIENTATIONS as FOREARM_ORIENTATIONS
+from ._params import PRESETS as PRESETS
 from ._params import TENDON_NAMES as TENDON_NAMES
 from ._params import WristParams as WristParams
+from ._params import gravity_vector as gravity_vector
 from ._params import helical_spring_beam as helical_spring_beam
 from ._params import segment_properties as segment_properties
+from ._params import spring_design_check as spring_design_check
 from ._plant import WristOutputs as WristOutputs
 from ._plant import WristPlant as WristPlant
 from ._plant import WristState as WristState
 from ._plant import angles_from_rotations as angles_from_rotations
 from ._plant import currents_for as currents_for
+from ._plant import gravity_sag as gravity_sag
+from ._plant import holding_currents as holding_currents
 from ._plant import rotations_from_angles as rotations_from_angles
 from ._simulate import DIVERGED_ANGLE_RAD as DIVERGED_ANGLE_RAD
 from ._simulate import MOTIONS as MOTIONS
@@ -54,17 +60,17 @@ from ._simulate import step_reference as step_reference
 from ._tendon import moments_from_tension as moments_from_tension
 from ._tendon import plane_to_motor as plane_to_motor
 from ._tendon import tension_from_current as tension_from_current
+from ._tendon import tension_from_position as tension_from_position
 from ._trajlog import TRAJECTORY_FORMAT as TRAJECTORY_FORMAT
 from ._trajlog import TRAJECTORY_FORMAT_VERSION as TRAJECTORY_FORMAT_VERSION
 from ._trajlog import Trajectory as Trajectory
 from ._trajlog import load_trajectory as load_trajectory
 from ._trajlog import save_trajectory as save_trajectory
-
 from .controllers import CONTROLLER_NAMES as CONTROLLER_NAMES
+from .controllers import make_controller as make_controller
 from .identify import load_params_json as load_params_json
 from .identify import save_params_json as save_params_json
 from .sweep import run_sweep as run_sweep
-from .controllers import make_controller as make_controller
 from .training import fit_lm as fit_lm
 from .training import make_pid_dataset as make_pid_dataset
 from .training import train_e2e as train_e2e

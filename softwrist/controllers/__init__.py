@@ -1,4 +1,4 @@
-"""Controllers for the wrist: PID, the neuro-controllers, sliding mode, MRAC, model-based.
+"""Controllers for the wrist: PID, the neuro-controllers, sliding mode, MRAC, model-based, LQG.
 
 Each is a final `eqx.Module` implementing [`AbstractController`][]: `init() -> state`,
 `step(state, observation) -> (signed plane currents (2,) A, state)`, at the control period
@@ -10,6 +10,7 @@ filters, current limit); the networks share [`TanhMLP`][]. Build one by name wit
 from ._adaptive import AdaptiveLawState as AdaptiveLawState
 from ._adaptive import AdaptiveNeuroController as AdaptiveNeuroController
 from ._adaptive import load_shipped_network as load_shipped_network
+from ._lqg import LQG as LQG
 from ._mlp import TanhMLP as TanhMLP
 from ._model_based import ModelBased as ModelBased
 from ._mrac import MRAC as MRAC

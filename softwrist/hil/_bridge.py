@@ -8,8 +8,8 @@ firmware has reached a target, ``T`` is the commanded tension to within half a s
 with the defaults); on the way the tension follows the firmware's motion profile: at most
 3000 steps/s (177 N/s) and 20000 steps/s^2. That replaces the plant's first-order current lag
 (`motor_time_constant`, 10 ms): a position-controlled stepper winding a tendon through a spring
-has no current loop, so the plant is fed the tension directly (its lag state is set to the
-held tension each substep, which makes the exact discretisation a zero-order hold of it). The
+has no current loop, so the plant is fed the tension directly (`WristPlant.step_tension`, a
+zero-order hold of it per substep: the position-driven mode of `WristPlant.step_position`). The
 coupling of tendon path length to the bend (a 15 mm offset shortens a tendon by ~4 mm at
 30 deg) is *not* modelled: the lumped `tendon_stiffness` is meant to be calibrated on the rig
 at the working pose (rig/WEIGHTS.md).
@@ -62,11 +62,9 @@ class EmulatedWrist(eqx.Module):
     tension (4,) N from the firmware's positions by [`tension_from_steps`][]."""
 
     plant: WristPlant
-    amps_per_newton: Float[Array, ""]
 
     def __init__(self, params: WristParams):
         self.plant = WristPlant(params, dt=PLANT_DT)
-        self.amps_per_newton = jnp.asarray(params.pulley_radius / params.torque_constant)
 
     def init(self) -> BridgeState:
         return BridgeState(plant=self.plant.init(), tension=jnp.zeros(4), uptime_ms=-1, time=0.0)
@@ -80,13 +78,10 @@ class EmulatedWrist(eqx.Module):
         return BridgeState(plant=plant, tension=tension, uptime_ms=int(uptime_ms), time=state.time + n * PLANT_DT), out
 
     def _advance(self, state, t_from, t_to, n):
-        p = self.plant.params
-
         def sub(j, s):
             frac = (j + 1).astype(t_from.dtype) / jnp.maximum(n, 1).astype(t_from.dtype)
             t = t_from + frac * (t_to - t_from)
-            s = eqx.tree_at(lambda x: x.tension, s, t)  # no current lag: hold t exactly
-            return self.plant.step(s, t * self.amps_per_newton - p.pretension_current)
+            return self.plant.step_tension(s, t)  # the position-driven mode: no current lag
 
         state = jax.lax.fori_loop(0, n, sub, state)
         return state, self.plant.observe(state)
