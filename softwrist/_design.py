@@ -6,19 +6,24 @@ with the measured output the camera sees: the marker at `params.marker_offset` b
 (or the disc-5 deflection, `output="deflection"`, which is what `softwrist.simulate` feeds its
 controllers today).
 
-- [`design_pid`][]: loop shaping of the existing PID structure (`softwrist.controllers.PID`),
-  by M-constrained integral gain optimisation (MIGO: maximise `ki` subject to a bound on the
-  peak sensitivity; Åström & Hägglund, *Advanced PID Control*, ISA 2006, section 7.7), here
-  with `Ms <= 2`, `GM >= 2` (6 dB) and `PM >= 45 deg` as the constraints, `tau_d` free.
-  Maximising `ki` under a robustness bound minimises the integrated error after a load step
-  (the IE criterion, same section).
+- [`design_pid`][]: loop shaping of the existing PID structure (`softwrist.controllers.PID`,
+  `tau_d` free): the least IAE of a reference step plus a load step at the plant input
+  (`_step_iae`), subject to `Ms <= 2`, `GM >= 2` (6 dB), `PM >= 45 deg` and a slowest
+  closed-loop decay of 1 rad/s. It is the M-constrained design of Åström & Hägglund
+  (*Advanced PID Control*, ISA 2006, section 7.7) with IAE in place of their integral gain:
+  maximising `ki` alone (tried first) cancels the lightly damped first mode with the PID's
+  complex zeros and leaves it ringing (a closed-loop pair at -0.46 +- 10.2j, 4.5 % damped, at
+  the rig's loop).
 - [`design_smc`][]: `softwrist.controllers.SlidingMode` whose boundary-layer *interior* is the
-  PID of a MIGO design in the SMC's own parameters (`lam`, `eta = k/phi`, `tau_d`: inside
+  PID of the same design in the SMC's own parameters (`lam`, `eta = k/phi`, `tau_d`: inside
   `|s| < phi` the law is exactly a PID with `kp = (lam^2 - a0 + 2 lam eta)/b`,
-  `kd = (2 lam - a1 + eta)/b`, `ki = eta lam^2 / b`), and whose switching gain `k` is then
-  raised so that the layer `phi = k / eta` is thin: the saturated switching term acts during
-  the transients. The margins are those of the interior (the linear loop); the fraction of
-  ticks inside the layer is measured by simulation ([`marker_loop`][]).
+  `kd = (2 lam - a1 + eta)/b`, `ki = eta lam^2 / b`), and whose switching gain `k` comes from
+  the reaching condition, so that the layer `phi = k / eta` is thin: the saturated switching
+  term acts during the transients. The margins are those of the interior (the linear loop);
+  the fraction of ticks inside the layer is measured by simulation ([`marker_loop`][]). Only
+  on the deflection output: its internal model (`nominal_model`) is of the deflection, and
+  on the marker its `a0 y / b` term over-cancels the springs (the static loop turns positive
+  for every interior that meets the margins).
 - the LQG design is in `softwrist.controllers._lqg` ([`softwrist.controllers.LQG`][]).
 
 **What the designs reach** on the credible preset (`python -m softwrist._design --json`,
@@ -28,7 +33,7 @@ plant, `marker_loop`; "ss" = mean |error| over the last 0.5 s; PM is the crossov
 
 | loop | design | Ms | GM dB | PM deg | delay margin | slowest poles (rad/s) | settling, ss |
 |---|---|---|---|---|---|---|---|
-| 1 kHz | PID, marker | 1.62 | 11.0 | -46.0 | 25.7 ms | -4.45+-6.89j, -13.1+-15.2j | 0.89 s, <1e-5 m |
+| 1 kHz | PID, marker | 1.62 | 11.0 | -46.0 (47.0 at the 17.2 rad/s crossover) | 25.7 ms | -4.45+-6.89j, -13.1+-15.2j | 0.89 s, <1e-5 m |
 | 1 kHz | PID, disc 5 | 1.64 | 10.4 | 45.3 | 23.7 ms | -6.11+-10.5j, -8.65+-5.83j | 0.83 s, <1e-5 m |
 | 1 kHz | SMC, disc 5 (0.1 A) | 1.80 | 9.4 | 45.2 | 23.4 ms | -2.33+-1.71j | 0.60 s, <1e-5 m; 96.6 % in layer |
 | 1 kHz | LQG, marker | 1.34 | 15.4 | 52.7 | 63.6 ms | -3.85+-11.0j, -4.72 | 0.91 s, <1e-5 m |
@@ -157,8 +162,9 @@ def _step_iae(controller: DiscreteSS, plant: DiscreteSS, horizon: float, decay_m
 class PIDDesign:
     """A PID design: gains `kp` (A/m), `ki` (A/(m s)), `kd` (A s/m), derivative filter `tau_d`
     (s), the loop it was made for (`dt` s, `delay` ticks, `output`, `offset` m) and its
-    [`softwrist._lti.LoopMargins`][]. `noise_current` (A rms per m rms of white measurement
-    noise... see [`design_pid`][]) is the controller's gain at Nyquist."""
+    [`softwrist._lti.LoopMargins`][]; `nyquist_gain` (A/m) is the controller's gain at the
+    Nyquist frequency, what white measurement noise sees (0.2 mm rms times it, roughly, in
+    current)."""
 
     kp: float
     ki: float
