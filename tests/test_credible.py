@@ -142,31 +142,32 @@ def eqx_tension(state, t):
 
 
 def test_position_mode_reproduces_hil():
-    # softwrist._hil feeds the plant tension_from_steps(stepper, positions), interpolated
+    # softwrist.hil feeds the plant tension_from_steps(stepper, positions), interpolated
     # linearly over the tick; the plant's position mode with the same parameters gives the same
     # states as long as no tendon crosses slack inside a tick (then _hil interpolates tension,
     # the position mode interpolates position, which is what the stepper does)
     pytest.importorskip("cv2")
     from softwrist_rig.stepper import TendonStepperMap
 
-    from softwrist import _hil
+    from softwrist.hil import EmulatedWrist, tension_from_steps
+    from softwrist.hil._bridge import _advance
 
     params = SEED
     stepper = TendonStepperMap()
     assert stepper.tendon_stiffness * 1e3 == float(params.tendon_stiffness)
     assert stepper.pretension_offset_mm * 1e-3 == float(params.tendon_slack_length)
-    model = _hil._make_plant(params)
+    model = EmulatedWrist(params)
     rng = np.random.default_rng(0)
     positions = [np.array([200, 150, 120, 100])]
     for _ in range(5):
         positions.append(positions[-1] + rng.integers(0, 200, 4))
     s_hil = model.plant.init()
     s_pos = model.plant.init()
-    t_from = _hil.tension_from_steps(stepper, positions[0])
+    t_from = tension_from_steps(stepper, positions[0])
     x_from = np.asarray(positions[0]) / stepper.steps_per_mm * 1e-3
     for p in positions[1:]:
-        t_to = _hil.tension_from_steps(stepper, p)
-        s_hil, _ = _hil._advance(model, s_hil, jnp.asarray(t_from), jnp.asarray(t_to), jnp.asarray(20, jnp.int32))
+        t_to = tension_from_steps(stepper, p)
+        s_hil, _ = _advance(model, s_hil, jnp.asarray(t_from), jnp.asarray(t_to), jnp.asarray(20, jnp.int32))
         x_to = np.asarray(p) / stepper.steps_per_mm * 1e-3
         for j in range(20):
             s_pos = model.plant.step_position(s_pos, jnp.asarray(x_from + (j + 1) / 20 * (x_to - x_from)))
