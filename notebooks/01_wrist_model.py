@@ -71,8 +71,12 @@ for deg in angles:
     pos, _ = plant.disc_poses(state)
     xy, th = sw.beam.static_shape(beam, moment, n_elements=20)
     pos, xy = np.asarray(pos), np.asarray(xy)
-    moment_rows.append((deg, float(np.rad2deg(th[-1])), float(np.linalg.norm(pos[-1, :2] - xy[-1]))))
-    ax[0].plot(xy[:, 1] * 1e3, xy[:, 0] * 1e3, "-", lw=3, alpha=0.3, label=f"exact beam, {deg:.0f} deg")
+    moment_rows.append(
+        (deg, float(np.rad2deg(th[-1])), float(np.linalg.norm(pos[-1, :2] - xy[-1])))
+    )
+    ax[0].plot(
+        xy[:, 1] * 1e3, xy[:, 0] * 1e3, "-", lw=3, alpha=0.3, label=f"exact beam, {deg:.0f} deg"
+    )
     ax[0].plot(pos[:, 1] * 1e3, pos[:, 0] * 1e3, "o", ms=4, label=f"plant discs, {deg:.0f} deg")
 ax[0].set_aspect("equal")
 ax[0].set_xlabel("y [mm]")
@@ -80,7 +84,9 @@ ax[0].set_ylabel("x [mm]")
 ax[0].set_title("pure end moment")
 ax[0].legend(fontsize=7)
 for deg, exact_deg, gap in moment_rows:
-    print(f"{deg:5.1f} deg: exact beam tip angle {exact_deg:7.3f} deg, tip distance plant-exact {gap * 1e6:.3f} um")
+    print(
+        f"{deg:5.1f} deg: exact beam tip angle {exact_deg:7.3f} deg, tip distance plant-exact {gap * 1e6:.3f} um"
+    )
 
 # %% [markdown]
 # ## Tip force: where small strain stops being enough

@@ -30,7 +30,9 @@ DT = 1e-3
 
 
 def _block(x):
-    return jax.tree_util.tree_map(lambda a: a.block_until_ready() if hasattr(a, "block_until_ready") else a, x)
+    return jax.tree_util.tree_map(
+        lambda a: a.block_until_ready() if hasattr(a, "block_until_ready") else a, x
+    )
 
 
 def _time(fn: Callable, *args, repeats: int = 5) -> tuple[float, float]:
@@ -79,7 +81,9 @@ def _numpy_model(params: WristParams) -> dict:
     return dict(kb=kb, mb=mb, ka=ka, ma=ma)
 
 
-def _numpy_episode(params: WristParams, currents: np.ndarray, model: dict | None = None) -> np.ndarray:
+def _numpy_episode(
+    params: WristParams, currents: np.ndarray, model: dict | None = None
+) -> np.ndarray:
     """The same equations in numpy, integrated with scipy's solve_ivp (RK45) across the whole
     episode with the inputs held per tick; returns the plane rotations of disc 5 (T, 2)."""
     import scipy.integrate
@@ -228,7 +232,9 @@ def _extra_benchmarks() -> dict:
 
 # ------------------------------------------------------------------ closed loop and sweeps
 # (issue 10: the shipped network in the loop, vmapped/sharded sweeps, float32)
-def _closed_loop_setup(params: WristParams, controller: str = "nn_e2e", duration: float = EPISODE_S):
+def _closed_loop_setup(
+    params: WristParams, controller: str = "nn_e2e", duration: float = EPISODE_S
+):
     from ._simulate import make_scenario, step_reference
     from .sweep._controllers import make_controller
 
@@ -267,7 +273,9 @@ def bench_closed_loop(params: WristParams) -> dict:
         s, c = tick(s, c)
     _block(s)
     baseline = time.perf_counter() - t0
-    return dict(cold_s=cold, warm_s=warm, baseline_s=baseline, ratio=baseline / warm, target_warm_s=2e-3)
+    return dict(
+        cold_s=cold, warm_s=warm, baseline_s=baseline, ratio=baseline / warm, target_warm_s=2e-3
+    )
 
 
 def _sweep_scenarios(params: WristParams, members: int, duration: float = EPISODE_S, seed: int = 0):
@@ -285,7 +293,9 @@ def _sweep_fn(params, ctrl, base, chunk: int):
     from ._simulate import simulate
 
     def one(scale):
-        return simulate(params, ctrl, eqx.tree_at(lambda s: s.stiffness_scale, base, scale)).tip_deflection
+        return simulate(
+            params, ctrl, eqx.tree_at(lambda s: s.stiffness_scale, base, scale)
+        ).tip_deflection
 
     def run(scales):
         m = scales.shape[0]
@@ -346,7 +356,9 @@ def _python_json(code: str, *args: str, env: dict | None = None) -> dict:
     import sys
 
     full = {**os.environ, **(env or {})}
-    proc = subprocess.run([sys.executable, "-c", code, *args], env=full, capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", code, *args], env=full, capture_output=True, text=True, check=False
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"benchmark subprocess failed: {proc.stderr.strip().splitlines()[-1:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -359,7 +371,9 @@ def bench_sharded(params: WristParams, members: int = 256, chunk: int = 32) -> d
     out = _python_json(_SHARD_SCRIPT, str(members), str(chunk),
                        env={"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"})  # fmt: skip
     (_, w1), (c2, w2) = out["1"], out["2"]
-    return dict(cold_s=c2, warm_s=w2, baseline_s=w1, ratio=w1 / w2, members=members, target_ratio=1.6)
+    return dict(
+        cold_s=c2, warm_s=w2, baseline_s=w1, ratio=w1 / w2, members=members, target_ratio=1.6
+    )
 
 
 _F32_SCRIPT = """

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-
+from ._conventions import DIRECTIONS, OPPOSITE_DIRECTIONS
 from ._episode import METRIC_KEYS, episode_metrics
 from ._params import WristParams
 from ._simulate import (
@@ -30,7 +30,6 @@ from ._simulate import (
     stack_scenarios,
     step_reference,
 )
-from ._conventions import DIRECTIONS, OPPOSITE_DIRECTIONS
 from .controllers import CONTROLLER_NAMES, make_controller
 
 __all__ = [
@@ -72,7 +71,11 @@ def comparison_scenarios(
     gets `0.7 * stiffness_scale`)."""
     if direction not in DIRECTIONS:
         raise ValueError(f"direction must be one of {sorted(DIRECTIONS)}, got {direction!r}")
-    if not (isinstance(stiffness_scale, (int, float)) and math.isfinite(stiffness_scale) and stiffness_scale > 0):
+    if not (
+        isinstance(stiffness_scale, (int, float))
+        and math.isfinite(stiffness_scale)
+        and stiffness_scale > 0
+    ):
         raise ValueError(f"stiffness_scale must be a positive number, got {stiffness_scale!r}")
     ref = step_reference(direction, angle_deg, duration=duration, dt=dt)
     n = ref.shape[0]
@@ -101,7 +104,9 @@ def run_comparison(
     `{scenario: {controller: {metric: value}}}` with the names of `SCENARIO_NAMES`,
     `CONTROLLER_NAMES`, `METRIC_KEYS`."""
     params = WristParams() if params is None else params
-    scen = comparison_scenarios(direction, angle_deg, stiffness_scale=stiffness_scale, duration=duration)
+    scen = comparison_scenarios(
+        direction, angle_deg, stiffness_scale=stiffness_scale, duration=duration
+    )
     plane = DIRECTIONS[direction][0]
     out: dict[str, dict[str, dict[str, float | None]]] = {s: {} for s in SCENARIO_NAMES}
     names = controllers
@@ -150,15 +155,27 @@ def format_table(results: dict[str, dict[str, dict[str, float | None]]], *, titl
         lines.append("| metric | " + " | ".join(names) + " |")
         lines.append("|---|" + "---|" * len(names))
         for key, label, kind in _ROWS:
-            lines.append(f"| {label} | " + " | ".join(_fmt(per[n][key], kind) for n in names) + " |")
+            lines.append(
+                f"| {label} | " + " | ".join(_fmt(per[n][key], kind) for n in names) + " |"
+            )
         lines.append("")
     lines += ["### Reference: the seed paper's Table 2 (simulation on the paper's own model)", ""]
-    cols = [c for c in ("smc", "mrac", "model", "nn")]
+    cols = ["smc", "mrac", "model", "nn"]
     lines.append("| metric | " + " | ".join(f"{_PAPER_NAMES[c]} (`{c}`)" for c in cols) + " |")
     lines.append("|---|" + "---|" * len(cols))
     lines.append("| RMSE | " + " | ".join(PAPER_TABLE2[c]["rmse"] for c in cols) + " |")
-    lines.append("| settling time (s) | " + " | ".join(f"{PAPER_TABLE2[c]['settling_time_s']}" for c in cols) + " |")
-    lines.append("| steady-state error | " + " | ".join(PAPER_TABLE2[c]["steady_state_error"] for c in cols) + " |")
+    lines.append(
+        "| settling time (s) | "
+        + " | ".join(f"{PAPER_TABLE2[c]['settling_time_s']}" for c in cols)
+        + " |"
+    )
+    lines.append(
+        "| steady-state error | "
+        + " | ".join(PAPER_TABLE2[c]["steady_state_error"] for c in cols)
+        + " |"
+    )
     lines.append("")
-    lines.append("`never`: the response does not settle in the 2 % band / reach 90 % within the record.")
+    lines.append(
+        "`never`: the response does not settle in the 2 % band / reach 90 % within the record."
+    )
     return "\n".join(lines)

@@ -44,4 +44,6 @@ def direction_plane(direction: str) -> tuple[int, int]:
     try:
         return DIRECTIONS[direction]
     except (KeyError, TypeError):
-        raise ValueError(f"direction must be one of {sorted(DIRECTIONS)}, got {direction!r}") from None
+        raise ValueError(
+            f"direction must be one of {sorted(DIRECTIONS)}, got {direction!r}"
+        ) from None

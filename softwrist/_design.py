@@ -66,11 +66,11 @@ from ._lti import DiscreteSS, LoopMargins, discretise, loop_margins, pid_control
 from ._params import WristParams
 
 __all__ = [
-    "LQGDesign",
-    "PIDDesign",
     "RIG_DELAY_TICKS",
     "RIG_DT",
     "RIG_NOISE",
+    "LQGDesign",
+    "PIDDesign",
     "SMCDesign",
     "design_lqg",
     "design_pid",
@@ -121,14 +121,18 @@ def _quick_margins(lw):
     ms = float(np.max(np.abs(1 / (1 + lw))))
     mag = np.abs(lw)
     idx = np.nonzero(np.diff(np.sign(mag - 1)))[0]
-    pm = min((abs(((math.degrees(np.angle(lw[i])) + 180) + 180) % 360 - 180) for i in idx), default=180.0)
+    pm = min(
+        (abs(((math.degrees(np.angle(lw[i])) + 180) + 180) % 360 - 180) for i in idx), default=180.0
+    )
     im = lw.imag
     jdx = [j for j in np.nonzero(np.diff(np.sign(im)))[0] if lw.real[j] < 0]
     gm = min((1 / abs(lw.real[j]) for j in jdx), key=lambda g: abs(math.log(g)), default=math.inf)
     return ms, gm, pm
 
 
-def _step_iae(controller: DiscreteSS, plant: DiscreteSS, horizon: float, decay_min: float = 0.0) -> float:
+def _step_iae(
+    controller: DiscreteSS, plant: DiscreteSS, horizon: float, decay_min: float = 0.0
+) -> float:
     """IAE (s) of the linear loop over `horizon` s: the error after a unit reference step plus
     the output deviation after a load step at the plant input of one static-gain unit
     (`1 / P(0)` A, so that it too is normalised to a unit output), summed; `inf` if the loop is
@@ -146,7 +150,7 @@ def _step_iae(controller: DiscreteSS, plant: DiscreteSS, horizon: float, decay_m
     p0 = (cp @ np.linalg.solve(np.eye(ap.shape[0]) - ap, bp))[0, 0]
     b = np.hstack([np.vstack([bp @ dk, bk]), np.vstack([bp / p0, np.zeros_like(bk)])])
     c = np.hstack([-cp, np.zeros((1, ak.shape[0]))])
-    n = int(round(horizon / plant.dt))
+    n = round(horizon / plant.dt)
     k = np.arange(n)
     vinv_b = np.linalg.solve(v, b)  # (states, 2)
     cv = (c @ v)[0]
@@ -179,13 +183,22 @@ class PIDDesign:
 
     def summary(self) -> dict:
         return dict(
-            kp=self.kp, ki=self.ki, kd=self.kd, tau_d=self.tau_d, dt=self.dt,
-            delay_ticks=self.delay, output=self.output, marker_offset_m=self.offset,
-            controller_gain_at_nyquist_A_per_m=self.nyquist_gain, **self.margins.summary(),
+            kp=self.kp,
+            ki=self.ki,
+            kd=self.kd,
+            tau_d=self.tau_d,
+            dt=self.dt,
+            delay_ticks=self.delay,
+            output=self.output,
+            marker_offset_m=self.offset,
+            controller_gain_at_nyquist_A_per_m=self.nyquist_gain,
+            **self.margins.summary(),
         )
 
 
-def pid_margins(params, kp, ki, kd, tau_d, dt, delay=0, output="marker", offset=None) -> LoopMargins:
+def pid_margins(
+    params, kp, ki, kd, tau_d, dt, delay=0, output="marker", offset=None
+) -> LoopMargins:
     """[`softwrist._lti.loop_margins`][] of the PID `(kp, ki, kd, tau_d)` on the full model."""
     plant = discretise(plane_model(params, output=output, offset=offset), dt, delay)
     return loop_margins(pid_controller(kp, ki, kd, tau_d, dt), plant)
@@ -207,19 +220,26 @@ def _optimise(pr, to_gains, lo, hi, dt, ms_max, gm_min, pm_min, seed, samples, h
         pen = max(0.0, ms - ms_t) + max(0.0, math.log(gm_t / gm)) + max(0.0, (pm_t - pm) / 45)
         if pen > 0:
             return 100.0 + 10.0 * pen
-        return min(_step_iae(pid_controller(kp, ki, kd, tau, dt), pr.plant, horizon, decay_min), 99.0)
+        return min(
+            _step_iae(pid_controller(kp, ki, kd, tau, dt), pr.plant, horizon, decay_min), 99.0
+        )
 
     rng = np.random.default_rng(seed)
     pts = lo + (hi - lo) * rng.random((samples, lo.size))
     costs = np.array([cost(x) for x in pts])
     best = pts[np.argsort(costs)[:5]]
-    results = [scipy.optimize.minimize(cost, x0, method="Nelder-Mead",
-                                       options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 1500})
-               for x0 in best]
+    results = [
+        scipy.optimize.minimize(
+            cost, x0, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 1500}
+        )
+        for x0 in best
+    ]
     res = min(results, key=lambda r: r.fun)
     if res.fun >= 99.0:
-        raise ValueError(f"dt/delay: no design meets Ms <= {ms_max}, GM >= {gm_min}, "
-                         f"PM >= {pm_min} deg at dt = {dt} s")
+        raise ValueError(
+            f"dt/delay: no design meets Ms <= {ms_max}, GM >= {gm_min}, "
+            f"PM >= {pm_min} deg at dt = {dt} s"
+        )
     return res.x
 
 
@@ -259,8 +279,18 @@ def design_pid(
     kp, ki, kd, tau = (float(v) for v in np.exp(x))
     m = pid_margins(params, kp, ki, kd, tau, dt, delay, output, a_off)
     nyq = abs(_pid_resp(kp, ki, kd, tau, dt, np.array([math.pi / dt * (1 - 1e-9)]))[0])
-    return PIDDesign(kp=kp, ki=ki, kd=kd, tau_d=tau, dt=float(dt), delay=int(delay), output=output,
-                     offset=a_off, margins=m, nyquist_gain=float(nyq))
+    return PIDDesign(
+        kp=kp,
+        ki=ki,
+        kd=kd,
+        tau_d=tau,
+        dt=float(dt),
+        delay=int(delay),
+        output=output,
+        offset=a_off,
+        margins=m,
+        nyquist_gain=float(nyq),
+    )
 
 
 # ----------------------------------------------------------------------------------------- LQG
@@ -294,15 +324,32 @@ class LQGDesign:
     margins: LoopMargins
 
     def summary(self) -> dict:
-        return dict(q_y=self.q_y, q_i=self.q_i, w=self.w, noise=self.noise, dt=self.dt,
-                    delay_ticks=self.delay, output=self.output, marker_offset_m=self.offset,
-                    **self.margins.summary())
+        return dict(
+            q_y=self.q_y,
+            q_i=self.q_i,
+            w=self.w,
+            noise=self.noise,
+            dt=self.dt,
+            delay_ticks=self.delay,
+            output=self.output,
+            marker_offset_m=self.offset,
+            **self.margins.summary(),
+        )
 
     def controller(self, params: WristParams):
         from .controllers._lqg import LQG
 
-        return LQG(params, dt=self.dt, delay=self.delay, output=self.output, offset=self.offset,
-                   q_y=self.q_y, q_i=self.q_i, w=self.w, noise=self.noise)
+        return LQG(
+            params,
+            dt=self.dt,
+            delay=self.delay,
+            output=self.output,
+            offset=self.offset,
+            q_y=self.q_y,
+            q_i=self.q_i,
+            w=self.w,
+            noise=self.noise,
+        )
 
 
 def design_lqg(
@@ -327,7 +374,7 @@ def design_lqg(
 
     a_off = float(params.marker_offset) if offset is None else float(offset)
     plant = discretise(plane_model(params, output=output, offset=a_off), dt, delay)
-    best = None
+    best: tuple[float, float, float, float] | None = None
 
     def gains(q_y, q_i, w):
         return lqg_gains(plant.a, plant.b, plant.c, dt, q_y, q_i, 1.0, w, noise)
@@ -354,12 +401,23 @@ def design_lqg(
                 for fw in (10**-0.5, 1.0, 10**0.5):
                     visit(q0 * fq, r0 * fr, w0 * fw)
     if best is None:
-        raise ValueError(f"dt/delay: no LQG weights meet the margins at dt = {dt} s, delay = {delay}")
+        raise ValueError(
+            f"dt/delay: no LQG weights meet the margins at dt = {dt} s, delay = {delay}"
+        )
     _, q_y, ratio, w = best
     q_i = q_y * ratio
     m = loop_margins(lqg_controller(gains(q_y, q_i, w), dt), plant)
-    return LQGDesign(q_y=float(q_y), q_i=float(q_i), w=float(w), noise=float(noise), dt=float(dt),
-                     delay=int(delay), output=output, offset=a_off, margins=m)
+    return LQGDesign(
+        q_y=float(q_y),
+        q_i=float(q_i),
+        w=float(w),
+        noise=float(noise),
+        dt=float(dt),
+        delay=int(delay),
+        output=output,
+        offset=a_off,
+        margins=m,
+    )
 
 
 # ----------------------------------------------------------------------------------------- SMC
@@ -385,16 +443,34 @@ class SMCDesign:
     margins: LoopMargins
 
     def summary(self) -> dict:
-        return dict(lam=self.lam, eta=self.eta, k=self.k, phi=self.phi, tau_d=self.tau_d,
-                    i_max=self.i_max, switching_current_A=self.switching_current,
-                    interior_pid_kp_ki_kd=list(self.pid_gains), dt=self.dt, delay_ticks=self.delay,
-                    output=self.output, marker_offset_m=self.offset, **self.margins.summary())
+        return dict(
+            lam=self.lam,
+            eta=self.eta,
+            k=self.k,
+            phi=self.phi,
+            tau_d=self.tau_d,
+            i_max=self.i_max,
+            switching_current_A=self.switching_current,
+            interior_pid_kp_ki_kd=list(self.pid_gains),
+            dt=self.dt,
+            delay_ticks=self.delay,
+            output=self.output,
+            marker_offset_m=self.offset,
+            **self.margins.summary(),
+        )
 
     def controller(self, params: WristParams):
         from .controllers import SlidingMode
 
-        return SlidingMode(params, dt=self.dt, lam=self.lam, k=self.k, eta=self.eta,
-                           tau_d=self.tau_d, i_max=self.i_max)
+        return SlidingMode(
+            params,
+            dt=self.dt,
+            lam=self.lam,
+            k=self.k,
+            eta=self.eta,
+            tau_d=self.tau_d,
+            i_max=self.i_max,
+        )
 
 
 def smc_interior_gains(model, lam, eta):
@@ -441,15 +517,28 @@ def design_smc(
 
     lo = np.log([0.3, 0.3, 2 * dt])
     hi = np.log([30.0, 100.0, 0.5])
-    x = _optimise(pr, to_gains, lo, hi, dt, ms_max, gm_min, pm_min, seed, samples, horizon, decay_min)
+    x = _optimise(
+        pr, to_gains, lo, hi, dt, ms_max, gm_min, pm_min, seed, samples, horizon, decay_min
+    )
     lam, eta, tau = (float(v) for v in np.exp(x))
     kp, ki, kd = smc_interior_gains(model, lam, eta)
     k = switching_current * float(model.b)
     m = pid_margins(params, kp, ki, kd, tau, dt, delay, output, a_off)
-    return SMCDesign(lam=lam, eta=eta, k=k, phi=k / eta, tau_d=tau,
-                     i_max=float(params.current_limit) / ki, switching_current=switching_current,
-                     pid_gains=(kp, ki, kd), dt=float(dt), delay=int(delay), output=output,
-                     offset=a_off, margins=m)
+    return SMCDesign(
+        lam=lam,
+        eta=eta,
+        k=k,
+        phi=k / eta,
+        tau_d=tau,
+        i_max=float(params.current_limit) / ki,
+        switching_current=switching_current,
+        pid_gains=(kp, ki, kd),
+        dt=float(dt),
+        delay=int(delay),
+        output=output,
+        offset=a_off,
+        margins=m,
+    )
 
 
 # ------------------------------------------------------------------------- closed-loop check
@@ -492,15 +581,15 @@ def marker_loop(
     field = "marker_deflection" if output == "marker" else "tip_deflection"
     dt = controller.dt
     plant = WristPlant(params, dt=dt)
-    n_hold, n = int(round(hold / dt)), int(round((hold + duration) / dt))
+    n_hold, n = round(hold / dt), round((hold + duration) / dt)
     target = jnp.zeros(2).at[plane].set(angle)
     s_hold = plant.static_state(currents_for(params, jnp.zeros(2)))
     r0 = getattr(plant.observe(s_hold), field)
     r1 = getattr(plant.observe(plant.static_state(currents_for(params, target))), field)
     ref = jnp.where((jnp.arange(n) >= n_hold)[:, None], r1[None, :], r0[None, :])
     wrench = jnp.zeros((n, 4))
-    k0 = n_hold + int(round(2.0 / dt))
-    on = (jnp.arange(n) >= k0) & (jnp.arange(n) < k0 + int(round(0.3 / dt)))
+    k0 = n_hold + round(2.0 / dt)
+    on = (jnp.arange(n) >= k0) & (jnp.arange(n) < k0 + round(0.3 / dt))
     wrench = wrench.at[:, plane].set(jnp.where(on, -jnp.sign(angle) * push, 0.0))
     nz = noise * jax.random.normal(jax.random.PRNGKey(seed), (n, 2))
     slots = delay + 1
@@ -513,13 +602,21 @@ def marker_loop(
         buf = buf.at[k % slots].set(y + e)
         meas = buf[(k + 1) % slots]
         r_prev = jnp.where(k == n_hold, r0, r)
-        obs = Observation(reference=r, reference_rate=(r - r_prev) / dt,
-                          reference_accel=jnp.zeros(2), reference_angle=jnp.zeros(2),
-                          measurement=meas)
+        obs = Observation(
+            reference=r,
+            reference_rate=(r - r_prev) / dt,
+            reference_accel=jnp.zeros(2),
+            reference_angle=jnp.zeros(2),
+            measurement=meas,
+        )
         u, cstate = controller.step(cstate, obs)
         if is_smc:
-            sl = (obs.reference_rate - cstate.output.derivative + 2 * controller.lam * obs.error
-                  + controller.lam**2 * cstate.error.integral)
+            sl = (
+                obs.reference_rate
+                - cstate.output.derivative
+                + 2 * controller.lam * obs.error
+                + controller.lam**2 * cstate.error.integral
+            )
             sl = jnp.abs(sl) / controller.phi
         else:
             sl = jnp.full(2, jnp.nan)
@@ -530,8 +627,14 @@ def marker_loop(
     carry = (s_hold, controller.init(), buf0, jnp.zeros((), jnp.int32))
     run = jax.jit(lambda c, xs: jax.lax.scan(tick, c, xs))
     _, (y, u, sl) = run(carry, (ref, wrench, nz))
-    return {"time": np.arange(n) * dt, "reference": np.asarray(ref), "marker": np.asarray(y),
-            "u": np.asarray(u), "sliding": np.asarray(sl), "step_tick": n_hold}
+    return {
+        "time": np.arange(n) * dt,
+        "reference": np.asarray(ref),
+        "marker": np.asarray(y),
+        "u": np.asarray(u),
+        "sliding": np.asarray(sl),
+        "step_tick": n_hold,
+    }
 
 
 def step_figures(run: dict, plane: int = 0, band: float = 0.02) -> dict[str, float]:
@@ -549,10 +652,14 @@ def step_figures(run: dict, plane: int = 0, band: float = 0.02) -> dict[str, flo
     settle = (idx[-1] + 1) * dt if idx.size else 0.0
     if idx.size and idx[-1] == after.size - 1:
         settle = math.inf
-    tail = max(1, int(round(0.5 / dt)))
+    tail = max(1, round(0.5 / dt))
     over = float(np.max(np.sign(step) * (y[k0:] - r[-1])) / abs(step))
-    out = {"settling_s": float(settle), "ss_error_m": float(np.mean(np.abs(err[-tail:]))),
-           "overshoot": max(over, 0.0), "peak_current_A": float(np.max(np.abs(run["u"])))}
+    out = {
+        "settling_s": float(settle),
+        "ss_error_m": float(np.mean(np.abs(err[-tail:]))),
+        "overshoot": max(over, 0.0),
+        "peak_current_A": float(np.max(np.abs(run["u"]))),
+    }
     sl = run["sliding"][:, plane]
     if np.all(np.isfinite(sl)):
         out["inside_layer_fraction"] = float(np.mean(sl < 1.0))
@@ -572,7 +679,9 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
 
     def check(ctrl, output):
         a = step_figures(marker_loop(params, ctrl, delay=delay, noise=noise, output=output))
-        b = step_figures(marker_loop(params, ctrl, delay=delay, noise=noise, push=2.0, output=output))
+        b = step_figures(
+            marker_loop(params, ctrl, delay=delay, noise=noise, push=2.0, output=output)
+        )
         return {"step": a, "step_with_push": b}
 
     for output in ("marker", "deflection"):
@@ -582,7 +691,9 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
     # with loop delay the thin layer chatters (measured at 100 Hz, 3 ticks, 0.2 mm: with 0.1 A
     # the sliding variable stays outside the layer on 87 % of the ticks after a 30 deg step
     # and the wrist never settles, 0.83 mm off); there the layer is widened to 0.3 A
-    d = design_smc(params, dt, delay, output="deflection", switching_current=0.1 if delay == 0 else 0.3)
+    d = design_smc(
+        params, dt, delay, output="deflection", switching_current=0.1 if delay == 0 else 0.3
+    )
     out["smc_deflection"] = {**d.summary(), **check(d.controller(params), "deflection")}
     d = design_lqg(params, dt, delay, output="marker", noise=max(noise, 5e-5))
     out["lqg_marker"] = {**d.summary(), **check(d.controller(params), "marker")}
@@ -593,13 +704,22 @@ def add_design_arguments(parser) -> None:
     """The arguments of `softwrist design` (see [`run_design`][])."""
     from ._params import PRESETS
 
-    parser.add_argument("--preset", default="credible", choices=sorted(PRESETS),
-                        help="plant parameters (default credible)")
-    parser.add_argument("--rate", type=float, default=None,
-                        help="loop rate (Hz); default: 1 kHz and the rig's 100 Hz")
+    parser.add_argument(
+        "--preset",
+        default="credible",
+        choices=sorted(PRESETS),
+        help="plant parameters (default credible)",
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        help="loop rate (Hz); default: 1 kHz and the rig's 100 Hz",
+    )
     parser.add_argument("--delay", type=float, default=0.0, help="loop delay (s, with --rate)")
-    parser.add_argument("--noise", type=float, default=0.0,
-                        help="measurement noise (m rms, with --rate)")
+    parser.add_argument(
+        "--noise", type=float, default=0.0, help="measurement noise (m rms, with --rate)"
+    )
     parser.add_argument("--json", action="store_true", help="indented JSON")
 
 
@@ -613,13 +733,20 @@ def run_design(args) -> int:
     if args.rate is None:
         loops = [(1e-3, 0, 0.0), (RIG_DT, RIG_DELAY_TICKS, RIG_NOISE)]
     else:
-        bad = [n for n, v, ok in (("--rate", args.rate, args.rate > 0), ("--delay", args.delay, args.delay >= 0),
-                                   ("--noise", args.noise, args.noise >= 0)) if not (math.isfinite(v) and ok)]
+        bad = [
+            n
+            for n, v, ok in (
+                ("--rate", args.rate, args.rate > 0),
+                ("--delay", args.delay, args.delay >= 0),
+                ("--noise", args.noise, args.noise >= 0),
+            )
+            if not (math.isfinite(v) and ok)
+        ]
         if bad:
             print(f"softwrist design: {bad[0]} out of range", file=sys.stderr)
             return 2
         dt = 1.0 / args.rate
-        loops = [(dt, int(round(args.delay / dt)), args.noise)]
+        loops = [(dt, round(args.delay / dt), args.noise)]
     params = WristParams.preset(args.preset)
     result = {"preset": args.preset, "loops": [design_all(params, *lp) for lp in loops]}
     print(json.dumps(result, indent=1 if args.json else None, default=float))

@@ -61,23 +61,40 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
     # only the fields the metrics read: a sweep need not transfer currents or tensions
     if isinstance(record, SimulationResult):
         if np.asarray(record.time).ndim != 1:
-            raise ValueError(f"episode_metrics takes one episode, got time of shape {np.shape(record.time)}")
+            raise ValueError(
+                f"episode_metrics takes one episode, got time of shape {np.shape(record.time)}"
+            )
         status = str(status_names(record.status))
         t = np.asarray(record.time, dtype=float)
-        tip, angles, reference = (np.asarray(x, dtype=float) for x in (record.tip_deflection, record.angles, record.reference))
-        ref_defl, ref_model = np.asarray(record.reference_deflection, dtype=float), np.asarray(record.reference_model, dtype=float)
+        tip, angles, reference = (
+            np.asarray(x, dtype=float)
+            for x in (record.tip_deflection, record.angles, record.reference)
+        )
+        ref_defl, ref_model = (
+            np.asarray(record.reference_deflection, dtype=float),
+            np.asarray(record.reference_model, dtype=float),
+        )
     elif isinstance(record, Trajectory):
         status = str(record.header.get("metadata", {}).get("status", "successful"))
         if "reference_deflection" not in record.extras:
-            raise ValueError("the record has no `reference_deflection` extra (m), which the metrics are measured against")
-        t, tip, angles, reference = record.time, record.tip_deflection, record.angles, record.reference
+            raise ValueError(
+                "the record has no `reference_deflection` extra (m), which the metrics are measured against"
+            )
+        t, tip, angles, reference = (
+            record.time,
+            record.tip_deflection,
+            record.angles,
+            record.reference,
+        )
         ref_defl = np.asarray(record.extras["reference_deflection"], dtype=float)
         ref_model = record.extras.get("reference_model")
         ref_model = None if ref_model is None else np.asarray(ref_model, dtype=float)
     else:
-        raise ValueError(f"record must be a SimulationResult or a Trajectory, got {type(record).__name__}")
+        raise ValueError(
+            f"record must be a SimulationResult or a Trajectory, got {type(record).__name__}"
+        )
     if status != "successful":
-        return {**{k: None for k in METRIC_KEYS}, "status": status}
+        return {**dict.fromkeys(METRIC_KEYS), "status": status}
     y, r, ang = tip[:, plane], ref_defl[:, plane], angles[:, plane]
     ym = None if ref_model is None else ref_model[:, plane]
     for name, a in (("tip_deflection", y), ("angles", ang), ("reference_deflection", r)):
@@ -97,7 +114,11 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
     else:
         info = step_info(t, y, r, y_init=float(y[0]), y_final=float(r[-1]), reference_model=ym)
         own_final = float(np.mean(y[window]))
-        own = step_info(t, y, r, y_init=float(y[0]), y_final=own_final)["settling_time"] if abs(own_final - y[0]) > 1e-12 else None
+        own = (
+            step_info(t, y, r, y_init=float(y[0]), y_final=own_final)["settling_time"]
+            if abs(own_final - y[0]) > 1e-12
+            else None
+        )
     ref_ang = reference[:, plane]
     ss_rad = abs(float(np.mean(ref_ang[window]) - np.mean(ang[window])))
     return {

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from softwrist_rig.controller import ENCODINGS, MLPSpec, load_weights, save_weights
 
 from ._conventions import FEATURE_SETS
@@ -111,7 +112,7 @@ def controller_to_spec(
     merged over `{"source": "softwrist.NeuroController", "trained_dt": ...}`.
     """
     if not isinstance(controller, NeuroController):
-        raise ValueError(f"controller must be a NeuroController, got {type(controller).__name__}")  # noqa: TRY004 - the project raises ValueError for bad arguments
+        raise ValueError(f"controller must be a NeuroController, got {type(controller).__name__}")
     layers = []
     for i, layer in enumerate(controller.layers):
         if layer.bias is None:
@@ -142,7 +143,9 @@ def spec_to_controller(spec: MLPSpec, params=None) -> NeuroController:
 
     by_names = {v: k for k, v in FEATURE_NAMES.items()}
     if spec.features not in by_names:
-        raise ValueError(f"features {spec.features} have no NeuroController equivalent ({sorted(by_names)})")
+        raise ValueError(
+            f"features {spec.features} have no NeuroController equivalent ({sorted(by_names)})"
+        )
     if any(a != "tanh" for a in spec.activations):
         raise ValueError(f"NeuroController layers are all tanh, got {spec.activations}")
     base = WristParams() if params is None else params
@@ -152,7 +155,9 @@ def spec_to_controller(spec: MLPSpec, params=None) -> NeuroController:
         scales=spec.input_scales, tau_d=spec.tau_d, i_max=spec.integral_limit,
     )  # fmt: skip
     if tuple(skel.layer_sizes) != tuple(spec.layer_sizes):
-        raise ValueError(f"layer sizes {spec.layer_sizes} differ from the NeuroController's {skel.layer_sizes}")
+        raise ValueError(
+            f"layer sizes {spec.layer_sizes} differ from the NeuroController's {skel.layer_sizes}"
+        )
     mlp = TanhMLP.from_arrays(spec.weights, spec.biases, spec.activations)
     return eqx.tree_at(lambda c: c.mlp, skel, mlp)
 

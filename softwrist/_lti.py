@@ -58,8 +58,8 @@ __all__ = [
     "DiscreteSS",
     "LoopMargins",
     "StateSpace",
-    "discretise",
     "critical_marker_offset",
+    "discretise",
     "loop_margins",
     "output_zeros",
     "pid_controller",
@@ -172,7 +172,7 @@ def output_zeros(
     w = scipy.linalg.eigvals(m, e)
     w = w[np.isfinite(w)]
     w = w[np.abs(w) < 1e12]
-    return w[np.argsort(-w.real)]
+    return w[np.argsort(-w.real)]  # pyright: ignore[reportAttributeAccessIssue]
 
 
 def critical_marker_offset(params: WristParams, hi: float = 0.5, tol: float = 1e-7) -> float:
@@ -181,7 +181,7 @@ def critical_marker_offset(params: WristParams, hi: float = 0.5, tol: float = 1e
     The zero runs off to infinity there and comes back in the left half plane."""
 
     def rhp(a):
-        return bool(np.any(output_zeros(params, offset=a).real > 0))
+        return bool(np.any(output_zeros(params, offset=a).real > 0))  # pyright: ignore[reportAttributeAccessIssue]
 
     if not rhp(0.0):
         return 0.0
@@ -358,9 +358,9 @@ def loop_margins(controller: DiscreteSS, plant: DiscreteSS, points: int = 4000) 
         wcs.append(wc)
     # phase crossovers: Im L = 0 with Re L < 0
     gms, wps = [], []
-    im = lw.imag
+    im = lw.imag  # pyright: ignore[reportAttributeAccessIssue]
     for k in np.nonzero(np.diff(np.sign(im)))[0]:
-        if lw.real[k] >= 0 and lw.real[k + 1] >= 0:
+        if lw.real[k] >= 0 and lw.real[k + 1] >= 0:  # pyright: ignore[reportAttributeAccessIssue]
             continue
         wp = _refine(lambda x: resp(x).imag, w[k], w[k + 1])
         re = resp(wp).real

@@ -32,6 +32,7 @@ import math
 
 import equinox as eqx
 import jax
+import jax.core
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
@@ -144,7 +145,12 @@ def spring_design_check(
     travel `n (p - d)`).
     """
     d, dm, n, h = (float(v) for v in (wire_diameter, coil_diameter, active_coils, free_length))
-    for name, v in (("wire_diameter", d), ("coil_diameter", dm), ("active_coils", n), ("free_length", h)):
+    for name, v in (
+        ("wire_diameter", d),
+        ("coil_diameter", dm),
+        ("active_coils", n),
+        ("free_length", h),
+    ):
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be finite and > 0, got {v!r}")
     solid = (n + end_coils) * d
@@ -159,15 +165,23 @@ def spring_design_check(
         coil_gap=n * (pitch - d),
     )
     if out["solid_ratio"] > 0.6:
-        raise ValueError(f"free_length: solid height {solid * 1e3:.3g} mm is {out['solid_ratio']:.2f} "
-                         "of the free length, above 0.6 (no real coil gap)")
+        raise ValueError(
+            f"free_length: solid height {solid * 1e3:.3g} mm is {out['solid_ratio']:.2f} "
+            "of the free length, above 0.6 (no real coil gap)"
+        )
     if not 4.0 <= out["spring_index"] <= 12.0:
-        raise ValueError(f"coil_diameter: spring index D/d = {out['spring_index']:.3g} outside 4-12")
+        raise ValueError(
+            f"coil_diameter: spring index D/d = {out['spring_index']:.3g} outside 4-12"
+        )
     if out["helix_angle_deg"] > 12.0:
-        raise ValueError(f"free_length: helix angle {out['helix_angle_deg']:.3g} deg above 12 deg "
-                         "(not close-coiled; Haringx's formulas do not hold)")
+        raise ValueError(
+            f"free_length: helix angle {out['helix_angle_deg']:.3g} deg above 12 deg "
+            "(not close-coiled; Haringx's formulas do not hold)"
+        )
     if out["slenderness"] > 2.6:
-        raise ValueError(f"free_length: slenderness h/D = {out['slenderness']:.3g} above 2.6 (may buckle)")
+        raise ValueError(
+            f"free_length: slenderness h/D = {out['slenderness']:.3g} above 2.6 (may buckle)"
+        )
     if n < 2.0:
         raise ValueError(f"active_coils must be >= 2 for Haringx's smeared column, got {n}")
     return out
@@ -262,11 +276,16 @@ def _rayleigh_for(zeta: float, omega_1: float, beta: float) -> float:
 #:   beta = 2e-4 s; the 1.546 Hz is `WristPlant(...).natural_frequencies()` of this preset,
 #:   checked in tests/test_plant.py).
 PRESETS: dict[str, dict] = {
-    "seed": dict(**_spring_fields(_SEED_SPRING, _SEED_PITCH), damping_alpha=0.8,
-                 gravity=list(FOREARM_ORIENTATIONS["none"])),
-    "credible": dict(**_spring_fields(_CREDIBLE_SPRING, _CREDIBLE_PITCH),
-                     damping_alpha=_rayleigh_for(0.05, 2 * math.pi * 1.5461, 2e-4),
-                     gravity=list(FOREARM_ORIENTATIONS["horizontal_palm_down"])),
+    "seed": dict(
+        **_spring_fields(_SEED_SPRING, _SEED_PITCH),
+        damping_alpha=0.8,
+        gravity=list(FOREARM_ORIENTATIONS["none"]),
+    ),
+    "credible": dict(
+        **_spring_fields(_CREDIBLE_SPRING, _CREDIBLE_PITCH),
+        damping_alpha=_rayleigh_for(0.05, 2 * math.pi * 1.5461, 2e-4),
+        gravity=list(FOREARM_ORIENTATIONS["horizontal_palm_down"]),
+    ),
 }
 #: The preset whose values are the class defaults (`WristParams()`).
 DEFAULT_PRESET = "seed"
@@ -345,9 +364,9 @@ class WristParams(eqx.Module):
 
     disc_radius: Float[ArrayLike, ""] = _default(_DISC_RADIUS)
     disc_thickness: Float[ArrayLike, ""] = _default(_DISC_THICKNESS)
-    disc_spacing: Float[ArrayLike, "5"] = _default(_D["disc_spacing"])
+    disc_spacing: Float[ArrayLike, 5] = _default(_D["disc_spacing"])
     tendon_offset: Float[ArrayLike, ""] = _default(0.015)
-    spring_stiffness: Float[ArrayLike, "5"] = _default(_D["spring_stiffness"])
+    spring_stiffness: Float[ArrayLike, 5] = _default(_D["spring_stiffness"])
     youngs_modulus: Float[ArrayLike, ""] = _default(_D["youngs_modulus"])
     shear_modulus: Float[ArrayLike, ""] = _default(_D["shear_modulus"])
     area: Float[ArrayLike, ""] = _default(_D["area"])
@@ -368,13 +387,13 @@ class WristParams(eqx.Module):
     current_limit: Float[ArrayLike, ""] = _default(1.5)
     motor_time_constant: Float[ArrayLike, ""] = _default(0.01)
     pretension_current: Float[ArrayLike, ""] = _default(0.0)
-    gravity: Float[ArrayLike, "3"] = _default(_D["gravity"])
+    gravity: Float[ArrayLike, 3] = _default(_D["gravity"])
     marker_offset: Float[ArrayLike, ""] = _default(0.030)
     tendon_stiffness: Float[ArrayLike, ""] = _default(5000.0)
     tendon_slack_length: Float[ArrayLike, ""] = _default(0.0005)
 
     @classmethod
-    def preset(cls, name: str, *, forearm: str | None = None, **changes) -> "WristParams":
+    def preset(cls, name: str, *, forearm: str | None = None, **changes) -> WristParams:
         """A named parameter set of `PRESETS` (`"seed"` or `"credible"`), optionally with the
         forearm orientation (a key of `FOREARM_ORIENTATIONS`, sets `gravity`) and further
         field changes."""
@@ -414,7 +433,7 @@ class WristParams(eqx.Module):
             if np.asarray(self.pretension_current) >= np.asarray(self.current_limit):
                 raise ValueError("WristParams.pretension_current must be below current_limit")
 
-    def replace(self, **changes) -> "WristParams":
+    def replace(self, **changes) -> WristParams:
         """A copy with some fields changed (validated like the constructor)."""
         fields = {name: getattr(self, name) for name in self.__dataclass_fields__}
         unknown = set(changes) - set(fields)
@@ -423,8 +442,14 @@ class WristParams(eqx.Module):
         # plain numbers, lists and tuples (as in `PRESETS`) become float arrays, like the
         # defaults; arrays and tracers pass through
         plain = (int, float, list, tuple)
-        fields.update({k: np.asarray(v, dtype=float) if isinstance(v, plain) and not isinstance(v, bool)
-                       else v for k, v in changes.items()})
+        fields.update(
+            {
+                k: np.asarray(v, dtype=float)
+                if isinstance(v, plain) and not isinstance(v, bool)
+                else v
+                for k, v in changes.items()
+            }
+        )
         return WristParams(**fields)
 
     @property
@@ -435,10 +460,10 @@ class WristParams(eqx.Module):
     @property
     def max_tension(self) -> Float[Array, ""]:
         """Tendon tension at the current limit (N)."""
-        return self.torque_constant * self.current_limit / self.pulley_radius
+        return self.torque_constant * self.current_limit / self.pulley_radius  # pyright: ignore[reportReturnType]
 
 
-def segment_properties(params: WristParams) -> dict[str, Float[Array, "5"]]:
+def segment_properties(params: WristParams) -> dict[str, Float[Array, 5]]:
     """Per-segment beam properties (each of shape (5,)): `length` (m), `EI` (N m^2),
     `kGA` (N), `EA` (N), `rhoA` (kg/m), `rhoI` (kg m). See the module docstring."""
     k = jnp.asarray(params.spring_stiffness)

@@ -55,7 +55,9 @@ def _bending_matrices(params: WristParams):
     d = params.hand_com_offset
     mh = params.hand_mass
     # hand centre of mass moves by w5 + d theta5 (small rotations)
-    hand = jnp.stack([jnp.stack([mh, mh * d]), jnp.stack([mh * d, mh * d**2 + params.hand_inertia])])
+    hand = jnp.stack(
+        [jnp.stack([mh, mh * d]), jnp.stack([mh * d, mh * d**2 + params.hand_inertia])]
+    )
     m = m.at[-2:, -2:].add(hand)
     return k, m
 
@@ -71,10 +73,14 @@ def _axial_matrices(params: WristParams):
     i = jnp.arange(N_SEG)
     k = k.at[i, i].add(ke).at[i + 1, i + 1].add(ke).at[i, i + 1].add(-ke).at[i + 1, i].add(-ke)
     m = (
-        m.at[i, i].add(me / 3)
-        .at[i + 1, i + 1].add(me / 3)
-        .at[i, i + 1].add(me / 6)
-        .at[i + 1, i].add(me / 6)
+        m.at[i, i]
+        .add(me / 3)
+        .at[i + 1, i + 1]
+        .add(me / 3)
+        .at[i, i + 1]
+        .add(me / 6)
+        .at[i + 1, i]
+        .add(me / 6)
     )
     k, m = k[1:, 1:], m[1:, 1:]
     m = m + jnp.diag(jnp.full(N_SEG, params.disc_mass).at[-1].add(params.hand_mass))
@@ -87,15 +93,18 @@ def _gravity_loads(params: WristParams):
     seg = segment_properties(params)
     spring_mass = seg["rhoA"] * seg["length"]
     # half of each spring's mass to each of its end nodes (node 0 is the clamp)
-    node_mass = params.disc_mass + 0.5 * spring_mass + 0.5 * jnp.concatenate(
-        [spring_mass[1:], jnp.zeros(1)]
+    node_mass = (
+        params.disc_mass
+        + 0.5 * spring_mass
+        + 0.5 * jnp.concatenate([spring_mass[1:], jnp.zeros(1)])
     )
-    node_mass = node_mass.at[-1].add(params.hand_mass)
+    node_mass = node_mass.at[-1].add(params.hand_mass)  # pyright: ignore[reportAttributeAccessIssue]
     f_b = jnp.zeros((2, N_BEND))
     f_b = f_b.at[:, 0::2].set(g[1:, None] * node_mass[None, :])
     f_b = f_b.at[:, -1].add(g[1:] * params.hand_mass * params.hand_com_offset)
     f_a = g[0] * node_mass
     return f_b, f_a
+
 
 class _Modes(eqx.Module):
     """Modal data of one linear channel: frequencies (rad/s), M-orthonormal shapes (columns),
@@ -163,7 +172,7 @@ def _blocked_affine_recurrence(e, bq, bv, block=None):
     """
     n, m = bq.shape
     if block is None:
-        block = max(1, int(math.ceil(math.sqrt(n))))
+        block = max(1, math.ceil(math.sqrt(n)))
     nblocks = -(-n // block)
     pad = nblocks * block - n
     bq = jnp.concatenate([bq, jnp.zeros((pad, m))]).reshape(nblocks, block, m)
@@ -214,10 +223,11 @@ class WristState(eqx.Module):
     - `time`: simulated time (s).
     """
 
-    q: Float[Array, "25"]
-    v: Float[Array, "25"]
-    tension: Float[Array, "4"]
+    q: Float[Array, 25]
+    v: Float[Array, 25]
+    tension: Float[Array, 4]
     time: Float[Array, ""]
+
 
 class WristOutputs(eqx.Module):
     """What the plant shows.
@@ -232,11 +242,11 @@ class WristOutputs(eqx.Module):
       beyond disc 5's centre along its axis, the ArUco marker the camera measures.
     """
 
-    angles: Float[Array, "2"]
-    tip_deflection: Float[Array, "2"]
-    tip_position: Float[Array, "3"]
-    tension: Float[Array, "4"]
-    marker_deflection: Float[Array, "2"]
+    angles: Float[Array, 2]
+    tip_deflection: Float[Array, 2]
+    tip_position: Float[Array, 3]
+    tension: Float[Array, 4]
+    marker_deflection: Float[Array, 2]
 
 
 def _rot_apply_e1(psi):
@@ -280,7 +290,7 @@ def _rotation_vectors(theta):
     return jnp.stack([jnp.zeros_like(theta[0]), -theta[1], theta[0]], axis=-1)
 
 
-def angles_from_rotations(theta: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
+def angles_from_rotations(theta: Float[ArrayLike, 2]) -> Float[Array, 2]:
     """Bending angles (atan2 decomposition of the axis direction) from plane rotations (rad)."""
     # for psi = (0, -theta_1, theta_0): R(psi) e1 = (cos phi, sinc(phi) theta_0, sinc(phi) theta_1)
     # with phi = |theta| (Rodrigues, psi is perpendicular to e1)
@@ -293,7 +303,7 @@ def angles_from_rotations(theta: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
     return jnp.stack([jnp.arctan2(sinc * theta[0], cos), jnp.arctan2(sinc * theta[1], cos)])
 
 
-def rotations_from_angles(angles: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
+def rotations_from_angles(angles: Float[ArrayLike, 2]) -> Float[Array, 2]:
     """Inverse of [`angles_from_rotations`][] (for |angles| < 90 deg)."""
     a = jnp.asarray(angles)
     d = jnp.stack([jnp.ones(()), jnp.tan(a[0]), jnp.tan(a[1])])
@@ -304,6 +314,7 @@ def rotations_from_angles(angles: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
     phi = jnp.arctan2(rho, d[0])
     scale = jnp.where(rho_sq < 1e-24, 1.0, phi / rho)
     return jnp.stack([d[1], d[2]]) * scale
+
 
 class WristPlant(eqx.Module):
     """The simulated wrist: structure, tendons, motors, for a fixed control tick `dt`.
@@ -325,18 +336,23 @@ class WristPlant(eqx.Module):
     dt: float = eqx.field(static=True)
     bend: _Modes
     axial: _Modes
-    omega: Float[Array, "25"]
-    damping: Float[Array, "25"]
+    omega: Float[Array, 25]
+    damping: Float[Array, 25]
     disc: _Discrete
     tension_gain: Float[Array, "25 4"]  # modal force per newton of each tendon
     wrench_gain: Float[Array, "25 4"]  # modal force per unit hand wrench component
-    gravity: Float[Array, "25"]  # modal gravity force
+    gravity: Float[Array, 25]  # modal gravity force
     lag: Float[Array, ""]
 
     def __init__(self, params: WristParams, dt: float = 1e-3):
         if not isinstance(params, WristParams):
             raise ValueError(f"params must be a WristParams, got {type(params).__name__}")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        if (
+            isinstance(dt, bool)
+            or not isinstance(dt, (int, float))
+            or not math.isfinite(dt)
+            or dt <= 0
+        ):
             raise ValueError(f"dt must be a positive finite float (s), got {dt!r}")
         self.params = params
         self.dt = float(dt)
@@ -370,7 +386,9 @@ class WristPlant(eqx.Module):
         )
         self.wrench_gain = wrench
         fb, fa = _gravity_loads(params)
-        self.gravity = jnp.concatenate([fb[0] @ bend.shapes, fb[1] @ bend.shapes, fa @ axial.shapes])
+        self.gravity = jnp.concatenate(
+            [fb[0] @ bend.shapes, fb[1] @ bend.shapes, fa @ axial.shapes]
+        )
         self.lag = jnp.exp(-self.dt / params.motor_time_constant)
 
     # ---------------------------------------------------------------- dynamics
@@ -392,9 +410,9 @@ class WristPlant(eqx.Module):
     def step(
         self,
         state: WristState,
-        currents: Float[ArrayLike, "4"],
+        currents: Float[ArrayLike, 4],
         dt: float | None = None,
-        wrench: Float[ArrayLike, "4"] | None = None,
+        wrench: Float[ArrayLike, 4] | None = None,
     ) -> WristState:
         """Advance one tick with the motor currents held.
 
@@ -436,9 +454,9 @@ class WristPlant(eqx.Module):
     def step_tension(
         self,
         state: WristState,
-        tensions: Float[ArrayLike, "4"],
+        tensions: Float[ArrayLike, 4],
         dt: float | None = None,
-        wrench: Float[ArrayLike, "4"] | None = None,
+        wrench: Float[ArrayLike, 4] | None = None,
     ) -> WristState:
         """Advance one tick with the tendon tensions (N, tendons 1, 2, 4, 5) held exactly (zero-
         order hold, no motor lag): the input of a tension-controlled or position-driven
@@ -451,9 +469,9 @@ class WristPlant(eqx.Module):
     def step_position(
         self,
         state: WristState,
-        wound_in: Float[ArrayLike, "4"],
+        wound_in: Float[ArrayLike, 4],
         dt: float | None = None,
-        wrench: Float[ArrayLike, "4"] | None = None,
+        wrench: Float[ArrayLike, 4] | None = None,
     ) -> WristState:
         """Advance one tick in the **position-driven mode** of the rig's steppers: `wound_in`
         (m, tendons 1, 2, 4, 5) is the tendon length each spool has wound in from its homed
@@ -488,9 +506,9 @@ class WristPlant(eqx.Module):
             raise ValueError(f"currents must have shape (T, 4), got {currents.shape}")
         if method == "sequential":
             if wrench is None:
-                body = lambda s, c: (lambda n: (n, n))(self.step(s, c))  # noqa: E731
+                body = lambda s, c: (lambda n: (n, n))(self.step(s, c))
                 return jax.lax.scan(body, state, currents)[1]
-            body = lambda s, cw: (lambda n: (n, n))(self.step(s, cw[0], wrench=cw[1]))  # noqa: E731
+            body = lambda s, cw: (lambda n: (n, n))(self.step(s, cw[0], wrench=cw[1]))
             return jax.lax.scan(body, state, (currents, jnp.asarray(wrench)))[1]
         if method != "parallel":
             raise ValueError(f"method must be 'parallel' or 'sequential', got {method!r}")
@@ -536,7 +554,7 @@ class WristPlant(eqx.Module):
         )
 
     def static_state(
-        self, currents: Float[ArrayLike, "4"], wrench: Float[ArrayLike, "4"] | None = None
+        self, currents: Float[ArrayLike, 4], wrench: Float[ArrayLike, 4] | None = None
     ) -> WristState:
         """The equilibrium state under constant currents (A) and hand wrench, with gravity."""
         t = tension_from_current(self.params, currents)
@@ -554,13 +572,13 @@ class WristPlant(eqx.Module):
         qb = jnp.stack([phi @ q[_P0], phi @ q[_P1]])
         return qb, self.axial.shapes @ q[_AX]
 
-    def tip_rotations(self, state: WristState) -> Float[Array, "2"]:
+    def tip_rotations(self, state: WristState) -> Float[Array, 2]:
         """Small-rotation angles theta_5 (rad) of disc 5 per plane: a linear map of the state.
         [`angles_from_rotations`][] turns them into the bending angles."""
         tip_rot = self.bend.shapes[-1]
         return jnp.stack([jnp.sum(tip_rot * state.q[_P0]), jnp.sum(tip_rot * state.q[_P1])])
 
-    def angles(self, state: WristState) -> Float[Array, "2"]:
+    def angles(self, state: WristState) -> Float[Array, 2]:
         """Bending angles (rad) of disc 5, as in [`WristOutputs`][] (cheap: no disc poses)."""
         return angles_from_rotations(self.tip_rotations(state))
 
@@ -597,13 +615,16 @@ class WristPlant(eqx.Module):
         angles = jnp.stack([jnp.arctan2(d[1], d[0]), jnp.arctan2(d[2], d[0])])
         marker = pos[-1, 1:] + self.params.marker_offset * d[1:]
         return WristOutputs(
-            angles=angles, tip_deflection=pos[-1, 1:], tip_position=pos[-1], tension=state.tension,
+            angles=angles,
+            tip_deflection=pos[-1, 1:],
+            tip_position=pos[-1],
+            tension=state.tension,
             marker_deflection=marker,
         )
 
     def marker_deflection_linear(
         self, state: WristState, offset: Float[ArrayLike, ""] | None = None
-    ) -> Float[Array, "2"]:
+    ) -> Float[Array, 2]:
         """Small-displacement sideways position (m, planes 0 and 1) of the point `offset` (m,
         default `params.marker_offset`) beyond disc 5 on its axis, `w_5 + offset theta_5`: the
         linear output map of the measured marker (what `softwrist._lti` uses)."""
@@ -620,9 +641,10 @@ class WristPlant(eqx.Module):
         e = 0.5 * jnp.sum((vb @ mb) * vb) + 0.5 * jnp.sum((qb @ kb) * qb)
         return e + 0.5 * va @ ma @ va + 0.5 * qa @ ka @ qa
 
-    def natural_frequencies(self) -> tuple[Float[Array, "10"], Float[Array, "5"]]:
+    def natural_frequencies(self) -> tuple[Float[Array, 10], Float[Array, 5]]:
         """Undamped natural frequencies (Hz) of the bending and axial modes."""
         return self.bend.omega / (2 * jnp.pi), self.axial.omega / (2 * jnp.pi)
+
 
 def _hand_wrench_forces(params: WristParams, wrench) -> Float[Array, "2 10"]:
     """Generalised bending forces (2 planes, 10) of a hand wrench `(F_y, F_z, M_0, M_1)` at the
@@ -633,7 +655,7 @@ def _hand_wrench_forces(params: WristParams, wrench) -> Float[Array, "2 10"]:
     return f
 
 
-def static_compliance(params: WristParams, wrench: Float[ArrayLike, "4"] | None = None):
+def static_compliance(params: WristParams, wrench: Float[ArrayLike, 4] | None = None):
     """Static linear response of disc 5's rotation (rad) per plane moment (N m), and the
     rotation (2,) that gravity alone (plus the optional constant hand `wrench`, as in
     [`WristPlant.step`][]) causes."""
@@ -648,8 +670,8 @@ def static_compliance(params: WristParams, wrench: Float[ArrayLike, "4"] | None 
 
 @eqx.filter_jit
 def currents_for(
-    params: WristParams, angles: Float[ArrayLike, "2"], wrench: Float[ArrayLike, "4"] | None = None
-) -> Float[Array, "4"]:
+    params: WristParams, angles: Float[ArrayLike, 2], wrench: Float[ArrayLike, 4] | None = None
+) -> Float[Array, 4]:
     """Static motor currents (A, motors 1, 2, 4, 5) that hold disc 5 at the bending `angles`
     (rad, planes 0 and 1) — inverse statics, used by the model-based controller.
 
@@ -668,7 +690,7 @@ def currents_for(
     return motor_from_plane_moment(params, moments)
 
 
-def gravity_sag(params: WristParams) -> Float[Array, "2"]:
+def gravity_sag(params: WristParams) -> Float[Array, 2]:
     """Bending angles (rad, planes 0 and 1) of the uncontrolled wrist (tendons slack) under
     gravity and the hand: the static sag."""
     plant = WristPlant(params, dt=1e-3)
@@ -692,8 +714,10 @@ def holding_currents(
     `params.current_limit`."""
     pushes = push * jnp.array([[1.0, 0, 0, 0], [-1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, -1.0, 0, 0]])
     targets = {
-        "radial": (angle, 0.0), "ulnar": (-angle, 0.0),
-        "extension": (0.0, angle), "flexion": (0.0, -angle),
+        "radial": (angle, 0.0),
+        "ulnar": (-angle, 0.0),
+        "extension": (0.0, angle),
+        "flexion": (0.0, -angle),
     }
     out = {}
     for name, target in targets.items():

@@ -61,8 +61,15 @@ def plant_figures(out: str, quick: bool = False) -> dict:
             pos, _ = static_poses(params, angles)
             pos = np.asarray(pos) * 1e3
             ax = axes[plane]
-            ax.plot(pos[:, 1 + plane], pos[:, 0], "o-", ms=3, color=colours[name], alpha=0.3 + deg / 70,
-                    label=f"{name} {deg:.0f} deg" if deg == 30.0 else None)
+            ax.plot(
+                pos[:, 1 + plane],
+                pos[:, 0],
+                "o-",
+                ms=3,
+                color=colours[name],
+                alpha=0.3 + deg / 70,
+                label=f"{name} {deg:.0f} deg" if deg == 30.0 else None,
+            )
     for plane, ax in enumerate(axes):
         ax.set_xlabel(["y (radial +) [mm]", "z (dorsal +) [mm]"][plane])
         ax.set_ylabel("x along the wrist [mm]")
@@ -115,9 +122,9 @@ def comparison(out: str, quick: bool = False) -> dict:
     import matplotlib.pyplot as plt
 
     from ._compare import comparison_scenarios, format_table, run_comparison
-    from .controllers import CONTROLLER_NAMES, make_controller
     from ._params import WristParams
     from ._simulate import simulate
+    from .controllers import CONTROLLER_NAMES, make_controller
 
     duration = 3.0 if quick else 5.0
     table = run_comparison("ulnar", 30.0, duration=duration, progress=True)
@@ -131,7 +138,9 @@ def comparison(out: str, quick: bool = False) -> dict:
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     import jax
 
-    first = jax.tree_util.tree_map(lambda x: x[0] if hasattr(x, "shape") and x.ndim > 0 else x, nominal)
+    first = jax.tree_util.tree_map(
+        lambda x: x[0] if hasattr(x, "shape") and x.ndim > 0 else x, nominal
+    )
     for k, name in enumerate(CONTROLLER_NAMES):
         res = simulate(params, make_controller(name, params), first)
         t = np.asarray(res.time)
@@ -160,13 +169,15 @@ def motions(out: str, quick: bool = False) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .controllers import make_controller
     from ._params import WristParams
     from ._simulate import MOTIONS, make_scenario, motion_reference, simulate_many, stack_scenarios
+    from .controllers import make_controller
 
     duration = 3.0 if quick else 5.0
     params = WristParams()
-    batch = stack_scenarios([make_scenario(motion_reference(m, duration=duration)) for m in MOTIONS])
+    batch = stack_scenarios(
+        [make_scenario(motion_reference(m, duration=duration)) for m in MOTIONS]
+    )
     res = simulate_many(params, make_controller("pid", params), batch)
     fig, axes = plt.subplots(2, 4, figsize=(12, 5), sharex=True, sharey=True)
     final = {}
@@ -194,9 +205,7 @@ def training(out: str, quick: bool = False) -> dict:
     closed-loop data set, Levenberg-Marquardt with trainlm's schedule, regression plots and the
     per-epoch gradient, mu and validation checks; for the paper's error-only input and for the
     (error, integral, derivative) input of the shipped network."""
-    from .training import make_pid_dataset
-    from .training import fit_lm
-    from .training import plot_training
+    from .training import fit_lm, make_pid_dataset, plot_training
 
     ds = make_pid_dataset(seed=0, n_episodes=16 if quick else 48)
     results = {"samples": int(ds.y.shape[0])}
@@ -208,7 +217,7 @@ def training(out: str, quick: bool = False) -> dict:
             "R_val": hist.r_val,
             "R_test": hist.r_test,
             "R_all": hist.r_all,
-            "epochs": int(len(hist.train_mse)),
+            "epochs": len(hist.train_mse),
             "stop": str(hist.stop_reason),
         }
     return results

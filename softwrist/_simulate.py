@@ -43,6 +43,7 @@ import math
 
 import equinox as eqx
 import jax
+import jax.core
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
@@ -58,8 +59,8 @@ __all__ = [
     "DIVERGED_ANGLE_RAD",
     "MOTIONS",
     "RESULTS",
-    "SimulationFailed",
     "Scenario",
+    "SimulationFailed",
     "SimulationResult",
     "make_scenario",
     "motion_reference",
@@ -109,7 +110,7 @@ def _n_ticks(duration: float, dt: float) -> int:
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
-    n = int(round(duration / dt))
+    n = round(duration / dt)
     if n < 2:
         raise ValueError(f"duration {duration} s gives fewer than 2 ticks of dt = {dt} s")
     return n
@@ -126,7 +127,9 @@ def _check_angle(angle_deg: float) -> float:
     if not (isinstance(angle_deg, (int, float)) and math.isfinite(angle_deg)):
         raise ValueError(f"angle must be a finite number of degrees, got {angle_deg!r}")
     if not 0 <= angle_deg < 80:
-        raise ValueError(f"angle must lie in [0, 80) deg (magnitude; the direction gives the sign), got {angle_deg}")
+        raise ValueError(
+            f"angle must lie in [0, 80) deg (magnitude; the direction gives the sign), got {angle_deg}"
+        )
     return math.radians(angle_deg)
 
 
@@ -252,7 +255,7 @@ class Scenario(eqx.Module):
 
     reference: Float[Array, "T 2"]
     wrench: Float[Array, "T 4"]
-    stiffness_scale: Float[Array, "5"]
+    stiffness_scale: Float[Array, 5]
     payload: Float[Array, ""]
     noise_std: Float[Array, ""]
     prefilter: Float[Array, ""]
@@ -368,17 +371,19 @@ class SimulationResult(eqx.Module):
     tensions: Float[Array, "T 4"]
     status: RESULTS
 
-    def member(self, i: int) -> "SimulationResult":
+    def member(self, i: int) -> SimulationResult:
         """Member `i` of a batched result, as NumPy-backed arrays."""
         return jax.tree.map(lambda x: np.asarray(x)[i], self)
 
 
-def reference_deflection(params: WristParams, angles: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
+def reference_deflection(params: WristParams, angles: Float[ArrayLike, 2]) -> Float[Array, 2]:
     """Reference tip deflection (m, (2,)) for target bending angles (rad, (2,)): disc 5's
     deflection in the static equilibrium of the plant with `params` under
     `currents_for(params, angles)` (inverse statics, gravity compensated)."""
     plant = WristPlant(params)
-    return plant.observe(plant.static_state(currents_for(params, jnp.asarray(angles)))).tip_deflection
+    return plant.observe(
+        plant.static_state(currents_for(params, jnp.asarray(angles)))
+    ).tip_deflection
 
 
 def _reference_model_matrices(omega, zeta, dt):
@@ -413,7 +418,7 @@ def _output_map(plant: WristPlant) -> Float[Array, "27 25"]:
     ], 0)  # fmt: skip
 
 
-def _tip_from_outputs(y: Float[Array, "27"], length: Float[Array, "5"]) -> Float[Array, "2"]:
+def _tip_from_outputs(y: Float[Array, 27], length: Float[Array, 5]) -> Float[Array, 2]:
     """Tip deflection (m, (2,)) from `_output_map(plant) @ q`: the constant-curvature chain of
     `WristPlant.disc_poses` with each chord direction `R(psi) e1 = (cos|c|, sinc|c| c_0,
     sinc|c| c_1)` written out for its chord rotation `c`. Equal to
@@ -430,7 +435,7 @@ def _tip_from_outputs(y: Float[Array, "27"], length: Float[Array, "5"]) -> Float
     return jnp.sum(chord[None, :] * c, axis=1)
 
 
-def _motor_currents(u: Float[Array, "2"]) -> Float[Array, "4"]:
+def _motor_currents(u: Float[Array, 2]) -> Float[Array, 4]:
     """`plane_to_motor(u)` written elementwise (motors 1, 2, 4, 5: radial pulls 1+2, ulnar 4+5,
     extension 1+4, flexion 2+5), so the tick needs no matrix product for it."""
     pos, neg = jnp.maximum(u, 0.0), jnp.maximum(-u, 0.0)
@@ -441,7 +446,13 @@ def _fast_step(plant: WristPlant, gains: Float[Array, "25 8"], state, t_cmd, wre
     """`plant.step(state, currents, wrench=wrench)` with `t_cmd = tension_from_current(params,
     currents)` given, and the two input products (held force, decaying tendon force) done as one
     `(25, 8) @ (8, 2)` product; the same update otherwise (tests/test_simulate_fast.py)."""
-    rhs = jnp.stack([jnp.concatenate([t_cmd, wrench]), jnp.concatenate([state.tension - t_cmd, jnp.zeros_like(wrench)])], 1)
+    rhs = jnp.stack(
+        [
+            jnp.concatenate([t_cmd, wrench]),
+            jnp.concatenate([state.tension - t_cmd, jnp.zeros_like(wrench)]),
+        ],
+        1,
+    )
     # broadcast-multiply-reduce, not a dot: under vmap every member has its own gains, and a
     # batched tiny dot is a loop of GEMVs on CPU while this fuses and vectorises over members
     forces = jnp.sum(gains[:, :, None] * rhs[None, :, :], axis=1)
@@ -474,7 +485,9 @@ def _simulate(
     nominal_plant = WristPlant(nominal, dt=dt)
     nominal_map, nominal_length = _output_map(nominal_plant), jnp.asarray(nominal.disc_spacing)
     r = jax.vmap(
-        lambda a: _tip_from_outputs(nominal_map @ nominal_plant.static_state(currents_for(nominal, a)).q, nominal_length)
+        lambda a: _tip_from_outputs(
+            nominal_map @ nominal_plant.static_state(currents_for(nominal, a)).q, nominal_length
+        )
     )(r_ang)  # (T, 2) m
 
     # reference model, run ahead of the loop (it does not depend on the plant)
@@ -483,7 +496,10 @@ def _simulate(
     y0 = plant.observe(s0).tip_deflection
 
     def ref_model(x, rk):  # x: (2 states, 2 planes)
-        acc = scenario.prefilter_omega**2 * (rk - x[0]) - 2 * scenario.prefilter_zeta * scenario.prefilter_omega * x[1]
+        acc = (
+            scenario.prefilter_omega**2 * (rk - x[0])
+            - 2 * scenario.prefilter_zeta * scenario.prefilter_omega * x[1]
+        )
         out = (x[0], x[1], acc)
         return phi @ x + gam[:, None] * rk[None, :], out
 
@@ -516,14 +532,19 @@ def _simulate(
             buf = buf.at[k % slots].set(tip + nz)
             measured = buf[(k + 1) % slots]  # the sample of tick k - delay
         obs = Observation(
-            reference=ref, reference_rate=rate, reference_accel=acc, reference_angle=ang,
+            reference=ref,
+            reference_rate=rate,
+            reference_accel=acc,
+            reference_angle=ang,
             measurement=measured,
         )
         u, cstate = controller.step(cstate, obs)
         currents = _motor_currents(u)
         t_cmd = tension_from_current(plant_params, currents)
         # one record vector per tick (one dynamic-update-slice), split after the loop
-        record = jnp.concatenate([y[25:27], tip, measured, u, jnp.clip(currents, 0.0, limit), state.tension])
+        record = jnp.concatenate(
+            [y[25:27], tip, measured, u, jnp.clip(currents, 0.0, limit), state.tension]
+        )
 
         def sub(_, s):
             return _fast_step(plant, gains, s, t_cmd, wrench)
@@ -535,11 +556,17 @@ def _simulate(
     carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32))
     xs = (obs_ref, obs_rate, obs_acc, r_ang, scenario.wrench, noise)
     _, rec = jax.lax.scan(tick, carry0, xs, unroll=_UNROLL)
-    rot, tip, meas, u, currents, tensions = (rec[:, i:j] for i, j in ((0, 2), (2, 4), (4, 6), (6, 8), (8, 12), (12, 16)))
+    rot, tip, meas, u, currents, tensions = (
+        rec[:, i:j] for i, j in ((0, 2), (2, 4), (4, 6), (6, 8), (8, 12), (12, 16))
+    )
     angles = jax.vmap(angles_from_rotations)(rot)
-    finite = jnp.all(jnp.isfinite(angles)) & jnp.all(jnp.isfinite(tip)) & jnp.all(jnp.isfinite(currents))
+    finite = (
+        jnp.all(jnp.isfinite(angles)) & jnp.all(jnp.isfinite(tip)) & jnp.all(jnp.isfinite(currents))
+    )
     bent = jnp.max(jnp.abs(jnp.where(jnp.isfinite(angles), angles, 0.0))) > DIVERGED_ANGLE_RAD
-    status = RESULTS.where(finite, RESULTS.where(bent, RESULTS.diverged, RESULTS.successful), RESULTS.nonfinite)
+    status = RESULTS.where(
+        finite, RESULTS.where(bent, RESULTS.diverged, RESULTS.successful), RESULTS.nonfinite
+    )
     return SimulationResult(
         time=dt * jnp.arange(n, dtype=r.dtype),
         reference=r_ang,
@@ -575,9 +602,13 @@ def _check_args(params, controller, scenario, substeps):
     if not isinstance(params, WristParams):
         raise ValueError(f"params must be a WristParams, got {type(params).__name__}")
     if not isinstance(controller, AbstractController):
-        raise ValueError(f"controller must be an AbstractController, got {type(controller).__name__}")
+        raise ValueError(
+            f"controller must be an AbstractController, got {type(controller).__name__}"
+        )
     if not isinstance(scenario, Scenario):
-        raise ValueError(f"scenario must be a Scenario (see make_scenario), got {type(scenario).__name__}")
+        raise ValueError(
+            f"scenario must be a Scenario (see make_scenario), got {type(scenario).__name__}"
+        )
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
 
@@ -638,7 +669,9 @@ def simulate(
     `delay`) use [`simulate_many`][] or `jax.vmap` over `scenario` yourself.
     """
     _check_args(params, controller, scenario, substeps)
-    result = _dispatch(_simulate_jit, _simulate_jit_nested, params, controller, scenario, substeps, nominal_params)
+    result = _dispatch(
+        _simulate_jit, _simulate_jit_nested, params, controller, scenario, substeps, nominal_params
+    )
     if throw:
         _raise_on_failure(result)
     return result
@@ -672,7 +705,9 @@ def stack_scenarios(scenarios: list[Scenario]) -> Scenario:
     delays = {s.delay for s in scenarios}
     shapes = {s.reference.shape for s in scenarios}
     if len(delays) != 1 or len(shapes) != 1:
-        raise ValueError(f"scenarios must share delay and length; got delays {delays}, shapes {shapes}")
+        raise ValueError(
+            f"scenarios must share delay and length; got delays {delays}, shapes {shapes}"
+        )
     return jax.tree.map(lambda *x: jnp.stack(x), *scenarios)
 
 

@@ -12,7 +12,9 @@ from ._atomic import atomic_open
 DEFAULT_CONTROLLERS = ("pid", "nn_lm", "nn_e2e", "nn_adaptive", "smc", "mrac", "model")
 
 
-def sweep(scales, controllers=DEFAULT_CONTROLLERS, *, duration=5.0, direction="ulnar", angle_deg=30.0):
+def sweep(
+    scales, controllers=DEFAULT_CONTROLLERS, *, duration=5.0, direction="ulnar", angle_deg=30.0
+):
     """Metrics `{controller: [metrics per scale]}` (keys as `softwrist compare`; `None` where a
     metric is undefined)."""
     from .sweep import METRICS, make_plan, parse_config, run_group_chunk
@@ -44,7 +46,10 @@ def plot(scales, results, path):
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     for name, rows in results.items():
-        ss = [np.nan if r["steady_state_error_rad"] is None else r["steady_state_error_rad"] for r in rows]
+        ss = [
+            np.nan if r["steady_state_error_rad"] is None else r["steady_state_error_rad"]
+            for r in rows
+        ]
         ts = [np.nan if r["settling_time_s"] is None else r["settling_time_s"] for r in rows]
         ax1.semilogy(scales, ss, "o-", label=name, ms=3)
         ax2.plot(scales, ts, "o-", label=name, ms=3)

@@ -76,16 +76,38 @@ _CORE: dict[str, tuple[int | None, str, list[str] | None]] = {
     "tensions": (4, "N", _TENDONS),
 }
 # the closed-loop extras a simulation record carries (name -> unit)
-_SIM_UNITS = {"reference_deflection": "m", "reference_model": "m", "measurement": "m", "plane_current": "A"}
+_SIM_UNITS = {
+    "reference_deflection": "m",
+    "reference_model": "m",
+    "measurement": "m",
+    "plane_current": "A",
+}
 _SIM_FIELDS = ("time", "reference", "angles", "tip_deflection", "currents", "tensions", *_SIM_UNITS)
 # what a rig run keeps besides the core columns
-_RIG_UNITS = {"reference_deflection": "m", "error": "m", "plane_command": "A", "targets": "steps", "tick_cost": "s"}
+_RIG_UNITS = {
+    "reference_deflection": "m",
+    "error": "m",
+    "plane_command": "A",
+    "targets": "steps",
+    "tick_cost": "s",
+}
 _RIG_EXTRAS = (*_RIG_UNITS, "target_valid", "flags")
 _HEADER_MEMBER = "header"
 # what a damaged zip archive raises from numpy/zipfile/zlib besides ValueError (measured by
 # fuzzing: a flipped byte in a member's compressed stream, its header or the central directory)
-_ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, OSError, EOFError, KeyError, NotImplementedError,
-               UnicodeDecodeError, OverflowError, MemoryError, TypeError, RuntimeError)
+_ZIP_ERRORS = (
+    zipfile.BadZipFile,
+    zlib.error,
+    OSError,
+    EOFError,
+    KeyError,
+    NotImplementedError,
+    UnicodeDecodeError,
+    OverflowError,
+    MemoryError,
+    TypeError,
+    RuntimeError,
+)
 _HEADER_KEYS = ("format", "version", "source", "units", "columns", "nonfinite", "metadata")
 _EXTRA_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _NUMERIC_KINDS = "biuf"
@@ -178,7 +200,7 @@ class Trajectory:
 
     # ----------------------------------------------------------------- the one set of builders
     @classmethod
-    def from_simulation(cls, result: Any, *, metadata: Mapping | None = None) -> "Trajectory":
+    def from_simulation(cls, result: Any, *, metadata: Mapping | None = None) -> Trajectory:
         """The record of one closed-loop episode: a `softwrist.SimulationResult` (unbatched;
         this module imports nothing of softwrist, so it reads the result's fields by name).
         Extras: `reference_deflection`, `reference_model`, `measurement` (m), `plane_current`
@@ -193,11 +215,16 @@ class Trajectory:
         )  # fmt: skip
 
     @classmethod
-    def from_open_loop(cls, record: Mapping[str, np.ndarray], *, metadata: Mapping | None = None) -> "Trajectory":
+    def from_open_loop(
+        cls, record: Mapping[str, np.ndarray], *, metadata: Mapping | None = None
+    ) -> Trajectory:
         """The record of an open-loop run (`softwrist.simulate_open_loop`'s dict)."""
         return cls(
             **{name: record[name] for name in _CORE},
-            header={"source": "simulation", "metadata": {"mode": "open_loop", **dict(metadata or {})}},
+            header={
+                "source": "simulation",
+                "metadata": {"mode": "open_loop", **dict(metadata or {})},
+            },
         )
 
     @classmethod
@@ -211,7 +238,7 @@ class Trajectory:
         truth: Mapping[str, np.ndarray] | None = None,
         extras: Mapping[str, np.ndarray] | None = None,
         units: Mapping[str, str] | None = None,
-    ) -> "Trajectory":
+    ) -> Trajectory:
         """The record of a rig run (`softwrist_rig.runtime.RigRuntime.run`'s `(arrays, header)`).
 
         On the rig the angles and tip deflection are the camera's measurement (NaN on ticks
@@ -235,7 +262,10 @@ class Trajectory:
         ex = {k: arrays[k] for k in _RIG_EXTRAS if k in arrays}
         un = {k: v for k, v in _RIG_UNITS.items() if k in ex}
         if truth is not None:
-            ex["measured_angles"], ex["measured_tip_deflection"] = core["angles"], core["tip_deflection"]
+            ex["measured_angles"], ex["measured_tip_deflection"] = (
+                core["angles"],
+                core["tip_deflection"],
+            )
             un.update(measured_angles="rad", measured_tip_deflection="m")
             for name in ("angles", "tip_deflection", "tensions"):
                 core[name] = np.asarray(truth[name])[:n]
@@ -367,7 +397,7 @@ def _read_header(path: str, raw: np.ndarray) -> dict[str, Any]:
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ValueError(f"{path}: 'header' is not UTF-8 JSON: {e}") from e
     if not isinstance(header, dict):
-        raise ValueError(f"{path}: 'header' must be a JSON object.")  # noqa: TRY004 (file content)
+        raise ValueError(f"{path}: 'header' must be a JSON object.")
     if header.get("format") != TRAJECTORY_FORMAT:
         raise ValueError(
             f"{path}: not a {TRAJECTORY_FORMAT!r} file (header format {header.get('format')!r})."
@@ -385,7 +415,7 @@ def _read_header(path: str, raw: np.ndarray) -> dict[str, Any]:
         if not isinstance(header[key], kind):
             # A malformed file, not a wrong argument type: ValueError like every other refusal.
             msg = f"{path}: header {key!r} must be a JSON {kind.__name__}."
-            raise ValueError(msg)  # noqa: TRY004
+            raise ValueError(msg)
     if not all(isinstance(n, str) for n in header["nonfinite"]):
         raise ValueError(f"{path}: header 'nonfinite' must list array names.")
     if header["source"] not in _SOURCES:
@@ -422,7 +452,7 @@ def load_trajectory(path: str | os.PathLike[str]) -> Trajectory:
     except _ZIP_ERRORS as e:
         raise ValueError(f"{path}: not a readable .npz archive ({type(e).__name__}: {e}).") from e
     if not isinstance(archive, np.lib.npyio.NpzFile):
-        raise ValueError(f"{path}: a single .npy array, not a .npz archive.")  # noqa: TRY004
+        raise ValueError(f"{path}: a single .npy array, not a .npz archive.")
     with archive:
         arrays: dict[str, np.ndarray] = {}
         for name in archive.files:
@@ -431,9 +461,11 @@ def load_trajectory(path: str | os.PathLike[str]) -> Trajectory:
             except ValueError as e:  # object arrays need pickle; numpy refuses them here
                 raise ValueError(f"{path}: array {name!r} refused, needs pickle ({e}).") from e
             except _ZIP_ERRORS as e:
-                raise ValueError(f"{path}: array {name!r} is corrupt ({type(e).__name__}: {e}).") from e
+                raise ValueError(
+                    f"{path}: array {name!r} is corrupt ({type(e).__name__}: {e})."
+                ) from e
             if not isinstance(value, np.ndarray):  # NpzFile hands back raw bytes for non-.npy
-                raise ValueError(f"{path}: member {name!r} is not a .npy array.")  # noqa: TRY004
+                raise ValueError(f"{path}: member {name!r} is not a .npy array.")
             arrays[name] = value
     if _HEADER_MEMBER not in arrays:
         raise ValueError(f"{path}: no 'header' member; not a {TRAJECTORY_FORMAT!r} file.")

@@ -15,7 +15,13 @@ from softwrist.controllers.base import Observation
 
 def _obs(e):
     z = jnp.zeros(2)
-    return Observation(reference=jnp.asarray(e), reference_rate=z, reference_accel=z, reference_angle=z, measurement=z)
+    return Observation(
+        reference=jnp.asarray(e),
+        reference_rate=z,
+        reference_accel=z,
+        reference_angle=z,
+        measurement=z,
+    )
 
 
 def test_interface_and_projection():
@@ -54,6 +60,8 @@ def test_adaptation_reduces_error_at_minus_30pct_stiffness():
     adapt = simulate_many(params, AdaptiveNeuroController(base), scen)
 
     def err(res):
-        return float(np.sqrt(np.mean((np.asarray(res.tip_deflection - res.reference_model)[0, :, 0]) ** 2)))
+        return float(
+            np.sqrt(np.mean((np.asarray(res.tip_deflection - res.reference_model)[0, :, 0]) ** 2))
+        )
 
     assert err(adapt) < 0.8 * err(fixed)

@@ -20,22 +20,24 @@ def test_help(capsys):
 def test_simulate_open_loop_json_and_save(capsys, tmp_path):
     path = tmp_path / "run.npz"
     args = ["simulate", "--direction", "ulnar", "--current", "0.187", "--duration", "0.5"]
-    assert main(args + ["--json", "--save", str(path)]) == 0
+    assert main([*args, "--json", "--save", str(path)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["final_angles_rad"][0] < 0 and abs(out["final_angles_rad"][1]) < 1e-12
     traj = sw.load_trajectory(path)
     assert traj.angles.shape == (500, 2)
     np.testing.assert_allclose(traj.angles[-1], out["final_angles_rad"])
     # softer springs bend further under the same current
-    assert main(args + ["--json", "--stiffness-scale", "0.7"]) == 0
+    assert main([*args, "--json", "--stiffness-scale", "0.7"]) == 0
     soft = json.loads(capsys.readouterr().out)
     assert soft["final_tip_deflection_m"][0] < out["final_tip_deflection_m"][0]
 
 
-@pytest.mark.parametrize("bad", [["--duration", "-1"], ["--stiffness-scale", "nan"], ["--direction", "up"]])
+@pytest.mark.parametrize(
+    "bad", [["--duration", "-1"], ["--stiffness-scale", "nan"], ["--direction", "up"]]
+)
 def test_simulate_rejects_bad_arguments(bad, capsys):
     with pytest.raises(SystemExit) as e:
-        main(["simulate", "--current", "0.1"] + bad)
+        main(["simulate", "--current", "0.1", *bad])
     assert e.value.code == 2
 
 

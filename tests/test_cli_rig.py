@@ -7,14 +7,13 @@ import json
 import cv2
 import numpy as np
 import pytest
-from softwrist_rig.controller import load_weights, random_spec, save_weights
-
-from softwrist.cli.rig import parse_reference
-from softwrist.cli import main as _standalone
-from softwrist.hil import hil_available
 from helpers import camera_matrix
 
 from softwrist import load_trajectory
+from softwrist.cli import main as _standalone
+from softwrist.cli.rig import parse_reference
+from softwrist.hil import hil_available
+from softwrist_rig.controller import load_weights, random_spec, save_weights
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +39,12 @@ def test_export_errors(tmp_path, capsys):
     assert e.value.code == 2 and "invalid choice: 'pickle'" in capsys.readouterr().err
     bad = tmp_path / "bad.eqx"
     bad.write_text("not a neuro file\n")
-    assert _standalone(["export", "--format", "json", "--out", str(tmp_path / "w.json"), "--weights", str(bad)]) == 2
+    assert (
+        _standalone(
+            ["export", "--format", "json", "--out", str(tmp_path / "w.json"), "--weights", str(bad)]
+        )
+        == 2
+    )
     assert "cannot read --weights" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         _standalone(["export", "--format", "json", "--out", "w.json", "--dt", "-1"])
@@ -63,7 +67,10 @@ def test_rig_run_dry_run_synthetic_writes_a_log(tmp_path, capsys, weights_100hz)
     assert np.max(np.abs(np.degrees(traj.angles))) < 1.0  # ...and the wrist never moves
     assert traj.extras["targets"].shape == (n, 4)
     meta = traj.header["metadata"]
-    assert meta["runtime"]["stop_sent"] and meta["controller_sha256"] == load_weights(weights_100hz).sha256
+    assert (
+        meta["runtime"]["stop_sent"]
+        and meta["controller_sha256"] == load_weights(weights_100hz).sha256
+    )
 
 
 @pytest.mark.parametrize(
@@ -72,7 +79,10 @@ def test_rig_run_dry_run_synthetic_writes_a_log(tmp_path, capsys, weights_100hz)
         (["--camera", "synthetic"], "give --port PORT"),
         (["--camera", "synthetic", "--dry-run", "--port", "/dev/null"], "exclude each other"),
         (["--camera", "0", "--dry-run"], "--calibration FILE is required with a real camera"),
-        (["--camera", "synthetic", "--dry-run", "--rate", "50"], "--rate 50 Hz does not match the weights' dt = 0.01 s"),
+        (
+            ["--camera", "synthetic", "--dry-run", "--rate", "50"],
+            "--rate 50 Hz does not match the weights' dt = 0.01 s",
+        ),
     ],
 )
 def test_rig_run_argument_errors(capsys, weights_100hz, extra, message):
@@ -83,22 +93,43 @@ def test_rig_run_argument_errors(capsys, weights_100hz, extra, message):
 @pytest.mark.parametrize(
     "argv,message",
     [
-        (["rig", "run", "--weights", "w.json", "--camera", "usb"], "--camera must be a cv2.VideoCapture index"),
-        (["rig", "run", "--weights", "w.json", "--reference", "step:up:3"], "unknown direction 'up'"),
+        (
+            ["rig", "run", "--weights", "w.json", "--camera", "usb"],
+            "--camera must be a cv2.VideoCapture index",
+        ),
+        (
+            ["rig", "run", "--weights", "w.json", "--reference", "step:up:3"],
+            "unknown direction 'up'",
+        ),
         (["rig", "run", "--weights", "w.json", "--reference", "sine:radial:20"], "bad --reference"),
-        (["rig", "run", "--weights", "w.json", "--duration", "nan"], "--duration must lie in (0, 3600]"),
-        (["rig", "run", "--weights", "w.json", "--zero-frames", "0"], "--zero-frames must lie in [1, 10000]"),
+        (
+            ["rig", "run", "--weights", "w.json", "--duration", "nan"],
+            "--duration must lie in (0, 3600]",
+        ),
+        (
+            ["rig", "run", "--weights", "w.json", "--zero-frames", "0"],
+            "--zero-frames must lie in [1, 10000]",
+        ),
         # issue 11: these printed a traceback before
         (["rig", "run", "--weights", "w.json", "--duration", "1e308"], "--duration must lie in"),
         (["rig", "run", "--weights", "w.json", "--duration", "1e12"], "--duration must lie in"),
         (["rig", "sim", "--rate", "1e308"], "--rate must lie in (0, 1000]"),
-        (["rig", "run", "--weights", "w.json", "--reference", "sine:radial:30:1e308"], "HZ must lie in (0, 20]"),
-        (["rig", "run", "--weights", "w.json", "--marker-id", "-1"], "--marker-id must lie in [0, 249]"),
+        (
+            ["rig", "run", "--weights", "w.json", "--reference", "sine:radial:30:1e308"],
+            "HZ must lie in (0, 20]",
+        ),
+        (
+            ["rig", "run", "--weights", "w.json", "--marker-id", "-1"],
+            "--marker-id must lie in [0, 249]",
+        ),
         (["train", "--seed", "-1"], "--seed must lie in [0, 2147483647]"),
         (["simulate", "--duration", "1e308"], "--duration must lie in (0, 600]"),
         (["rig", "run", "--dry-run"], "the following arguments are required: --weights"),
         (["rig", "sim", "--direction", "up"], "invalid choice: 'up'"),
-        (["rig", "calibrate", "--images", "x", "--pattern", "circles"], "invalid choice: 'circles'"),
+        (
+            ["rig", "calibrate", "--images", "x", "--pattern", "circles"],
+            "invalid choice: 'circles'",
+        ),
     ],
 )
 def test_argparse_errors_are_clear(capsys, argv, message):
@@ -114,7 +145,10 @@ def test_rig_run_refuses_a_bad_weights_file(tmp_path, capsys):
     doc = json.loads(path.read_text())
     doc["version"] = 9
     path.write_text(json.dumps(doc))
-    assert _standalone(["rig", "run", "--weights", str(path), "--dry-run", "--camera", "synthetic"]) == 2
+    assert (
+        _standalone(["rig", "run", "--weights", str(path), "--dry-run", "--camera", "synthetic"])
+        == 2
+    )
     assert "version" in capsys.readouterr().err
 
 
@@ -135,7 +169,10 @@ def test_rig_calibrate_chessboard(tmp_path, capsys):
     rng = np.random.default_rng(0)
     for i in range(8):
         r = cv2.Rodrigues(rng.uniform(-0.4, 0.4, 3))[0]
-        t = np.array([rng.uniform(-0.04, 0.04), rng.uniform(-0.03, 0.03), rng.uniform(0.4, 0.55)]) - r @ centre
+        t = (
+            np.array([rng.uniform(-0.04, 0.04), rng.uniform(-0.03, 0.03), rng.uniform(0.4, 0.55)])
+            - r @ centre
+        )
         img = render_chessboard(k, d, cv2.Rodrigues(r)[0].ravel(), t, pattern, sq, rng=i)
         cv2.imwrite(str(tmp_path / f"c{i}.png"), img)
     out = tmp_path / "cam.json"
@@ -150,10 +187,15 @@ def test_rig_calibrate_chessboard(tmp_path, capsys):
 
 @pytest.mark.slow
 @pytest.mark.firmware
-@pytest.mark.skipif(hil_available() is not None, reason=f"firmware emulator unavailable: {hil_available()}")
+@pytest.mark.skipif(
+    hil_available() is not None, reason=f"firmware emulator unavailable: {hil_available()}"
+)
 def test_rig_sim_cli(tmp_path, capsys):
     log = tmp_path / "hil.npz"
-    assert _standalone(["rig", "sim", "--duration", "3", "--log", str(log), "--json", "--no-compare"]) == 0
+    assert (
+        _standalone(["rig", "sim", "--duration", "3", "--log", str(log), "--json", "--no-compare"])
+        == 0
+    )
     report = json.loads(capsys.readouterr().out)
     assert report["runtime"]["stop_reason"] == "duration" and "simulation" not in report
     assert load_trajectory(log).header["source"] == "hil"

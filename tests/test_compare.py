@@ -27,18 +27,29 @@ def test_episode_metrics_cross_check():
     ym = -0.01 * (1 - np.exp(-5 * t))
     z = np.zeros((t.size, 2))
     res = SimulationResult(
-        time=t, reference=np.stack([r * 30, 0 * t], -1), reference_deflection=np.stack([r, 0 * t], -1),
-        reference_model=np.stack([ym, 0 * t], -1), angles=np.stack([y * 30, 0 * t], -1),
-        tip_deflection=np.stack([y, 0 * t], -1), measurement=z, plane_current=z,
-        currents=np.zeros((t.size, 4)), tensions=np.zeros((t.size, 4)), status=RESULTS.successful,
+        time=t,
+        reference=np.stack([r * 30, 0 * t], -1),
+        reference_deflection=np.stack([r, 0 * t], -1),
+        reference_model=np.stack([ym, 0 * t], -1),
+        angles=np.stack([y * 30, 0 * t], -1),
+        tip_deflection=np.stack([y, 0 * t], -1),
+        measurement=z,
+        plane_current=z,
+        currents=np.zeros((t.size, 4)),
+        tensions=np.zeros((t.size, 4)),
+        status=RESULTS.successful,
     )
     m = episode_metrics(res, 0)
     assert set(m) == set(METRIC_KEYS) | {"status"} and m["status"] == "successful"
     # the same episode as a trajectory record (what a log or a rig run gives) measures the same
     assert episode_metrics(Trajectory.from_simulation(res), 0) == m
     ref = step_info(t, y, r, y_init=0.0, y_final=-0.01, reference_model=ym)
-    assert m["rmse_m"] == pytest.approx(ref["rmse"]) and m["tracking_rmse_m"] == pytest.approx(ref["tracking_rmse"])
-    assert m["settling_time_s"] == pytest.approx(np.log(50) / 3, rel=1e-3)  # 2 % of a first-order lag
+    assert m["rmse_m"] == pytest.approx(ref["rmse"]) and m["tracking_rmse_m"] == pytest.approx(
+        ref["tracking_rmse"]
+    )
+    assert m["settling_time_s"] == pytest.approx(
+        np.log(50) / 3, rel=1e-3
+    )  # 2 % of a first-order lag
     # settled on the reference, so the band round its own final value gives the same time
     assert m["settling_time_own_final_s"] == pytest.approx(m["settling_time_s"], rel=1e-3)
     assert m["rise_time_s"] == pytest.approx(np.log(9) / 3, rel=1e-3)

@@ -8,7 +8,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from helpers import CONTROLLERS
 
 import softwrist as sw
@@ -51,7 +50,9 @@ def _member(res, i):
 def runs():
     params = sw.WristParams()
     batch = _batch()
-    return {name: simulate_many(params, make_controller(name, params), batch) for name in CONTROLLERS}
+    return {
+        name: simulate_many(params, make_controller(name, params), batch) for name in CONTROLLERS
+    }
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
@@ -86,9 +87,13 @@ def test_stabilises_all_directions(runs, name):
         assert np.max(np.abs(a - b)) < 0.1
         return
     if name.startswith("nn"):
-        np.testing.assert_allclose(np.asarray(res.angles)[0, :, 0], -np.asarray(res.angles)[1, :, 0], atol=1e-4)
+        np.testing.assert_allclose(
+            np.asarray(res.angles)[0, :, 0], -np.asarray(res.angles)[1, :, 0], atol=1e-4
+        )
         return
-    np.testing.assert_allclose(np.asarray(res.angles)[0, :, 0], -np.asarray(res.angles)[1, :, 0], atol=1e-9)
+    np.testing.assert_allclose(
+        np.asarray(res.angles)[0, :, 0], -np.asarray(res.angles)[1, :, 0], atol=1e-9
+    )
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
@@ -147,7 +152,11 @@ def test_neuro_file_errors(tmp_path):
     save_neuro_controller(good, c)
     head, rest = good.read_bytes().split(b"\n", 1)
     cfg = json.loads(head)
-    for key, value, msg in [("version", 99, "version"), ("layers", [3, 5, 7, 11, 1], "layer sizes"), ("format", "x", "not a softwrist")]:
+    for key, value, msg in [
+        ("version", 99, "version"),
+        ("layers", [3, 5, 7, 11, 1], "layer sizes"),
+        ("format", "x", "not a softwrist"),
+    ]:
         bad = dict(cfg, **{key: value})
         p = tmp_path / f"bad_{key}.eqx"
         p.write_bytes(json.dumps(bad).encode() + b"\n" + rest)

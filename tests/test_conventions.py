@@ -1,8 +1,7 @@
 """The rig's copy of the conventions (softwrist_rig must not import softwrist) agrees with ours."""
 
-import softwrist_rig._conventions as rig
-
 import softwrist._conventions as ours
+import softwrist_rig._conventions as rig
 
 
 def test_rig_conventions_agree():

@@ -90,7 +90,9 @@ def test_presets_and_orientations_validate():
     with pytest.raises(ValueError, match="forearm"):
         gravity_vector("sideways")
     up = sw.WristParams.preset("credible", forearm="horizontal_thumb_up")
-    np.testing.assert_array_equal(np.asarray(up.gravity), FOREARM_ORIENTATIONS["horizontal_thumb_up"])
+    np.testing.assert_array_equal(
+        np.asarray(up.gravity), FOREARM_ORIENTATIONS["horizontal_thumb_up"]
+    )
     assert set(PRESETS) == {"seed", "credible"}
     with pytest.raises(ValueError, match="tendon_stiffness"):
         CREDIBLE.replace(tendon_stiffness=0.0)
@@ -98,9 +100,13 @@ def test_presets_and_orientations_validate():
 
 def test_sag_under_the_hand():
     # the uncontrolled wrist, horizontal forearm, palm down: flexion sag
-    np.testing.assert_allclose(np.degrees(np.asarray(gravity_sag(CREDIBLE))), [0.0, -41.72], atol=0.01)
+    np.testing.assert_allclose(
+        np.degrees(np.asarray(gravity_sag(CREDIBLE))), [0.0, -41.72], atol=0.01
+    )
     seed_g = sw.WristParams.preset("seed", forearm="horizontal_palm_down")
-    np.testing.assert_allclose(np.degrees(np.asarray(gravity_sag(seed_g))), [0.0, -63.37], atol=0.01)  # issue: 63 deg
+    np.testing.assert_allclose(
+        np.degrees(np.asarray(gravity_sag(seed_g))), [0.0, -63.37], atol=0.01
+    )  # issue: 63 deg
 
 
 def test_holding_currents_within_limit():
@@ -122,7 +128,9 @@ def test_holding_currents_within_limit():
 def test_position_mode_is_tension_law_and_zoh():
     x = jnp.array([0.0, 0.0004, 0.002, 1.0])  # slack, slack, taut, beyond the stall
     t = tension_from_position(CREDIBLE, x)
-    np.testing.assert_allclose(np.asarray(t), [0.0, 0.0, 5000 * 0.0015, float(CREDIBLE.max_tension)])
+    np.testing.assert_allclose(
+        np.asarray(t), [0.0, 0.0, 5000 * 0.0015, float(CREDIBLE.max_tension)]
+    )
     np.testing.assert_allclose(np.asarray(position_from_tension(CREDIBLE, t[2])), 0.002)
     plant = sw.WristPlant(CREDIBLE)
     s0 = plant.init()
@@ -147,10 +155,9 @@ def test_position_mode_reproduces_hil():
     # states as long as no tendon crosses slack inside a tick (then _hil interpolates tension,
     # the position mode interpolates position, which is what the stepper does)
     pytest.importorskip("cv2")
-    from softwrist_rig.stepper import TendonStepperMap
-
     from softwrist.hil import EmulatedWrist, tension_from_steps
     from softwrist.hil._bridge import _advance
+    from softwrist_rig.stepper import TendonStepperMap
 
     params = SEED
     stepper = TendonStepperMap()
@@ -167,10 +174,14 @@ def test_position_mode_reproduces_hil():
     x_from = np.asarray(positions[0]) / stepper.steps_per_mm * 1e-3
     for p in positions[1:]:
         t_to = tension_from_steps(stepper, p)
-        s_hil, _ = _advance(model, s_hil, jnp.asarray(t_from), jnp.asarray(t_to), jnp.asarray(20, jnp.int32))
+        s_hil, _ = _advance(
+            model, s_hil, jnp.asarray(t_from), jnp.asarray(t_to), jnp.asarray(20, jnp.int32)
+        )
         x_to = np.asarray(p) / stepper.steps_per_mm * 1e-3
         for j in range(20):
-            s_pos = model.plant.step_position(s_pos, jnp.asarray(x_from + (j + 1) / 20 * (x_to - x_from)))
+            s_pos = model.plant.step_position(
+                s_pos, jnp.asarray(x_from + (j + 1) / 20 * (x_to - x_from))
+            )
         t_from, x_from = t_to, x_to
     np.testing.assert_allclose(np.asarray(s_pos.q), np.asarray(s_hil.q), rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(np.asarray(s_pos.tension), np.asarray(s_hil.tension), rtol=1e-12)
@@ -184,7 +195,9 @@ def test_marker_output():
     # small bend: the exact marker position agrees with the linear output to second order
     np.testing.assert_allclose(np.asarray(out.marker_deflection), np.asarray(lin), rtol=2e-3)
     np.testing.assert_allclose(
-        np.asarray(plant.marker_deflection_linear(s, 0.0)), np.asarray(out.tip_deflection), rtol=2e-3
+        np.asarray(plant.marker_deflection_linear(s, 0.0)),
+        np.asarray(out.tip_deflection),
+        rtol=2e-3,
     )
     assert float(jnp.abs(out.marker_deflection[0])) > float(jnp.abs(out.tip_deflection[0]))
 

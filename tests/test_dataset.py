@@ -18,8 +18,16 @@ def test_shapes_and_metadata(small):
     expected = sum(len(range(d["offset"], n_ticks, 20)) for d in small.meta["episodes"])
     assert small.x.shape == (expected, 3) and small.y.shape == (expected,)
     assert small.episode.shape == (expected,) and set(np.unique(small.episode)) == {0, 1, 2, 3}
-    assert small.inputs("error").shape == (expected, 1) and small.inputs("pid").shape == (expected, 3)
-    assert [d["direction"] for d in small.meta["episodes"]] == ["radial", "ulnar", "extension", "flexion"]
+    assert small.inputs("error").shape == (expected, 1) and small.inputs("pid").shape == (
+        expected,
+        3,
+    )
+    assert [d["direction"] for d in small.meta["episodes"]] == [
+        "radial",
+        "ulnar",
+        "extension",
+        "flexion",
+    ]
     assert small.meta["stats"]["n_samples"] == expected
     for d in small.meta["episodes"]:
         assert 5.0 <= d["angle_deg"] <= 45.0 and 0.7 <= d["stiffness_scale"] <= 1.3
@@ -39,7 +47,9 @@ def test_targets_are_the_pid_law_of_the_features(small):
     # the logged features are the PID's own filter signals, so the current is a function of them
     pid = small.meta["pid"]
     e, i, d = small.x.T
-    u = np.clip(pid["kp"] * e + pid["ki"] * i + pid["kd"] * d, -pid["current_limit"], pid["current_limit"])
+    u = np.clip(
+        pid["kp"] * e + pid["ki"] * i + pid["kd"] * d, -pid["current_limit"], pid["current_limit"]
+    )
     np.testing.assert_allclose(small.y, u, rtol=0, atol=1e-12)
 
 
@@ -59,8 +69,15 @@ def test_save_load_roundtrip(small, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "kw", [{"n_episodes": 0}, {"stride": 0}, {"duration": 0.5}, {"stiffness_spread": 0.95},
-           {"amplitude_min": 50.0, "amplitude_max": 45.0}, {"seed": 1.5}],
+    "kw",
+    [
+        {"n_episodes": 0},
+        {"stride": 0},
+        {"duration": 0.5},
+        {"stiffness_spread": 0.95},
+        {"amplitude_min": 50.0, "amplitude_max": 45.0},
+        {"seed": 1.5},
+    ],
 )
 def test_bad_arguments(kw):
     with pytest.raises(ValueError):

@@ -26,8 +26,13 @@ CREDIBLE = sw.WristParams.preset("credible")
 
 def _obs(y, r=0.0, rate=0.0):
     z = jnp.zeros(2)
-    return Observation(reference=jnp.full(2, r), reference_rate=jnp.full(2, rate), reference_accel=z,
-                       reference_angle=z, measurement=jnp.full(2, y))
+    return Observation(
+        reference=jnp.full(2, r),
+        reference_rate=jnp.full(2, rate),
+        reference_accel=z,
+        reference_angle=z,
+        measurement=jnp.full(2, y),
+    )
 
 
 def _run_linear(ss, inputs):
@@ -50,8 +55,12 @@ def test_pid_state_space_is_the_pid_law():
     want = _run_linear(pid_controller(0.6, 5.0, 0.12, 0.04, dt), errors)
     # the JAX law has no derivative on its first sample (no kick from the zero 'previous');
     # the linear form starts from e_{-1} = 0: they agree from the second tick on
-    np.testing.assert_allclose(np.array(got[2:]) - want[2:], (np.array(got[1]) - want[1])
-                               * math.exp(-dt / 0.04) ** np.arange(1, 29), rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(
+        np.array(got[2:]) - want[2:],
+        (np.array(got[1]) - want[1]) * math.exp(-dt / 0.04) ** np.arange(1, 29),
+        rtol=1e-6,
+        atol=1e-12,
+    )
 
 
 def test_smc_interior_is_a_pid():
@@ -88,7 +97,7 @@ def test_lqg_margins_against_python_control(dt, delay):
     # python-control's own grid misses a crossover near the 107 rad/s mode (its GM comes out
     # 5 % high, disproved by the closed-loop poles at 1.5x the gain): give it a dense one
     w = np.logspace(-3, math.log10(math.pi / dt * (1 - 1e-6)), 20000)
-    gm, pm, sm, wpc, wgc, _ = control.stability_margins(control.frd(loop, w))
+    gm, pm, sm, _wpc, _wgc, _ = control.stability_margins(control.frd(loop, w))
     assert m.stable
     np.testing.assert_allclose(m.gain_margin, gm, rtol=1e-4)
     np.testing.assert_allclose(m.phase_margin_deg, pm, rtol=1e-4)
@@ -112,7 +121,9 @@ def test_plant_is_finite_at_the_rig_tick():
     # the stiff axial mode of the credible spring (omega 9 krad/s, c 16e3 1/s) needs more than
     # jax's default 16 squarings in expm at a 10 ms tick
     plant = sw.WristPlant(CREDIBLE, dt=0.01)
-    assert np.all(np.isfinite(np.asarray(plant.disc.e))) and np.all(np.isfinite(np.asarray(plant.disc.g_exp)))
+    assert np.all(np.isfinite(np.asarray(plant.disc.e))) and np.all(
+        np.isfinite(np.asarray(plant.disc.g_exp))
+    )
 
 
 def test_lqg_closed_loop_on_the_nonlinear_plant():
@@ -131,7 +142,9 @@ def test_smc_switching_acts_at_1khz():
     # after the step) and the step settles in 0.60 s
     b = float(SlidingMode(CREDIBLE).model.b)
     ki = 5.02321 * 5.03293**2 / b
-    c = SlidingMode(CREDIBLE, dt=1e-3, lam=5.03293, k=0.1 * b, eta=5.02321, tau_d=0.04994, i_max=1.5 / ki)
+    c = SlidingMode(
+        CREDIBLE, dt=1e-3, lam=5.03293, k=0.1 * b, eta=5.02321, tau_d=0.04994, i_max=1.5 / ki
+    )
     fig = step_figures(marker_loop(CREDIBLE, c, output="deflection", hold=1.0, duration=4.0))
     assert 0.9 < fig["inside_layer_fraction_after_step"] < 0.99
     assert fig["settling_s"] < 1.0 and fig["ss_error_m"] < 1e-5
@@ -151,7 +164,9 @@ def test_design_pid_meets_its_constraints(dt, delay):
     loop = control.ss(k.a, k.b, k.c, k.d, dt) * control.ss(p.a, p.b, p.c, p.d, dt)
     w = np.logspace(-3, math.log10(math.pi / dt * (1 - 1e-6)), 20000)
     gm, pm, sm, *_ = control.stability_margins(control.frd(loop, w))
-    np.testing.assert_allclose([m.gain_margin, m.phase_margin_deg, 1 / m.ms], [gm, pm, sm], rtol=1e-3)
+    np.testing.assert_allclose(
+        [m.gain_margin, m.phase_margin_deg, 1 / m.ms], [gm, pm, sm], rtol=1e-3
+    )
 
 
 def test_design_cli_refuses_bad_loops(capsys):

@@ -10,7 +10,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from softwrist_rig.controller import MLPController, load_weights
 
 from softwrist._export import (
     controller_to_spec,
@@ -21,6 +20,7 @@ from softwrist._export import (
 from softwrist._params import WristParams
 from softwrist.controllers import NeuroController, load_neuro_controller
 from softwrist.controllers.base import Observation
+from softwrist_rig.controller import MLPController, load_weights
 
 # float32 runtime vs float64 JAX: rig/WEIGHTS.md measured 9.6e-7 A (numpy float32 vs float64);
 # 1e-5 A is 7e-6 of the 1.5 A full scale.
@@ -50,7 +50,9 @@ def jax_run(ctrl, errors, key=None):
     def run(c, es):
         def body(s, e):
             z = jnp.zeros(2)
-            obs = Observation(reference=e, reference_rate=z, reference_accel=z, reference_angle=z, measurement=z)
+            obs = Observation(
+                reference=e, reference_rate=z, reference_accel=z, reference_angle=z, measurement=z
+            )
             u, s = c.step(s, obs)
             return s, (u, s.error.integral, s.error.derivative)
 
@@ -76,7 +78,9 @@ def numpy_run(ctrl, errors):
 CONTROLLERS = {
     "shipped": lambda: load_neuro_controller(),
     "random-pid": lambda: NeuroController(jax.random.PRNGKey(3), WristParams(), features="pid"),
-    "random-error": lambda: NeuroController(jax.random.PRNGKey(4), WristParams(), features="error", dt=0.01),
+    "random-error": lambda: NeuroController(
+        jax.random.PRNGKey(4), WristParams(), features="error", dt=0.01
+    ),
 }
 
 
@@ -84,7 +88,9 @@ CONTROLLERS = {
 @pytest.mark.parametrize("fmt", ["json", "npz", "c-header"])
 def test_export_matches_jax_float64(tmp_path, name, fmt):
     nc = CONTROLLERS[name]()
-    path = export_controller(nc, tmp_path / f"w.{ {'json': 'json', 'npz': 'npz', 'c-header': 'h'}[fmt] }", fmt)
+    path = export_controller(
+        nc, tmp_path / f"w.{ {'json': 'json', 'npz': 'npz', 'c-header': 'h'}[fmt] }", fmt
+    )
     spec = load_weights(path)
     assert spec.sha256 == controller_to_spec(nc).sha256
     errors = error_sequence()
@@ -95,7 +101,9 @@ def test_export_matches_jax_float64(tmp_path, name, fmt):
     np.testing.assert_allclose(i_n, i_j, rtol=0, atol=1e-12)  # integral, m s (clamped at 300..450)
     np.testing.assert_allclose(d_n, d_j, rtol=0, atol=1e-12)  # filtered derivative, m/s
     if nc.features == "pid":
-        assert np.any(np.abs(i_j) >= float(nc.i_max) * (1 - 1e-12)), "the sequence must hit the clamp"
+        assert np.any(np.abs(i_j) >= float(nc.i_max) * (1 - 1e-12)), (
+            "the sequence must hit the clamp"
+        )
     u_32, _, _ = numpy_run(MLPController(spec, dtype=np.float32), errors)
     assert np.max(np.abs(u_32 - u_j)) < FLOAT32_TOL_A
 
@@ -128,7 +136,7 @@ def test_adapter_from_plain_arrays():
         h = np.tanh(w @ h + b)
     np.testing.assert_allclose(spec.forward(x), 1.5 * h[0], atol=1e-15)
     with pytest.raises(ValueError, match="layer 1: weight shape"):
-        spec_from_layers([layers[0], (np.zeros((7, 4)), np.zeros(7))] + layers[2:], features=("error",),
+        spec_from_layers([layers[0], (np.zeros((7, 4)), np.zeros(7)), *layers[2:]], features=("error",),
                          input_scales=[0.02], dt=0.01, tau_d=0.05, integral_limit=0.03, current_limit=1.5)  # fmt: skip
 
 
@@ -154,7 +162,9 @@ def test_tampered_exports_are_refused(tmp_path):
         "format": ({**doc, "format": "softwrist-neuro"}, "wrong format"),
         "hash": ({**doc, "sha256": "0" * 64}, "hash"),
     }
-    w = [row[:-1] for row in doc["layers"][1]["weight"]]  # (7, 4): does not take layer 0's 5 outputs
+    w = [
+        row[:-1] for row in doc["layers"][1]["weight"]
+    ]  # (7, 4): does not take layer 0's 5 outputs
     layers = [dict(layer) for layer in doc["layers"]]
     layers[1]["weight"] = w
     cases["shape"] = ({**doc, "layers": layers}, r"layer 1: weight shape \(7, 4\)")
@@ -186,10 +196,10 @@ def test_export_header_compiles_and_matches(tmp_path):
     errors = error_sequence(200)[:, 0]
     src = tmp_path / "main.c"
     src.write_text(
-        "#define SWMLP_NO_PROGMEM\n#include <stdio.h>\n#include \"swmlp.h\"\n"
+        '#define SWMLP_NO_PROGMEM\n#include <stdio.h>\n#include "swmlp.h"\n'
         f"static const float E[{len(errors)}] = {{{', '.join(f'{e:.9e}f' for e in errors)}}};\n"
         "int main(void) { swmlp_plane_t s; swmlp_plane_init(&s);\n"
-        f"  for (int k = 0; k < {len(errors)}; ++k) printf(\"%.9e\\n\", (double)swmlp_step(&s, E[k]));\n"
+        f'  for (int k = 0; k < {len(errors)}; ++k) printf("%.9e\\n", (double)swmlp_step(&s, E[k]));\n'
         "  return 0; }\n"
     )
     exe = tmp_path / "main"

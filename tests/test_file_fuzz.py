@@ -56,5 +56,9 @@ def test_trajectory_log_mutations_raise_only_value_error(tmp_path):
 
 def test_neuro_weight_file_mutations_raise_only_value_error(tmp_path):
     save_neuro_controller(tmp_path / "good.eqx", load_neuro_controller())
-    refused, n = _fuzz(tmp_path, (tmp_path / "good.eqx").read_bytes(), load_neuro_controller, seed=2)
-    assert refused > 0.2 * n  # a flipped bit inside a weight still loads (there is no hash); none escape
+    refused, n = _fuzz(
+        tmp_path, (tmp_path / "good.eqx").read_bytes(), load_neuro_controller, seed=2
+    )
+    assert (
+        refused > 0.2 * n
+    )  # a flipped bit inside a weight still loads (there is no hash); none escape

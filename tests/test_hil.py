@@ -7,11 +7,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from softwrist_rig.controller import MLPController, random_spec
-from softwrist_rig.stepper import TendonStepperMap
 
 from softwrist import Trajectory, episode_metrics
 from softwrist._export import controller_to_spec
+from softwrist._params import WristParams
+from softwrist._simulate import make_scenario, simulate, step_reference
+from softwrist._trajlog import load_trajectory
+from softwrist.controllers import load_neuro_controller
+from softwrist.controllers.base import Observation
 from softwrist.hil import (
     HILDiverged,
     HILUnavailable,
@@ -21,11 +24,8 @@ from softwrist.hil import (
     tanh_pid_spec,
     tension_from_steps,
 )
-from softwrist._params import WristParams
-from softwrist._simulate import make_scenario, simulate, step_reference
-from softwrist._trajlog import load_trajectory
-from softwrist.controllers import load_neuro_controller
-from softwrist.controllers.base import Observation
+from softwrist_rig.controller import MLPController, random_spec
+from softwrist_rig.stepper import TendonStepperMap
 
 NO_HIL = hil_available()
 
@@ -55,7 +55,12 @@ def test_spec_controller_matches_numpy_runtime(spec_fn):
 
     def body(s, e):
         z = jnp.zeros(2)
-        u, s = c.step(s, Observation(reference=e, reference_rate=z, reference_accel=z, reference_angle=z, measurement=z))
+        u, s = c.step(
+            s,
+            Observation(
+                reference=e, reference_rate=z, reference_accel=z, reference_angle=z, measurement=z
+            ),
+        )
         return s, u
 
     u_j = np.asarray(jax.lax.scan(body, c.init(), jnp.asarray(errors))[1])
@@ -83,7 +88,9 @@ def test_missing_tools_give_a_clear_error(monkeypatch):
     import softwrist_rig.emulator as emu
 
     monkeypatch.setattr(emu, "missing_tools", lambda: ["avr-gcc (Debian package gcc-avr)"])
-    with pytest.raises(HILUnavailable, match=r"avr-gcc \(Debian package gcc-avr\).*install-system-deps"):
+    with pytest.raises(
+        HILUnavailable, match=r"avr-gcc \(Debian package gcc-avr\).*install-system-deps"
+    ):
         run_hil(duration=1.0)
 
 
@@ -117,7 +124,9 @@ def test_hil_step_settles(tmp_path):
         raise
     rt = r["runtime"]
     if rt["overruns"] > 0.05 * rt["n_ticks"]:
-        pytest.skip(f"host too loaded for real-time HIL: {rt['overruns']} of {rt['n_ticks']} ticks overran")
+        pytest.skip(
+            f"host too loaded for real-time HIL: {rt['overruns']} of {rt['n_ticks']} ticks overran"
+        )
     assert rt["stop_reason"] == "duration" and rt["stop_sent"] and rt["dropped_frames"] == 0
     assert rt["n_ticks"] == 250
     assert r["wall_s"] < 45.0

@@ -36,7 +36,9 @@ HIDDEN = 0.85
 def episode():
     params = sw.WristParams()
     ref = sw.step_reference("ulnar", 30.0, duration=1.0)
-    return sw.simulate(params, make_controller("pid", params), sw.make_scenario(ref, stiffness_scale=HIDDEN))
+    return sw.simulate(
+        params, make_controller("pid", params), sw.make_scenario(ref, stiffness_scale=HIDDEN)
+    )
 
 
 def _fit(episode, seed, noise=NOISE):
@@ -143,7 +145,15 @@ def test_noise_writer_and_identify_command(tmp_path, episode, capsys):
     out = tmp_path / "identified.json"
     assert _command.run(parser.parse_args([str(log), "--json", "--out", str(out)])) == 0
     s = json.loads(capsys.readouterr().out)
-    for key in ("stiffness_scale", "stiffness", "ci95", "identifiable", "iterations", "seconds", "residual_rms_m"):
+    for key in (
+        "stiffness_scale",
+        "stiffness",
+        "ci95",
+        "identifiable",
+        "iterations",
+        "seconds",
+        "residual_rms_m",
+    ):
         assert key in s
     assert len(s["stiffness"]) == 5 and abs(s["stiffness_scale"] / HIDDEN - 1) < 0.01
     k = np.asarray(load_params_json(out).spring_stiffness)
@@ -154,7 +164,11 @@ def test_noise_writer_and_identify_command(tmp_path, episode, capsys):
 
 def test_excitation_plan_file(tmp_path):
     plan = excitation_plan(chirp_s=0.5, hold=0.1)
-    assert {s["name"] for s in plan["header"]["segments"]} >= {"chirp_plane_0", "chirp_plane_1", "step_flexion"}
+    assert {s["name"] for s in plan["header"]["segments"]} >= {
+        "chirp_plane_0",
+        "chirp_plane_1",
+        "step_flexion",
+    }
     assert np.all(plan["currents"] >= 0) and plan["currents"].shape == (len(plan["time"]), 4)
     save_plan(tmp_path / "plan.npz", plan)
     back = load_plan(tmp_path / "plan.npz")
@@ -180,7 +194,9 @@ def test_profile_likelihood_agrees(episode):
 def test_target_5s_log_within_1pct_in_5s_warm():
     params = sw.WristParams()
     ref = sw.step_reference("ulnar", 30.0, duration=5.0)
-    res = sw.simulate(params, make_controller("pid", params), sw.make_scenario(ref, stiffness_scale=1.17))
+    res = sw.simulate(
+        params, make_controller("pid", params), sw.make_scenario(ref, stiffness_scale=1.17)
+    )
     identify([log_data(measured_log(res, NOISE, 100))])  # compile
     ident = identify([log_data(measured_log(res, NOISE, 101))])
     assert abs(ident.factors["stiffness_scale"] / 1.17 - 1) < 0.01
@@ -190,7 +206,8 @@ def test_target_5s_log_within_1pct_in_5s_warm():
 @pytest.mark.slow
 def test_coverage_100_seeds(episode):
     covered = sum(
-        (lambda c: c[0] <= HIDDEN <= c[1])(_fit(episode, seed).ci95["stiffness_scale"]) for seed in range(100, 200)
+        (lambda c: c[0] <= HIDDEN <= c[1])(_fit(episode, seed).ci95["stiffness_scale"])
+        for seed in range(100, 200)
     )
     assert 90 <= covered <= 98
 

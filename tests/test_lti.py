@@ -113,8 +113,13 @@ def _control_loop(k, p):
 @pytest.mark.parametrize("dt, delay", [(1e-3, 0), (1e-2, 3)])
 def test_margins_against_python_control(dt, delay):
     pid = PID(SEED)
-    k = pid_controller(float(pid.kp) * (0.3 if delay else 1.0), float(pid.ki) * (0.1 if delay else 1.0),
-                       float(pid.kd) * (0.3 if delay else 1.0), float(pid.tau_d), dt)
+    k = pid_controller(
+        float(pid.kp) * (0.3 if delay else 1.0),
+        float(pid.ki) * (0.1 if delay else 1.0),
+        float(pid.kd) * (0.3 if delay else 1.0),
+        float(pid.tau_d),
+        dt,
+    )
     p = discretise(plane_model(SEED, output="deflection"), dt, delay)
     m = loop_margins(k, p)
     gm, pm, sm, wpc, wgc, _ = control.stability_margins(_control_loop(k, p), method="frd")
@@ -148,9 +153,11 @@ def test_delay_margin_is_the_delay_that_destabilises():
     dt = 1e-3
     k = pid_controller(float(pid.kp), float(pid.ki), float(pid.kd), float(pid.tau_d), dt)
     m = loop_margins(k, discretise(plane_model(SEED, output="deflection"), dt))
-    below = int(math.floor(m.delay_margin / dt))
+    below = math.floor(m.delay_margin / dt)
     assert loop_margins(k, discretise(plane_model(SEED, output="deflection"), dt, below)).stable
-    assert not loop_margins(k, discretise(plane_model(SEED, output="deflection"), dt, below + 1)).stable
+    assert not loop_margins(
+        k, discretise(plane_model(SEED, output="deflection"), dt, below + 1)
+    ).stable
 
 
 def test_bad_arguments_name_the_field():

@@ -10,7 +10,9 @@ from softwrist._compare import run_comparison
 
 @pytest.fixture(scope="module")
 def results():
-    return run_comparison(duration=3.0, controllers=("nn_e2e", "nn_adaptive"), params=WristParams.preset("seed"))
+    return run_comparison(
+        duration=3.0, controllers=("nn_e2e", "nn_adaptive"), params=WristParams.preset("seed")
+    )
 
 
 # measured (2026-12-15): nn_e2e settles in 1.128 s, 2.4e-6 m steady-state error after 3 s,
@@ -29,7 +31,10 @@ def test_nominal(results, name, settling, ss, tracking):
 def test_adaptation_shows_at_minus_30pct(results):
     # measured: tracking RMSE 3.64e-4 m adaptive against 6.99e-4 m fixed (a factor 1.92),
     # settling 0.84 s against 1.68 s
-    fixed, adapt = results["stiffness_minus_30pct"]["nn_e2e"], results["stiffness_minus_30pct"]["nn_adaptive"]
+    fixed, adapt = (
+        results["stiffness_minus_30pct"]["nn_e2e"],
+        results["stiffness_minus_30pct"]["nn_adaptive"],
+    )
     assert adapt["tracking_rmse_m"] < 0.65 * fixed["tracking_rmse_m"]
     assert adapt["steady_state_error_m"] < 0.5 * fixed["steady_state_error_m"]
     assert adapt["settling_time_s"] < fixed["settling_time_s"]

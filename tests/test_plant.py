@@ -44,7 +44,9 @@ def test_pure_moment_tip_angle(params, angle_deg):
         assert abs(float(out.angles[1 - plane])) < 1e-12
         if params is P:
             length = float(P.length)
-            np.testing.assert_allclose(float(out.tip_position[0]), length * np.sin(theta) / theta, rtol=1e-9)
+            np.testing.assert_allclose(
+                float(out.tip_position[0]), length * np.sin(theta) / theta, rtol=1e-9
+            )
             np.testing.assert_allclose(
                 float(out.tip_deflection[plane]), length * (1 - np.cos(theta)) / theta, rtol=1e-9
             )
@@ -251,9 +253,7 @@ def test_step_matches_adaptive_ode_solution():
     for k in range(20):
         state = step(state, currents[k])
         ref = reference_tick(ref, k * plant.dt, currents[k])
-    for got, want in zip(
-        [state.q, state.v, state.tension], [ref.q, ref.v, ref.tension]
-    ):
+    for got, want in zip([state.q, state.v, state.tension], [ref.q, ref.v, ref.tension]):
         scale = float(jnp.max(jnp.abs(want)))
         np.testing.assert_allclose(np.asarray(got), np.asarray(want), atol=1e-7 * scale)
 
@@ -369,7 +369,9 @@ def test_plane_commands_map_to_paper_pairs():
     }
     for command, motors in cases.items():
         np.testing.assert_array_equal(np.asarray(sw.plane_to_motor(jnp.asarray(command))), motors)
-        moment = sw.moments_from_tension(P, sw.tension_from_current(P, 0.2 * jnp.asarray(motors, float)))
+        moment = sw.moments_from_tension(
+            P, sw.tension_from_current(P, 0.2 * jnp.asarray(motors, float))
+        )
         assert np.sign(float(moment[0])) == np.sign(command[0])
         assert np.sign(float(moment[1])) == np.sign(command[1])
         out = _static_outputs(P, 0.2 * jnp.asarray(motors, float), None)
@@ -386,7 +388,9 @@ def test_parallel_rollout_equals_sequential():
     par = run(start, currents, wrench, "parallel")
     seq = run(start, currents, wrench, "sequential")
     for a, b in [(par.q, seq.q), (par.v, seq.v), (par.tension, seq.tension), (par.time, seq.time)]:
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(b))))
+        np.testing.assert_allclose(
+            np.asarray(a), np.asarray(b), rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(b)))
+        )
     with pytest.raises(ValueError, match="currents"):
         plant.rollout(start, jnp.zeros((10, 3)))
     with pytest.raises(ValueError, match="method"):
@@ -402,7 +406,11 @@ def test_disc_pose_reconstruction_matches_linear_displacements_for_small_loads()
     qb, _ = plant.nodal(state)
     np.testing.assert_allclose(np.asarray(pos[1:, 1]), np.asarray(qb[0, 0::2]), rtol=2e-4)
     np.testing.assert_allclose(np.asarray(pos[1:, 2]), np.asarray(qb[1, 0::2]), rtol=2e-4)
-    grad = jax.grad(lambda f: plant.disc_poses(plant.static_state(jnp.zeros(4), jnp.array([f, 0.0, 0.0, 0.0])))[0][-1, 1])(0.0)
+    grad = jax.grad(
+        lambda f: plant.disc_poses(plant.static_state(jnp.zeros(4), jnp.array([f, 0.0, 0.0, 0.0])))[
+            0
+        ][-1, 1]
+    )(0.0)
     assert np.isfinite(float(grad)) and float(grad) > 0
 
 
@@ -415,5 +423,7 @@ def test_cheap_angles_equal_the_full_kinematics():
         )
     theta = jnp.array([0.4, -0.7])
     np.testing.assert_allclose(
-        np.asarray(sw.rotations_from_angles(sw.angles_from_rotations(theta))), np.asarray(theta), rtol=1e-12
+        np.asarray(sw.rotations_from_angles(sw.angles_from_rotations(theta))),
+        np.asarray(theta),
+        rtol=1e-12,
     )

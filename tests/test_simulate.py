@@ -31,15 +31,23 @@ DUR = 0.3  # one episode length for all tests: one compilation per configuration
 
 def test_references():
     s = step_reference("ulnar", 30.0, duration=1.0, dt=1e-3)
-    assert s.shape == (1000, 2) and s[0, 0] == pytest.approx(-math.radians(30)) and np.all(s[:, 1] == 0)
+    assert (
+        s.shape == (1000, 2)
+        and s[0, 0] == pytest.approx(-math.radians(30))
+        and np.all(s[:, 1] == 0)
+    )
     r = ramp_reference("extension", 20.0, ramp_time=0.5, duration=1.0)
-    assert r[250, 1] == pytest.approx(math.radians(10)) and r[-1, 1] == pytest.approx(math.radians(20))
+    assert r[250, 1] == pytest.approx(math.radians(10)) and r[-1, 1] == pytest.approx(
+        math.radians(20)
+    )
     q = sinusoid_reference("flexion", 30.0, frequency=1.0, duration=1.0)
     assert q[0, 1] == 0 and q[500, 1] == pytest.approx(-math.radians(30))
     assert len(MOTIONS) == 8
     m = motion_reference("Radial-2", duration=4.0)
     assert m[0, 0] == 0 and m[1500, 0] == pytest.approx(math.radians(30)) and abs(m[-1, 0]) < 1e-12
-    np.testing.assert_array_equal(motion_reference("Flexion-1", duration=1.0), step_reference("flexion", duration=1.0))
+    np.testing.assert_array_equal(
+        motion_reference("Flexion-1", duration=1.0), step_reference("flexion", duration=1.0)
+    )
 
 
 @pytest.mark.parametrize(
@@ -64,7 +72,13 @@ def test_bad_arguments(call):
 def test_no_recompile_for_new_gains_or_scenarios():
     f = eqx.filter_jit(eqx.debug.assert_max_traces(_simulate, max_traces=1))
     s1 = make_scenario(step_reference(duration=DUR))
-    s2 = make_scenario(step_reference("radial", 10.0, duration=DUR), stiffness_scale=0.7, payload=0.1, noise_std=1e-4, seed=3)
+    s2 = make_scenario(
+        step_reference("radial", 10.0, duration=DUR),
+        stiffness_scale=0.7,
+        payload=0.1,
+        noise_std=1e-4,
+        seed=3,
+    )
     f(P, PID(P), s1, 1, None)
     f(P, PID(P, kp=5.0, ki=1.0, kd=1.0), s2, 1, None)
     f(P.replace(hand_mass=np.asarray(0.4)), PID(P), s1, 1, None)
@@ -86,15 +100,25 @@ def test_noise_deterministic_for_seed_and_delay():
 def test_reference_model_matches_closed_form():
     res = simulate(P, PID(P), make_scenario(step_reference(duration=DUR), prefilter=True))
     t, r, w = np.asarray(res.time), float(res.reference_deflection[-1, 0]), 5.0
-    np.testing.assert_allclose(res.reference_model[:, 0], r * (1 - (1 + w * t) * np.exp(-w * t)), atol=1e-9)
+    np.testing.assert_allclose(
+        res.reference_model[:, 0], r * (1 - (1 + w * t) * np.exp(-w * t)), atol=1e-9
+    )
     assert np.allclose(res.reference_deflection[:, 0], r)  # a held step
 
 
 def test_reference_deflection_and_recorded_currents():
     res = simulate(P, PID(P), make_scenario(step_reference(duration=DUR)))
-    want = sw.WristPlant(P).observe(sw.WristPlant(P).static_state(sw.currents_for(P, jnp.array([-math.radians(30), 0.0])))).tip_deflection
+    want = (
+        sw.WristPlant(P)
+        .observe(
+            sw.WristPlant(P).static_state(sw.currents_for(P, jnp.array([-math.radians(30), 0.0])))
+        )
+        .tip_deflection
+    )
     np.testing.assert_allclose(res.reference_deflection[0], want, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(res.currents, jax.vmap(sw.plane_to_motor)(res.plane_current), atol=1e-15)
+    np.testing.assert_allclose(
+        res.currents, jax.vmap(sw.plane_to_motor)(res.plane_current), atol=1e-15
+    )
 
 
 def test_disable_jit_smoke_and_substeps():

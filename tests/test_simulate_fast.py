@@ -14,7 +14,9 @@ from softwrist._tendon import tension_from_current
 def _state(rng, scale):
     q = jnp.asarray(rng.normal(size=25) * scale * np.r_[np.ones(20), 0.01 * np.ones(5)])
     v = jnp.asarray(rng.normal(size=25) * scale)
-    return sw.WristState(q=q, v=v, tension=jnp.asarray(rng.uniform(0, 20, size=4)), time=jnp.zeros(()))
+    return sw.WristState(
+        q=q, v=v, tension=jnp.asarray(rng.uniform(0, 20, size=4)), time=jnp.zeros(())
+    )
 
 
 def test_output_map_equals_observe():
@@ -26,7 +28,9 @@ def test_output_map_equals_observe():
         s = _state(rng, scale)
         y = m @ s.q
         out = plant.observe(s)
-        np.testing.assert_allclose(_tip_from_outputs(y, length), out.tip_deflection, rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(
+            _tip_from_outputs(y, length), out.tip_deflection, rtol=1e-12, atol=1e-18
+        )
         np.testing.assert_allclose(y[25:27], plant.tip_rotations(s), rtol=1e-12, atol=1e-18)
 
 
@@ -70,7 +74,11 @@ def test_closed_loop_equals_a_plain_loop():
         o = sw.controllers.Observation(reference=rk, reference_rate=rate, reference_accel=acc,
                                        reference_angle=ang, measurement=out.tip_deflection)  # fmt: skip
         u, c = ctrl.step(c, o)
-        return (plant.step(s, sw.plane_to_motor(u), wrench=w), c), (out.angles, out.tip_deflection, u)
+        return (plant.step(s, sw.plane_to_motor(u), wrench=w), c), (
+            out.angles,
+            out.tip_deflection,
+            u,
+        )
 
     xs = tuple(jnp.asarray(a) for a in (r, obs_rate, obs_acc, ref, wrench))
     _, (angles, tip, u) = jax.lax.scan(tick, (plant.init(), ctrl.init()), xs)

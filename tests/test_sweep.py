@@ -127,7 +127,9 @@ def test_member_equals_single_simulate():
                                     payload=float(plan.samples["payload_kg"][s]))  # fmt: skip
             one = sw.simulate(params, controller, scen)
             for f in ("angles", "tip_deflection", "reference_model"):
-                np.testing.assert_allclose(raw[f][i], np.asarray(getattr(one, f)), rtol=0, atol=1e-12)
+                np.testing.assert_allclose(
+                    raw[f][i], np.asarray(getattr(one, f)), rtol=0, atol=1e-12
+                )
 
 
 def test_status_per_member_not_nan():
@@ -220,7 +222,9 @@ print(json.dumps(s))
 def test_kill_9_resume_recomputes_only_missing(tmp_path):
     data = _study(stiffness_scale={"values": [0.8, 0.9, 1.0, 1.1, 1.2, 1.3]})
     out = tmp_path / "k"
-    p = subprocess.Popen([sys.executable, "-c", _RUNNER, json.dumps(data), str(out), "30"], env=_env())
+    p = subprocess.Popen(
+        [sys.executable, "-c", _RUNNER, json.dumps(data), str(out), "30"], env=_env()
+    )
     chunk0 = out / "chunks" / "00000.npz"
     deadline = time.time() + 240
     while not chunk0.exists() and time.time() < deadline and p.poll() is None:
@@ -252,8 +256,18 @@ def test_two_processes_equal_one(tmp_path):
             "import sys; from softwrist.sweep._run import init_distributed; "
             f"init_distributed('localhost:{port}', 2, {i}); exec(open(sys.argv[4]).read())"
         )
-        argv = [sys.executable, "-c", code, json.dumps(data), str(tmp_path / "multi"), "0", str(tmp_path / "runner.py")]
-        procs.append(subprocess.Popen(argv, env=_env(JAX_PLATFORMS="cpu"), stdout=subprocess.PIPE, text=True))
+        argv = [
+            sys.executable,
+            "-c",
+            code,
+            json.dumps(data),
+            str(tmp_path / "multi"),
+            "0",
+            str(tmp_path / "runner.py"),
+        ]
+        procs.append(
+            subprocess.Popen(argv, env=_env(JAX_PLATFORMS="cpu"), stdout=subprocess.PIPE, text=True)
+        )
     outs = [p.communicate(timeout=300)[0] for p in procs]
     assert [p.returncode for p in procs] == [0, 0]
     summaries = [json.loads(o.strip().splitlines()[-1]) for o in outs]
@@ -271,7 +285,9 @@ def _parser():
 
 
 def test_command_config_file_and_json(tmp_path, capsys):
-    cfg = _write(tmp_path / "s.toml", f"""
+    cfg = _write(
+        tmp_path / "s.toml",
+        f"""
         [study]
         name = "cmd"
         duration_s = {DURATION}
@@ -281,7 +297,8 @@ def test_command_config_file_and_json(tmp_path, capsys):
         metrics = ["steady_state_error_rad", "rmse_m"]
         [parameters]
         stiffness_scale = {{ values = [0.8, 1.0, 1.3] }}
-    """)
+    """,
+    )
     assert _command.run(_parser().parse_args([cfg, "--out", str(tmp_path / "o"), "--json"])) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["members"] == 3 and sum(s["status"].values()) == 3
@@ -293,12 +310,15 @@ def test_command_config_file_and_json(tmp_path, capsys):
 
 
 def test_command_bad_arguments(tmp_path):
-    bad = _write(tmp_path / "b.toml", """
+    bad = _write(
+        tmp_path / "b.toml",
+        """
         [study]
         name = "b"
         [parameters]
         stiffness_scale = { start = -0.5, stop = 1.0, num = 3 }
-    """)
+    """,
+    )
     with pytest.raises(ValueError, match=r"^parameters\.stiffness_scale\.start: "):
         _command.run(_parser().parse_args([bad]))
     with pytest.raises(ValueError, match=r"^CONFIG: "):

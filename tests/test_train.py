@@ -8,10 +8,24 @@ import pytest
 from jax.flatten_util import ravel_pytree
 
 from softwrist import WristParams
-from softwrist.training import E2EConfig, e2e_batch, e2e_loss, fit_adam, fit_lm, make_pid_dataset, train_e2e
 from softwrist.controllers import NeuroController
+from softwrist.training import (
+    E2EConfig,
+    e2e_batch,
+    e2e_loss,
+    fit_adam,
+    fit_lm,
+    make_pid_dataset,
+    train_e2e,
+)
 
-TINY = {"batch": 2, "duration": 0.5, "amplitude_deg": (30.0, 30.0), "stiffness_spread": 0.0, "payload_max": 0.0}
+TINY = {
+    "batch": 2,
+    "duration": 0.5,
+    "amplitude_deg": (30.0, 30.0),
+    "stiffness_spread": 0.0,
+    "payload_max": 0.0,
+}
 
 
 @pytest.fixture(scope="module")
@@ -97,10 +111,17 @@ def test_resume_after_interruption_matches(start, tmp_path):
         train_e2e(start, config=cfg, checkpoint=ckpt, progress=kill)
     resumed, hist = train_e2e(start, config=cfg, checkpoint=ckpt)
     assert hist.resumed_from == 2 and hist.loss.shape == (4,)
-    a, b = ravel_pytree(eqx.filter(full.mlp, eqx.is_inexact_array))[0], ravel_pytree(eqx.filter(resumed.mlp, eqx.is_inexact_array))[0]
+    a, b = (
+        ravel_pytree(eqx.filter(full.mlp, eqx.is_inexact_array))[0],
+        ravel_pytree(eqx.filter(resumed.mlp, eqx.is_inexact_array))[0],
+    )
     np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="another config"):
-        train_e2e(start, config=E2EConfig(steps=5, checkpoint_every=2, learning_rate=1e-3, **TINY), checkpoint=ckpt)
+        train_e2e(
+            start,
+            config=E2EConfig(steps=5, checkpoint_every=2, learning_rate=1e-3, **TINY),
+            checkpoint=ckpt,
+        )
     (tmp_path / "bad.eqx").write_bytes(b"not json\n")
     with pytest.raises(ValueError, match="checkpoint"):
         train_e2e(start, config=cfg, checkpoint=tmp_path / "bad.eqx")

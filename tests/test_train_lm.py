@@ -188,7 +188,9 @@ def test_scaled_model_is_physical(lm_run, pid_small):
     assert float(xn.min()) == pytest.approx(-1.0) and float(xn.max()) == pytest.approx(1.0)
     direct = jax.vmap(lambda xi: s.denormalise_y(best.model(s.normalise_x(xi))))(jnp.asarray(x))
     np.testing.assert_allclose(np.asarray(jax.vmap(best)(jnp.asarray(x))), np.asarray(direct))
-    np.testing.assert_allclose(np.asarray(direct), hist.outputs, rtol=1e-12, atol=1e-15)  # A; measured 5e-17
+    np.testing.assert_allclose(
+        np.asarray(direct), hist.outputs, rtol=1e-12, atol=1e-15
+    )  # A; measured 5e-17
 
 
 @pytest.mark.parametrize(

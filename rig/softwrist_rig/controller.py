@@ -96,7 +96,7 @@ class MLPController:
 
     def __init__(self, spec: MLPSpec, dtype=np.float64):
         if not isinstance(spec, MLPSpec):
-            raise ValueError(f"spec must be an MLPSpec, got {type(spec).__name__}")  # noqa: TRY004 - malformed file content is a value error
+            raise ValueError(f"spec must be an MLPSpec, got {type(spec).__name__}")
         dtype = np.dtype(dtype)
         if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
             raise ValueError(f"dtype must be float32 or float64, got {dtype}")

@@ -10,6 +10,7 @@ so no call can block forever.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -150,10 +151,8 @@ class RigLink:
         """
         # A lone delimiter ends whatever partial frame the firmware buffered before we came.
         self._write(b"\x00")
-        try:
+        with contextlib.suppress(AttributeError, OSError):
             self._port.reset_input_buffer()
-        except (AttributeError, OSError):
-            pass
         self.decoder.reset()
         self.decoder.foreign_version = None
         deadline = time.monotonic() + total_timeout
@@ -250,7 +249,7 @@ class RigLink:
             while not self._hb_stop.wait(period):
                 try:
                     self.heartbeat()
-                except BaseException as e:  # noqa: BLE001 - keep the error for the owner; do not die loudly
+                except BaseException as e:
                     self.heartbeat_error = e
                     return
 
@@ -274,12 +273,10 @@ class RigLink:
             self._transact(P.stop(self._next_seq()), (P.Command.ACK,), retries=1)
         except (RigError, OSError, ValueError):
             pass  # the port may already be gone; the firmware watchdog stops the motors then
-        except Exception:  # noqa: BLE001, S110 - pyserial raises its own SerialException types
+        except Exception:
             pass
-        try:
+        with contextlib.suppress(Exception):
             self._port.close()
-        except Exception:  # noqa: BLE001, S110 - closing is best effort
-            pass
 
     # -- internals ----------------------------------------------------------------------------
 

@@ -18,6 +18,7 @@ This module is pure Python + stdlib: the firmware and the tests build on exactly
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import struct
 import zlib
@@ -477,10 +478,8 @@ class Nak:
     def from_frame(cls, frame: Frame) -> Nak:
         _expect(frame, Command.NAK)
         cmd, code, detail = _NAK.unpack(frame.payload)
-        try:
+        with contextlib.suppress(ValueError):
             code = NakCode(code)
-        except ValueError:
-            pass
         return cls(cmd, code, detail)
 
     def describe(self) -> str:

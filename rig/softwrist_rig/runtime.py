@@ -367,7 +367,7 @@ class RigRuntime:
         try:
             self.link.stop()
             return True
-        except BaseException:  # noqa: BLE001 - a failing STOP must not hide the original error
+        except BaseException:
             return False
 
 

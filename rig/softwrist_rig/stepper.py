@@ -217,7 +217,7 @@ def load_rig_config(path: str | os.PathLike) -> TendonStepperMap:
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}: rig config is not valid JSON ({e})") from None
     if not isinstance(doc, dict):
-        raise ValueError(f"{path}: a rig config is a JSON object, got {type(doc).__name__}")  # noqa: TRY004
+        raise ValueError(f"{path}: a rig config is a JSON object, got {type(doc).__name__}")
     if doc.get("format") != RIG_CONFIG_FORMAT:
         raise ValueError(
             f"{path}: not a {RIG_CONFIG_FORMAT} file (format {doc.get('format')!r:.40})"
@@ -229,7 +229,7 @@ def load_rig_config(path: str | os.PathLike) -> TendonStepperMap:
         )
     section = doc.get("tendon_stepper")
     if not isinstance(section, dict):
-        raise ValueError(f"{path}: missing 'tendon_stepper' section")  # noqa: TRY004
+        raise ValueError(f"{path}: missing 'tendon_stepper' section")
     known = {f.name for f in dataclasses.fields(TendonStepperMap)}
     unknown = sorted(set(section) - known)
     if unknown:

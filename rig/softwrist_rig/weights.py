@@ -208,7 +208,7 @@ class MLPSpec:
         if np.any(scales <= 0):
             raise ValueError(f"input_scales must be > 0, got {scales}")
         if not isinstance(self.plane_mapping, str):
-            raise ValueError("plane_mapping must be a string")  # noqa: TRY004 - malformed file content is a value error
+            raise ValueError("plane_mapping must be a string")
         try:
             meta = json.loads(json.dumps(dict(self.metadata), allow_nan=False))
         except (TypeError, ValueError) as e:
@@ -504,7 +504,7 @@ def _parse_json(text: str) -> dict:
     except json.JSONDecodeError as e:
         raise ValueError(f"not valid JSON: {e}") from e
     if not isinstance(doc, dict):
-        raise ValueError(f"expected a JSON object, got {type(doc).__name__}")  # noqa: TRY004 - malformed file content is a value error
+        raise ValueError(f"expected a JSON object, got {type(doc).__name__}")
     return doc
 
 
@@ -548,7 +548,7 @@ def _spec_from_doc(doc: Mapping) -> MLPSpec:
     ws, bs, acts = [], [], []
     for i, layer in enumerate(layers):
         if not isinstance(layer, dict):
-            raise ValueError(f"layer {i} must be an object")  # noqa: TRY004 - malformed file content is a value error
+            raise ValueError(f"layer {i} must be an object")
         _require(layer, ("weight", "bias", "activation"), f"layer {i}")
         ws.append(_float_array(layer["weight"], f"layer {i} weight", 2))
         bs.append(_float_array(layer["bias"], f"layer {i} bias", 1))
@@ -769,7 +769,7 @@ def _decode(data: bytes) -> MLPSpec:
 def encode(spec: MLPSpec, format: str) -> bytes:
     """The file bytes of `spec` in one of :data:`ENCODINGS`."""
     if not isinstance(spec, MLPSpec):
-        raise ValueError(f"spec must be an MLPSpec, got {type(spec).__name__}")  # noqa: TRY004 - malformed file content is a value error
+        raise ValueError(f"spec must be an MLPSpec, got {type(spec).__name__}")
     if format == "json":
         return _to_json(spec)
     if format == "npz":

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import pytest
+
 from softwrist_rig.emulator import build, missing_tools
 
 _MISSING = missing_tools()

@@ -6,6 +6,7 @@ import os
 import cv2
 import numpy as np
 import pytest
+
 from softwrist_rig.calibration import (
     CameraCalibration,
     calibrate_charuco,

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from softwrist_rig.controller import (
     FEATURES,
     MLPController,
@@ -152,7 +153,7 @@ def test_refuse_inconsistent_shapes(tmp_path, doc):
         load_weights(_write_json(tmp_path, doc))
     doc2 = json.loads(json.dumps(doc))
     doc2["layers"][2]["weight"] = doc["layers"][2]["weight"]
-    doc["layers"][2]["weight"] = [row + [0.0] for row in doc["layers"][2]["weight"]]
+    doc["layers"][2]["weight"] = [[*row, 0.0] for row in doc["layers"][2]["weight"]]
     doc["layers"][1]["bias"] = doc["layers"][1]["bias"][:-1]
     with pytest.raises(ValueError, match=r"layer 1: bias shape \(6,\)"):
         load_weights(_write_json(tmp_path, doc))

@@ -9,6 +9,7 @@ the host runs the simulation at.
 import time
 
 import pytest
+
 from softwrist_rig import protocol as P
 from softwrist_rig.emulator import Emulator
 from softwrist_rig.link import RigNakError
@@ -251,6 +252,7 @@ def test_runtime_stall_trips_the_watchdog(emu, link, stall):
     set-up phase is stopped by the run, nothing feeds the watchdog, the firmware halts within
     100 ms of the last frame, and the run ends as watchdog_tripped with its log."""
     import numpy as np
+
     from softwrist_rig.controller import MLPController, random_spec
     from softwrist_rig.runtime import RigRuntime
 
@@ -362,6 +364,7 @@ def test_link_round_trip_fits_the_tick(baud, period_ms):
     1 Mbaud and of a 100 Hz tick at 115200 baud. The host's share (camera, tracker, controller)
     is measured by RigRuntime's own tick histogram."""
     import numpy as np
+
     from softwrist_rig.emulator import build
 
     firmware, runner = build(baud=baud)
@@ -420,6 +423,7 @@ def test_loop_rate_histogram(baud, rate_hz):
     Wall-clock numbers depend on how fast this host runs simavr (it needs a free core); the
     firmware's share in simulated time is test_link_round_trip_fits_the_tick's."""
     import numpy as np
+
     from softwrist_rig.controller import MLPController, random_spec
     from softwrist_rig.emulator import build
     from softwrist_rig.runtime import RigRuntime

@@ -7,6 +7,7 @@ import time
 
 import pytest
 import serial
+
 from softwrist_rig import protocol as P
 from softwrist_rig.link import (
     FakeFirmware,

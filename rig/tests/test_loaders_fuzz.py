@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+
 from softwrist_rig.calibration import CameraCalibration, load_calibration, save_calibration
 from softwrist_rig.controller import encode, load_weights, random_spec
 from softwrist_rig.stepper import TendonStepperMap, load_rig_config, save_rig_config

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from softwrist_rig.controller import MLPController, random_spec, save_weights
 from softwrist_rig.emulator import Emulator, rig_dir
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from softwrist_rig import protocol as P
 
 # One well-formed example per command (payload built by the public helpers where they exist).

@@ -8,6 +8,7 @@ import time
 import cv2
 import numpy as np
 import pytest
+
 from softwrist_rig import protocol as P
 from softwrist_rig.controller import MLPController, plane_to_motor, random_spec
 from softwrist_rig.link import FakeFirmware, FakeFirmwarePort, RigLink
@@ -333,7 +334,7 @@ def test_roi_tracker_matches_full_frame(estimator, tracker):
         prev_full, prev_roi = full, fast
     assert roi.roi_hits == 11 and roi.full_searches == 1
     # A jump out of the window falls back to the full frame.
-    far = Pose(prev_roi.rvec, prev_roi.tvec, MID, 0.0, prev_roi.corners_px + [250.0, 180.0])
+    far = Pose(prev_roi.rvec, prev_roi.tvec, MID, 0.0, [*prev_roi.corners_px, 250.0, 180.0])
     rv, tv = marker_pose_from_wrist(estimator, [0.0, 0.0])
     img = SyntheticCamera(K, D, L, lambda: (rv, tv), marker_id=MID).read()[1]
     assert roi.estimate(img, far) is not None and roi.full_searches == 2

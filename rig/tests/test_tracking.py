@@ -5,6 +5,7 @@ import math
 import cv2
 import numpy as np
 import pytest
+
 from softwrist_rig.kinematics import marker_pose_from_wrist
 from softwrist_rig.scene import DEFAULT_INTRINSICS, MARKER_OFFSET_M
 from softwrist_rig.synthetic import render_marker
@@ -318,7 +319,7 @@ def test_record_zero_robust():
     rng = np.random.default_rng(0)
     truth = marker_pose_for(np.eye(3), np.zeros(3))
     poses = []
-    for i in range(30):
+    for _i in range(30):
         r = rot(rng.normal(0.0, math.radians(0.2), 3)) @ truth.rotation
         t = truth.tvec + rng.normal(0.0, 2e-4, 3)
         poses.append(Pose.from_matrix(r, t, MARKER_ID))

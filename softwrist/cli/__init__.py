@@ -37,7 +37,9 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
-    prog = "softwrist " + " ".join(x for x in (args.command, getattr(args, "rig_command", None)) if x)
+    prog = "softwrist " + " ".join(
+        x for x in (args.command, getattr(args, "rig_command", None)) if x
+    )
     from ._common import setup_jax
 
     setup_jax()

@@ -43,10 +43,16 @@ def bounded(name: str, lo: float, hi: float, *, lo_open: bool = False, hi_open: 
 
     def parse(text: str) -> float:
         value = _number(text, name)
-        ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi)
+        ok = (
+            math.isfinite(value)
+            and (value > lo if lo_open else value >= lo)
+            and (value < hi if hi_open else value <= hi)
+        )
         if not ok:
             left, right = "(" if lo_open else "[", ")" if hi_open else "]"
-            raise argparse.ArgumentTypeError(f"{name} must lie in {left}{lo:g}, {hi:g}{right}, got {text!r}")
+            raise argparse.ArgumentTypeError(
+                f"{name} must lie in {left}{lo:g}, {hi:g}{right}, got {text!r}"
+            )
         return value
 
     return parse

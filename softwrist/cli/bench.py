@@ -40,5 +40,7 @@ def run(args: argparse.Namespace) -> int:
     print("| benchmark | warm (ms) | cold (s) | baseline (ms) | ratio |")
     print("|---|---|---|---|---|")
     for name, r in results.items():
-        print(f"| {name} | {r['warm_s'] * 1e3:.3f} | {r['cold_s']:.2f} | {r['baseline_s'] * 1e3:.1f} | {r['ratio']:.1f} |")
+        print(
+            f"| {name} | {r['warm_s'] * 1e3:.3f} | {r['cold_s']:.2f} | {r['baseline_s'] * 1e3:.1f} | {r['ratio']:.1f} |"
+        )
     return 0

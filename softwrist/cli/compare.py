@@ -29,5 +29,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(results)
     else:
-        print(format_table(results, title=f"{args.direction} {args.angle:g} deg step, stiffness x{args.stiffness_scale:g}"))
+        print(
+            format_table(
+                results,
+                title=f"{args.direction} {args.angle:g} deg step, stiffness x{args.stiffness_scale:g}",
+            )
+        )
     return 0

@@ -11,6 +11,7 @@ __all__ = ["register", "run"]
 
 _positive = finite_positive
 
+
 def register(sub) -> argparse.ArgumentParser:
     """`softwrist export`: NeuroController weights -> softwrist-mlp file for the rig."""
     p = sub.add_parser(
@@ -21,7 +22,9 @@ def register(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("--format", choices=("json", "npz", "c-header"), required=True)
     p.add_argument("--out", metavar="FILE", required=True, help="output file")
-    p.add_argument("--weights", metavar="SRC", help="softwrist-neuro file (default: shipped weights)")
+    p.add_argument(
+        "--weights", metavar="SRC", help="softwrist-neuro file (default: shipped weights)"
+    )
     p.add_argument(
         "--dt", type=_positive("--dt"), default=None,
         help="export for another control period, s (e.g. 0.01 for the 100 Hz rig loop); default "
@@ -51,5 +54,7 @@ def run(args) -> int:
         raise CLIError(str(e)) from None
 
     spec = load_weights(path)
-    print(f"wrote {path} ({args.format}, layers {list(spec.layer_sizes)}, dt {spec.dt:g} s, sha256 {spec.sha256[:16]}...)")
+    print(
+        f"wrote {path} ({args.format}, layers {list(spec.layer_sizes)}, dt {spec.dt:g} s, sha256 {spec.sha256[:16]}...)"
+    )
     return 0

@@ -12,10 +12,14 @@ __all__ = ["register", "run"]
 def register(sub) -> argparse.ArgumentParser:
     from ..identify import add_arguments, add_excite_arguments, run_excite
 
-    p = sub.add_parser("identify", help="identify the wrist's stiffness (and damping, hand mass) from logs")
+    p = sub.add_parser(
+        "identify", help="identify the wrist's stiffness (and damping, hand mass) from logs"
+    )
     add_arguments(p)
     p.set_defaults(func=run)
-    e = sub.add_parser("excite", help="write an excitation plan that makes the stiffnesses identifiable")
+    e = sub.add_parser(
+        "excite", help="write an excitation plan that makes the stiffnesses identifiable"
+    )
     add_excite_arguments(e)
     e.set_defaults(func=run_excite)
     return p

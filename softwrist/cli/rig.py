@@ -51,21 +51,31 @@ def parse_reference(text: str) -> dict[str, Any]:
     """`zero`, `step:DIRECTION:DEG` or `sine:DIRECTION:DEG:HZ` (amplitude DEG, frequency HZ)."""
     parts = text.split(":")
     kind = parts[0]
-    usage = "use zero, step:DIRECTION:DEG or sine:DIRECTION:DEG:HZ (DIRECTION one of " + ", ".join(DIRECTION_NAMES) + ")"
+    usage = (
+        "use zero, step:DIRECTION:DEG or sine:DIRECTION:DEG:HZ (DIRECTION one of "
+        + ", ".join(DIRECTION_NAMES)
+        + ")"
+    )
     if kind == "zero" and len(parts) == 1:
         return {"kind": "zero"}
     if kind not in ("step", "sine") or len(parts) != (3 if kind == "step" else 4):
         raise argparse.ArgumentTypeError(f"bad --reference {text!r}: {usage}")
     if parts[1] not in _PLANE:
-        raise argparse.ArgumentTypeError(f"bad --reference {text!r}: unknown direction {parts[1]!r}; {usage}")
+        raise argparse.ArgumentTypeError(
+            f"bad --reference {text!r}: unknown direction {parts[1]!r}; {usage}"
+        )
     try:
         nums = [float(p) for p in parts[2:]]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"bad --reference {text!r}: DEG and HZ must be numbers") from None
+        raise argparse.ArgumentTypeError(
+            f"bad --reference {text!r}: DEG and HZ must be numbers"
+        ) from None
     if not all(math.isfinite(v) for v in nums) or not 0 <= nums[0] < 80:
         raise argparse.ArgumentTypeError(f"bad --reference {text!r}: DEG must lie in [0, 80)")
     if kind == "sine" and not 0 < nums[1] <= 20:
-        raise argparse.ArgumentTypeError(f"bad --reference {text!r}: HZ must lie in (0, 20] (the wrist's bandwidth is a few Hz)")
+        raise argparse.ArgumentTypeError(
+            f"bad --reference {text!r}: HZ must lie in (0, 20] (the wrist's bandwidth is a few Hz)"
+        )
     out = {"kind": kind, "direction": parts[1], "angle_deg": nums[0]}
     if kind == "sine":
         out["frequency_hz"] = nums[1]
@@ -119,7 +129,9 @@ def _fail(prog: str, message: str, code: int = 2) -> int:
 # -------------------------------------------------------------------------------------- rig
 def register(sub) -> argparse.ArgumentParser:
     """`softwrist rig {run, calibrate, sim}`."""
-    rig = sub.add_parser("rig", help="run the physical rig, calibrate its camera, or simulate it (HIL)")
+    rig = sub.add_parser(
+        "rig", help="run the physical rig, calibrate its camera, or simulate it (HIL)"
+    )
     rs = rig.add_subparsers(dest="rig_command", metavar="RIG_COMMAND")
     rig.set_defaults(func=lambda a: (rig.print_help(), 2)[1])
 
@@ -128,22 +140,54 @@ def register(sub) -> argparse.ArgumentParser:
         description="Run the rig's fixed-rate loop (softwrist_rig.runtime.RigRuntime). STOP is sent "
         "on Ctrl-C, a lost link, a lost marker (10 ticks), any error, and at the end.",
     )  # fmt: skip
-    p.add_argument("--weights", metavar="FILE", required=True, help="softwrist-mlp file (json, npz or .h)")
+    p.add_argument(
+        "--weights", metavar="FILE", required=True, help="softwrist-mlp file (json, npz or .h)"
+    )
     p.add_argument("--port", help="serial port of the rig (required unless --dry-run)")
-    p.add_argument("--dry-run", action="store_true", help="no serial port: record what would be sent")
-    p.add_argument("--camera", type=_camera, default=0, help="cv2.VideoCapture index, or 'synthetic'")
-    p.add_argument("--calibration", metavar="FILE", help="camera intrinsics JSON (required with a real camera)")
-    p.add_argument("--rate", type=bounded("--rate", 0.0, 2000.0, lo_open=True), help="loop rate, Hz, in (0, 2000] (default 1 / the weights' dt)")
+    p.add_argument(
+        "--dry-run", action="store_true", help="no serial port: record what would be sent"
+    )
+    p.add_argument(
+        "--camera", type=_camera, default=0, help="cv2.VideoCapture index, or 'synthetic'"
+    )
+    p.add_argument(
+        "--calibration", metavar="FILE", help="camera intrinsics JSON (required with a real camera)"
+    )
+    p.add_argument(
+        "--rate",
+        type=bounded("--rate", 0.0, 2000.0, lo_open=True),
+        help="loop rate, Hz, in (0, 2000] (default 1 / the weights' dt)",
+    )
     p.add_argument("--reference", type=parse_reference, default=parse_reference("zero"),
                    help="zero | step:DIRECTION:DEG | sine:DIRECTION:DEG:HZ (default zero)")  # fmt: skip
-    p.add_argument("--duration", type=bounded("--duration", 0.0, 3600.0, lo_open=True), default=5.0, help="s, in (0, 3600] (default 5)")
+    p.add_argument(
+        "--duration",
+        type=bounded("--duration", 0.0, 3600.0, lo_open=True),
+        default=5.0,
+        help="s, in (0, 3600] (default 5)",
+    )
     p.add_argument("--log", metavar="FILE", help="write the trajectory log (.npz, source 'rig')")
     p.add_argument("--rig-config", metavar="FILE", help="rig config JSON (tendon_stepper section)")
-    p.add_argument("--marker-length", type=bounded("--marker-length", 0.0, 1.0, lo_open=True), default=0.028, help="m (default 0.028)")
-    p.add_argument("--marker-id", type=integer("--marker-id", 0, 249), default=0, help="ArUco id, 0-249 (default 0)")
+    p.add_argument(
+        "--marker-length",
+        type=bounded("--marker-length", 0.0, 1.0, lo_open=True),
+        default=0.028,
+        help="m (default 0.028)",
+    )
+    p.add_argument(
+        "--marker-id",
+        type=integer("--marker-id", 0, 249),
+        default=0,
+        help="ArUco id, 0-249 (default 0)",
+    )
     p.add_argument("--tracker", choices=("default", "subpix", "roi", "roi-subpix"), default="roi",
                    help="roi = window round the last detection, same poses (default)")  # fmt: skip
-    p.add_argument("--zero-frames", type=integer("--zero-frames", 1, 10000), default=30, help="frames averaged for the straight pose")
+    p.add_argument(
+        "--zero-frames",
+        type=integer("--zero-frames", 1, 10000),
+        default=30,
+        help="frames averaged for the straight pose",
+    )
     p.add_argument("--confirm-zero", action="store_true",
                    help="confirm that every tendon is just slack now: the firmware takes this pose as "
                    "its zero (without it, a rig that has not been zeroed since reset refuses to start)")  # fmt: skip
@@ -151,10 +195,22 @@ def register(sub) -> argparse.ArgumentParser:
     p.set_defaults(func=run_rig_run)
 
     c = rs.add_parser("calibrate", help="camera intrinsics from chessboard or ChArUco images")
-    c.add_argument("--images", metavar="GLOB", required=True, help="image files, e.g. 'calib/*.png'")
+    c.add_argument(
+        "--images", metavar="GLOB", required=True, help="image files, e.g. 'calib/*.png'"
+    )
     c.add_argument("--pattern", choices=("chessboard", "charuco"), required=True)
-    c.add_argument("--cols", type=integer("--cols", 2, 1000), required=True, help="chessboard: inner corners across; charuco: squares across")
-    c.add_argument("--rows", type=integer("--rows", 2, 1000), required=True, help="chessboard: inner corners down; charuco: squares down")
+    c.add_argument(
+        "--cols",
+        type=integer("--cols", 2, 1000),
+        required=True,
+        help="chessboard: inner corners across; charuco: squares across",
+    )
+    c.add_argument(
+        "--rows",
+        type=integer("--rows", 2, 1000),
+        required=True,
+        help="chessboard: inner corners down; charuco: squares down",
+    )
     c.add_argument("--square", type=_positive("--square"), required=True, help="square side, m")
     c.add_argument("--marker", type=_positive("--marker"), help="charuco: marker side, m")
     c.add_argument("--dictionary", default="DICT_4X4_50", help="charuco: ArUco dictionary")
@@ -166,12 +222,31 @@ def register(sub) -> argparse.ArgumentParser:
         description="Closed-loop step through the rig's host software and the real firmware in "
         "simavr around the JAX plant (softwrist._hil); prints HIL and pure-simulation metrics.",
     )  # fmt: skip
-    s.add_argument("--duration", type=bounded("--duration", 0.0, 120.0, lo_open=True), default=5.0, help="s, in (0, 120] (default 5)")
-    s.add_argument("--angle", type=bounded("--angle", 0.0, 80.0, hi_open=True), default=30.0, help="step size, deg, in [0, 80) (default 30)")
+    s.add_argument(
+        "--duration",
+        type=bounded("--duration", 0.0, 120.0, lo_open=True),
+        default=5.0,
+        help="s, in (0, 120] (default 5)",
+    )
+    s.add_argument(
+        "--angle",
+        type=bounded("--angle", 0.0, 80.0, hi_open=True),
+        default=30.0,
+        help="step size, deg, in [0, 80) (default 30)",
+    )
     s.add_argument("--direction", choices=DIRECTION_NAMES, default="radial")
-    s.add_argument("--weights", metavar="FILE", help="softwrist-mlp file (default: the 50 Hz tanh-PID)")
-    s.add_argument("--rate", type=bounded("--rate", 0.0, 1000.0, lo_open=True), default=50.0, help="Hz, in (0, 1000] (default 50; see softwrist.hil)")
-    s.add_argument("--calibration", metavar="FILE", help="camera intrinsics JSON (default: built-in)")
+    s.add_argument(
+        "--weights", metavar="FILE", help="softwrist-mlp file (default: the 50 Hz tanh-PID)"
+    )
+    s.add_argument(
+        "--rate",
+        type=bounded("--rate", 0.0, 1000.0, lo_open=True),
+        default=50.0,
+        help="Hz, in (0, 1000] (default 50; see softwrist.hil)",
+    )
+    s.add_argument(
+        "--calibration", metavar="FILE", help="camera intrinsics JSON (default: built-in)"
+    )
     s.add_argument("--tracker", choices=("default", "subpix", "roi", "roi-subpix"), default="roi")
     s.add_argument("--log", metavar="FILE", help="write the trajectory log (.npz, source 'hil')")
     s.add_argument("--no-compare", action="store_true", help="skip the pure simulation")
@@ -191,7 +266,13 @@ def _save_rig_log(path, arrays, header, meta) -> None:
         t = np.arange(n) * header["dt"]
     extras = {k: arrays[k] for k in ("reference_deflection", "error", "plane_command", "targets",
                                      "target_valid", "flags", "tick_cost")}  # fmt: skip
-    units = {"reference_deflection": "m", "error": "m", "plane_command": "A", "targets": "steps", "tick_cost": "s"}
+    units = {
+        "reference_deflection": "m",
+        "error": "m",
+        "plane_command": "A",
+        "targets": "steps",
+        "tick_cost": "s",
+    }
     traj = Trajectory(
         time=t, reference=arrays["reference"], angles=arrays["angles"],
         tip_deflection=arrays["tip_deflection"], currents=arrays["currents"],
@@ -211,16 +292,19 @@ def run_rig_run(args) -> int:
     if args.dry_run and args.port:
         return _fail(prog, "--port and --dry-run exclude each other")
     if args.camera != "synthetic" and not args.calibration:
-        return _fail(prog, "--calibration FILE is required with a real camera (softwrist rig calibrate writes one)")
+        return _fail(
+            prog,
+            "--calibration FILE is required with a real camera (softwrist rig calibrate writes one)",
+        )
     if args.zero_frames < 1:
         return _fail(prog, f"--zero-frames must be >= 1, got {args.zero_frames}")
     import cv2
+
     from softwrist_rig.controller import MLPController, load_weights
     from softwrist_rig.runtime import NullLink, RigRuntime, SyntheticCamera
     from softwrist_rig.scene import DEFAULT_INTRINSICS, MARKER_OFFSET_M, ZERO_POSE, make_tracker
     from softwrist_rig.stepper import TendonStepperMap, load_rig_config
     from softwrist_rig.tracking import WristPoseEstimator
-
 
     try:
         spec = load_weights(args.weights)
@@ -250,9 +334,16 @@ def run_rig_run(args) -> int:
     ref_defl = _reference_deflection()
     link = None
     try:
-        zero = [tracker.estimate(img) if ok else None for ok, img in (camera.read() for _ in range(args.zero_frames))]
+        zero = [
+            tracker.estimate(img) if ok else None
+            for ok, img in (camera.read() for _ in range(args.zero_frames))
+        ]
         if all(z is None for z in zero):
-            return _fail(prog, f"no marker (id {args.marker_id}) in {args.zero_frames} frames for the straight pose", 1)
+            return _fail(
+                prog,
+                f"no marker (id {args.marker_id}) in {args.zero_frames} frames for the straight pose",
+                1,
+            )
         offset = MARKER_OFFSET_M if args.camera == "synthetic" else (0.0, 0.0, 0.0)
         estimator = WristPoseEstimator.from_zero_poses(zero, marker_offset_m=offset)
         if args.dry_run:
@@ -308,11 +399,15 @@ def run_rig_calibrate(args) -> int:
     prog = "softwrist rig calibrate"
     writable_output(args.out, "--out")
     import cv2
+
     from softwrist_rig.calibration import calibrate_charuco, calibrate_chessboard, save_calibration
 
     files = sorted(glob.glob(args.images))
     if len(files) < 3:
-        return _fail(prog, f"--images {args.images!r} matches {len(files)} file(s); calibration needs at least 3")
+        return _fail(
+            prog,
+            f"--images {args.images!r} matches {len(files)} file(s); calibration needs at least 3",
+        )
     if args.cols < 2 or args.rows < 2:
         return _fail(prog, "--cols and --rows must be >= 2")
     images = []
@@ -333,7 +428,9 @@ def run_rig_calibrate(args) -> int:
         save_calibration(args.out, cal)
     except (ValueError, cv2.error, AttributeError) as e:
         return _fail(prog, str(e), 1)
-    print(f"{cal.n_images}/{len(files)} images used, RMS reprojection error {cal.rms_error_px:.3f} px -> {args.out}")
+    print(
+        f"{cal.n_images}/{len(files)} images used, RMS reprojection error {cal.rms_error_px:.3f} px -> {args.out}"
+    )
     return 0
 
 
@@ -358,13 +455,17 @@ def run_rig_sim(args) -> int:
     print(f"HIL step {args.angle:g} deg {args.direction}, {args.duration:g} s at {args.rate:g} Hz "
           f"(stop: {report['runtime']['stop_reason']}, median tick "
           f"{1e3 * (report['runtime']['tick_cost_median_s'] or 0):.1f} ms, wall {report['wall_s']:.1f} s)")  # fmt: skip
-    rows = [("hil", report["hil"])] + ([("simulation", report["simulation"])] if "simulation" in report else [])
+    rows = [("hil", report["hil"])] + (
+        [("simulation", report["simulation"])] if "simulation" in report else []
+    )
     keys = ("rmse_m", "settling_time_s", "rise_time_s", "overshoot_pct", "steady_state_error_m",
             "steady_state_error_rad", "final_angle_deg")  # fmt: skip
     print("| run | " + " | ".join(keys) + " |")
     print("|---" * (len(keys) + 1) + "|")
     for name, m in rows:
-        print(f"| {name} | " + " | ".join("-" if m[k] is None else f"{m[k]:.4g}" for k in keys) + " |")
+        print(
+            f"| {name} | " + " | ".join("-" if m[k] is None else f"{m[k]:.4g}" for k in keys) + " |"
+        )
     if args.log:
         print(f"trajectory written to {args.log}")
     return 0 if report["runtime"]["stop_reason"] == "duration" else 1

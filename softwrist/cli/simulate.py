@@ -26,7 +26,12 @@ def add_episode_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments `simulate` and `compare` share."""
     from .._conventions import DIRECTIONS
 
-    p.add_argument("--direction", choices=sorted(DIRECTIONS), default="ulnar", help="direction of motion (default ulnar)")
+    p.add_argument(
+        "--direction",
+        choices=sorted(DIRECTIONS),
+        default="ulnar",
+        help="direction of motion (default ulnar)",
+    )
     p.add_argument("--angle", type=bounded("--angle", 0.0, 80.0, hi_open=True), default=30.0,
                    help="target bending angle, deg, in [0, 80) (default 30)")  # fmt: skip
     p.add_argument("--stiffness-scale", type=bounded("--stiffness-scale", 0.0, 100.0, lo_open=True), default=1.0,
@@ -52,15 +57,35 @@ def register(sub) -> argparse.ArgumentParser:
         help="open loop: hold this current (A) on each motor of the direction's tendon pair "
         "(given: open loop; absent: closed loop with --controller)",
     )  # fmt: skip
-    p.add_argument("--controller", choices=CONTROLLER_NAMES, default="pid", help="controller (default pid)")
+    p.add_argument(
+        "--controller", choices=CONTROLLER_NAMES, default="pid", help="controller (default pid)"
+    )
     p.add_argument("--disturbance", type=bounded("--disturbance", -50.0, 50.0), default=0.0, metavar="N",
                    help="force pulse on the hand against the motion, N, 0.3 s from t = 2 s (default 0: none)")  # fmt: skip
-    p.add_argument("--motion", choices=MOTIONS, default=None, help="one of the paper's eight motions instead of a step")
-    p.add_argument("--payload", type=bounded("--payload", 0.0, 5.0), default=0.0, help="mass added to the hand, kg (default 0)")
-    p.add_argument("--rig", action="store_true", help="rig-like loop: 100 Hz, 30 ms delay, 0.2 mm noise")
-    p.add_argument("--prefilter", action="store_true", help="feed the controller the reference-model output")
-    p.add_argument("--seed", type=integer("--seed", 0, 2**32 - 1), default=0, help="noise seed (default 0)")
-    p.add_argument("--save", metavar="FILE", default=None, help="write the trajectory log (npz + JSON header)")
+    p.add_argument(
+        "--motion",
+        choices=MOTIONS,
+        default=None,
+        help="one of the paper's eight motions instead of a step",
+    )
+    p.add_argument(
+        "--payload",
+        type=bounded("--payload", 0.0, 5.0),
+        default=0.0,
+        help="mass added to the hand, kg (default 0)",
+    )
+    p.add_argument(
+        "--rig", action="store_true", help="rig-like loop: 100 Hz, 30 ms delay, 0.2 mm noise"
+    )
+    p.add_argument(
+        "--prefilter", action="store_true", help="feed the controller the reference-model output"
+    )
+    p.add_argument(
+        "--seed", type=integer("--seed", 0, 2**32 - 1), default=0, help="noise seed (default 0)"
+    )
+    p.add_argument(
+        "--save", metavar="FILE", default=None, help="write the trajectory log (npz + JSON header)"
+    )
     p.add_argument("--noise-std", type=bounded("--noise-std", 0.0, 0.1), default=None, metavar="M",
                    help="with --save (closed loop): log the marker signal as a camera would see it, with white "
                    "noise of M metres (for softwrist identify); the loop itself runs on the true signal")  # fmt: skip
@@ -71,7 +96,9 @@ def register(sub) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     writable_output(args.save, "--save")
     if args.noise_std is not None and (args.save is None or args.current is not None):
-        raise CLIError("--noise-std goes with --save on a closed-loop run (it shapes the log, not the loop)")
+        raise CLIError(
+            "--noise-std goes with --save on a closed-loop run (it shapes the log, not the loop)"
+        )
     if args.current is not None:
         return _run_open_loop(args)
     return _run_closed_loop(args)
@@ -106,7 +133,9 @@ def _run_open_loop(args) -> int:
         return 0
     a, d = result["final_angles_deg"], result["final_tip_deflection_m"]
     print(f"open loop, {args.current:g} A on the {args.direction} pair for {args.duration:g} s")
-    print(f"final bending angle: plane 0 (radial+) {a[0]:+.3f} deg, plane 1 (extension+) {a[1]:+.3f} deg")
+    print(
+        f"final bending angle: plane 0 (radial+) {a[0]:+.3f} deg, plane 1 (extension+) {a[1]:+.3f} deg"
+    )
     print(f"final tip deflection: y {d[0] * 1e3:+.3f} mm, z {d[1] * 1e3:+.3f} mm")
     if args.save:
         print(f"trajectory written to {args.save}")
@@ -141,14 +170,18 @@ def _run_closed_loop(args) -> int:
     plane = DIRECTIONS[direction][0]
     n = ref.shape[0]
     push = OPPOSITE_DIRECTIONS[direction]
-    wrench = pulse_wrench(n, dt, force=args.disturbance, direction=push) if args.disturbance else None
+    wrench = (
+        pulse_wrench(n, dt, force=args.disturbance, direction=push) if args.disturbance else None
+    )
     scen = make_scenario(
         ref, wrench=wrench, stiffness_scale=args.stiffness_scale, payload=args.payload,
         noise_std=RIG_NOISE_STD if args.rig else 0.0, delay=RIG_DELAY_TICKS if args.rig else 0,
         prefilter=args.prefilter, seed=args.seed,
     )  # fmt: skip
     if args.controller.startswith("nn") and args.rig:
-        raise CLIError("--rig with --controller nn needs weights fitted at 100 Hz (not shipped yet)")
+        raise CLIError(
+            "--rig with --controller nn needs weights fitted at 100 Hz (not shipped yet)"
+        )
     ctrl = make_controller(args.controller, params, dt=dt)
     res = simulate(params, ctrl, scen, throw=False)
     metrics = episode_metrics(res, plane)
@@ -165,12 +198,20 @@ def _run_closed_loop(args) -> int:
             "disturbance_N": args.disturbance, "payload_kg": args.payload, "rig": args.rig,
             "prefilter": args.prefilter, "seed": args.seed, "dt_s": dt, "metrics": metrics,
         }  # fmt: skip
-        save_trajectory(args.save, Trajectory.from_simulation(res, metadata=meta), allow_nonfinite=True)
+        save_trajectory(
+            args.save, Trajectory.from_simulation(res, metadata=meta), allow_nonfinite=True
+        )
     if args.json:
         print_json(metrics)
     else:
         print(f"controller {args.controller}, {direction} {args.angle:g} deg, {args.duration:g} s")
         for k, v in metrics.items():
-            shown = v if isinstance(v, str) else ("never" if k.endswith("_time_s") else "n/a") if v is None else f"{v:.4g}"
+            shown = (
+                v
+                if isinstance(v, str)
+                else ("never" if k.endswith("_time_s") else "n/a")
+                if v is None
+                else f"{v:.4g}"
+            )
             print(f"  {k:24s} {shown}")
     return 0

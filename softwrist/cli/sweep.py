@@ -11,7 +11,9 @@ __all__ = ["register", "run"]
 def register(sub) -> argparse.ArgumentParser:
     from ..sweep import add_arguments
 
-    p = sub.add_parser("sweep", help="a parameter study (stiffness, payload, rate x delay) over every controller")
+    p = sub.add_parser(
+        "sweep", help="a parameter study (stiffness, payload, rate x delay) over every controller"
+    )
     add_arguments(p)
     p.set_defaults(func=run)
     return p

@@ -36,15 +36,33 @@ def register(sub) -> argparse.ArgumentParser:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of `softwrist train`."""
-    parser.add_argument("--method", choices=("lm", "adam", "e2e"), default="lm", help="training method (default lm)")
-    parser.add_argument("--features", choices=("pid", "error"), default="pid",
-                        help="network inputs: pid = (error, integral, derivative), error = the paper's error alone")
+    parser.add_argument(
+        "--method", choices=("lm", "adam", "e2e"), default="lm", help="training method (default lm)"
+    )
+    parser.add_argument(
+        "--features",
+        choices=("pid", "error"),
+        default="pid",
+        help="network inputs: pid = (error, integral, derivative), error = the paper's error alone",
+    )
     parser.add_argument("--quick", action="store_true", help="tiny run for CI (seconds)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--out", default=".", metavar="DIR", help="output directory (default .)")
-    parser.add_argument("--seed", type=integer("--seed", 0, 2**31 - 1), default=0, help="data set and initialisation seed (default 0)")
-    parser.add_argument("--steps", type=integer("--steps", 1, 10**7), default=None, help="e2e Adam steps (default 300; --quick 10)")
-    parser.add_argument("--save-dataset", action="store_true", help="also write <out>/pid_dataset.npz/.json")
+    parser.add_argument(
+        "--seed",
+        type=integer("--seed", 0, 2**31 - 1),
+        default=0,
+        help="data set and initialisation seed (default 0)",
+    )
+    parser.add_argument(
+        "--steps",
+        type=integer("--steps", 1, 10**7),
+        default=None,
+        help="e2e Adam steps (default 300; --quick 10)",
+    )
+    parser.add_argument(
+        "--save-dataset", action="store_true", help="also write <out>/pid_dataset.npz/.json"
+    )
 
 
 def _bar(total, desc, enabled):
@@ -69,7 +87,9 @@ def run(args: argparse.Namespace) -> int:
 
     bar_on = not args.json and sys.stderr.isatty()
     if args.method == "e2e" and args.features != "pid":
-        raise CLIError("--method e2e trains the 'pid'-feature network (error alone cannot remove steady-state error)")
+        raise CLIError(
+            "--method e2e trains the 'pid'-feature network (error alone cannot remove steady-state error)"
+        )
     writable_folder(args.out, "--out")
     os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
@@ -85,7 +105,9 @@ def run(args: argparse.Namespace) -> int:
         with _bar(total, method, bar_on) as bar:
             cb = lambda rec: (bar.update(1), bar.set_postfix(R=f"{rec['r_all']:.4f}"))
             if method == "lm":
-                ctrl, hist = fit_lm(ds, features=args.features, seed=args.seed, progress=cb, **lm_kw)
+                ctrl, hist = fit_lm(
+                    ds, features=args.features, seed=args.seed, progress=cb, **lm_kw
+                )
             else:
                 ctrl, hist = fit_adam(ds, features=args.features, seed=args.seed, progress=cb,
                                       epochs=total)  # fmt: skip
@@ -108,14 +130,23 @@ def run(args: argparse.Namespace) -> int:
             out["start"] = lm_path
         else:
             start = supervised("lm")
-            save_neuro_controller(lm_path, start, note=f"softwrist train --method lm --seed {args.seed}")
+            save_neuro_controller(
+                lm_path, start, note=f"softwrist train --method lm --seed {args.seed}"
+            )
             out["start"] = "trained"
-        cfg = E2EConfig(steps=10, batch=4, duration=1.5, seed=args.seed) if args.quick else E2EConfig(seed=args.seed, steps=300)
+        cfg = (
+            E2EConfig(steps=10, batch=4, duration=1.5, seed=args.seed)
+            if args.quick
+            else E2EConfig(seed=args.seed, steps=300)
+        )
         if args.steps is not None:
-            cfg = E2EConfig(**{**cfg.to_json(), "amplitude_deg": cfg.amplitude_deg, "steps": args.steps})
+            cfg = E2EConfig(
+                **{**cfg.to_json(), "amplitude_deg": cfg.amplitude_deg, "steps": args.steps}
+            )
         ckpt = os.path.join(args.out, "e2e_checkpoint.eqx")
         out["metrics_before"] = _nominal_metrics(start)
         with _bar(cfg.steps, "e2e", bar_on) as bar:
+
             def cb(rec):
                 bar.n = rec["step"]
                 bar.set_postfix(loss=f"{rec['loss']:.4f}")

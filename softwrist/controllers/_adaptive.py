@@ -51,7 +51,12 @@ from .base import (
     check_positive,
 )
 
-__all__ = ["SHIPPED_NETWORKS", "AdaptiveLawState", "AdaptiveNeuroController", "load_shipped_network"]
+__all__ = [
+    "SHIPPED_NETWORKS",
+    "AdaptiveLawState",
+    "AdaptiveNeuroController",
+    "load_shipped_network",
+]
 
 
 class AdaptiveLawState(eqx.Module):
@@ -61,7 +66,7 @@ class AdaptiveLawState(eqx.Module):
 
     theta: Float[Array, "2 11"]
     model: Float[Array, "2 2"]
-    started: Float[Array, "2"]
+    started: Float[Array, 2]
 
 
 @final
@@ -77,7 +82,7 @@ class AdaptiveNeuroController(AbstractFilteredController):
     gamma: Float[Array, ""]
     theta_max: Float[Array, ""]
     model_phi: Float[Array, "2 2"]
-    model_gamma: Float[Array, "2"]
+    model_gamma: Float[Array, 2]
     dt: float = eqx.field(static=True)
 
     def __init__(
@@ -91,7 +96,12 @@ class AdaptiveNeuroController(AbstractFilteredController):
     ):
         if not isinstance(base, NeuroController):
             raise ValueError(f"base must be a NeuroController, got {type(base).__name__}")
-        for name, v in (("gamma", gamma), ("theta_max", theta_max), ("omega", omega), ("zeta", zeta)):
+        for name, v in (
+            ("gamma", gamma),
+            ("theta_max", theta_max),
+            ("omega", omega),
+            ("zeta", zeta),
+        ):
             check_positive(name, v)
         self.base = base
         self.gamma = jnp.asarray(gamma, dtype=float)
@@ -117,9 +127,17 @@ class AdaptiveNeuroController(AbstractFilteredController):
         return self.base.current_limit
 
     def law_init(self) -> AdaptiveLawState:
-        return AdaptiveLawState(theta=jnp.zeros((2, 11)), model=jnp.zeros((2, 2)), started=jnp.zeros(2))
+        return AdaptiveLawState(
+            theta=jnp.zeros((2, 11)), model=jnp.zeros((2, 2)), started=jnp.zeros(2)
+        )
 
-    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state: AdaptiveLawState):
+    def law(
+        self,
+        error: ErrorFilterState,
+        output: ErrorFilterState,
+        obs: Observation,
+        law_state: AdaptiveLawState,
+    ):
         del output
         b = self.base
         # the model starts at the first measurement, at rest

@@ -50,20 +50,24 @@ class TanhMLP(eqx.Module):
             raise ValueError(f"unknown activation(s) {bad}; choose from {ACTIVATIONS}")
 
     @staticmethod
-    def init(sizes: Sequence[int], key: PRNGKeyArray) -> "TanhMLP":
+    def init(sizes: Sequence[int], key: PRNGKeyArray) -> TanhMLP:
         """Random weights for layer sizes `(n_in, h_1, ..., n_out)` (all tanh)."""
         sizes = tuple(int(s) for s in sizes)
         if len(sizes) < 2 or min(sizes) < 1:
             raise ValueError(f"sizes must be >= 2 positive layer widths, got {sizes}")
         keys = jax.random.split(key, len(sizes) - 1)
         dtype = jnp.result_type(float)
-        layers = tuple(eqx.nn.Linear(i, o, key=k, dtype=dtype) for i, o, k in zip(sizes[:-1], sizes[1:], keys))
+        layers = tuple(
+            eqx.nn.Linear(i, o, key=k, dtype=dtype) for i, o, k in zip(sizes[:-1], sizes[1:], keys)
+        )
         return TanhMLP(layers=layers, activations=("tanh",) * len(layers))
 
     @staticmethod
     def from_arrays(
-        weights: Sequence[ArrayLike], biases: Sequence[ArrayLike], activations: Sequence[str] | None = None
-    ) -> "TanhMLP":
+        weights: Sequence[ArrayLike],
+        biases: Sequence[ArrayLike],
+        activations: Sequence[str] | None = None,
+    ) -> TanhMLP:
         """From `W_l` (out, in) and `b_l` (out,) arrays (e.g. a rig weight file)."""
         if len(weights) != len(biases):
             raise ValueError(f"{len(weights)} weight matrices but {len(biases)} bias vectors")
@@ -81,7 +85,10 @@ class TanhMLP(eqx.Module):
     @property
     def sizes(self) -> list[int]:
         """Layer widths `[n_in, h_1, ..., n_out]`."""
-        return [int(self.layers[0].in_features), *(int(layer.out_features) for layer in self.layers)]
+        return [
+            int(self.layers[0].in_features),
+            *(int(layer.out_features) for layer in self.layers),
+        ]
 
     @staticmethod
     def _act(name: str, z):

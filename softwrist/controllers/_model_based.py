@@ -14,10 +14,10 @@ from .base import (
     ErrorFilterState,
     Observation,
     as_scalar,
+    design_point,
     nominal_model,
     pid_pole_placement,
     plane_commands_from_motor,
-    design_point,
 )
 
 
@@ -60,7 +60,9 @@ class ModelBased(AbstractFilteredController):
         integral_pole: float = 4.0,
         tau_d: float = 0.05,
     ):
-        params, self.dt = design_point(params, dt, bandwidth=bandwidth, damping=damping, integral_pole=integral_pole)
+        params, self.dt = design_point(
+            params, dt, bandwidth=bandwidth, damping=damping, integral_pole=integral_pole
+        )
         self.model_params = params
         kp, ki, kd = pid_pole_placement(nominal_model(params), bandwidth, damping, integral_pole)
         self.kp, self.ki, self.kd = kp, ki, kd
@@ -73,4 +75,7 @@ class ModelBased(AbstractFilteredController):
 
         del output
         u_ff = plane_commands_from_motor(currents_for(self.model_params, obs.reference_angle))
-        return u_ff + self.kp * error.previous + self.ki * error.integral + self.kd * error.derivative, law_state
+        return (
+            u_ff + self.kp * error.previous + self.ki * error.integral + self.kd * error.derivative,
+            law_state,
+        )

@@ -15,8 +15,8 @@ from .base import (
     Observation,
     as_scalar,
     check_positive,
-    nominal_model,
     design_point,
+    nominal_model,
 )
 
 
@@ -60,11 +60,11 @@ class MRAC(AbstractFilteredController):
     """
 
     a_m: Float[Array, "2 2"]
-    b_m: Float[Array, "2"]
-    pb: Float[Array, "2"]
-    theta0: Float[Array, "3"]
-    bound: Float[Array, "3"]
-    gamma: Float[Array, "3"]
+    b_m: Float[Array, 2]
+    pb: Float[Array, 2]
+    theta0: Float[Array, 3]
+    bound: Float[Array, 3]
+    gamma: Float[Array, 3]
     sigma: Float[Array, ""]
     tau_d: Float[Array, ""]
     i_max: Float[Array, ""]
@@ -83,7 +83,9 @@ class MRAC(AbstractFilteredController):
         sigma: float = 0.05,
         tau_d: float = 0.05,
     ):
-        params, self.dt = design_point(params, dt, omega=omega, zeta=zeta, gamma=gamma, signal_scale=signal_scale)
+        params, self.dt = design_point(
+            params, dt, omega=omega, zeta=zeta, gamma=gamma, signal_scale=signal_scale
+        )
         check_positive("sigma", sigma, allow_zero=True)
         w, z = float(omega), float(zeta)
         self.a_m = jnp.array([[0.0, 1.0], [-(w**2), -2 * z * w]])
@@ -93,7 +95,7 @@ class MRAC(AbstractFilteredController):
         a21, a22 = -(w**2), -2 * z * w
         # unknowns (p11, p12, p22): rows from (1,1), (1,2), (2,2) of A^T P + P A = -Q
         lhs = jnp.array([[0.0, 2 * a21, 0.0], [1.0, a22, a21], [0.0, 2.0, 2 * a22]])
-        p11, p12, p22 = jnp.linalg.solve(lhs, jnp.array([-q11, 0.0, -q22]))
+        _p11, p12, p22 = jnp.linalg.solve(lhs, jnp.array([-q11, 0.0, -q22]))
         self.pb = jnp.stack([p12, p22])
         m = nominal_model(params)
         self.theta0 = jnp.stack([(m.a0 - w**2) / m.b, (m.a1 - 2 * z * w) / m.b, w**2 / m.b])
@@ -107,7 +109,13 @@ class MRAC(AbstractFilteredController):
     def law_init(self) -> MRACState:
         return MRACState(x_m=jnp.zeros((2, 2)), theta=jnp.broadcast_to(self.theta0, (2, 3)))
 
-    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state: MRACState):
+    def law(
+        self,
+        error: ErrorFilterState,
+        output: ErrorFilterState,
+        obs: Observation,
+        law_state: MRACState,
+    ):
         del error
         y, dy, r = obs.measurement, output.derivative, obs.reference
         omega = jnp.stack([y, dy, r], axis=-1)  # (2 planes, 3)
@@ -120,5 +128,7 @@ class MRAC(AbstractFilteredController):
         u = jnp.sum(theta * omega, axis=-1)
         # reference model, exact for the held r would be nicer; explicit Euler is ample at
         # dt * w = 5e-3
-        x_m = law_state.x_m + self.dt * (law_state.x_m @ self.a_m.T + r[:, None] * self.b_m[None, :])
+        x_m = law_state.x_m + self.dt * (
+            law_state.x_m @ self.a_m.T + r[:, None] * self.b_m[None, :]
+        )
         return u, MRACState(x_m=x_m, theta=theta_new)

@@ -117,7 +117,9 @@ class NeuroController(AbstractFilteredController):
             scales = [0.02, i_max, 0.1][:n_in]
         scales = np.asarray(scales, dtype=float)
         if scales.shape != (n_in,) or not np.all(np.isfinite(scales)) or np.any(scales <= 0):
-            raise ValueError(f"scales must be {n_in} positive numbers for features={features!r}, got {scales}")
+            raise ValueError(
+                f"scales must be {n_in} positive numbers for features={features!r}, got {scales}"
+            )
         self.scales = jnp.asarray(scales)
         self.mlp = TanhMLP.init((n_in, *HIDDEN, 1), key)
 
@@ -162,13 +164,25 @@ def _config(c: NeuroController, note: str) -> dict[str, Any]:
     }
 
 
-def _skeleton(base: WristParams, features: str, scales, *, current_limit, dt, tau_d, i_max) -> NeuroController:
+def _skeleton(
+    base: WristParams, features: str, scales, *, current_limit, dt, tau_d, i_max
+) -> NeuroController:
     base = base.replace(current_limit=np.asarray(current_limit))
-    return NeuroController(jax.random.PRNGKey(0), base, dt=dt, features=features, scales=scales, tau_d=tau_d, i_max=i_max)
+    return NeuroController(
+        jax.random.PRNGKey(0),
+        base,
+        dt=dt,
+        features=features,
+        scales=scales,
+        tau_d=tau_d,
+        i_max=i_max,
+    )
 
 
 @functools.lru_cache(maxsize=16)
-def _default_skeleton(features: str, scales: tuple[float, ...], **numbers: float) -> NeuroController:
+def _default_skeleton(
+    features: str, scales: tuple[float, ...], **numbers: float
+) -> NeuroController:
     return _skeleton(WristParams(), features, list(scales), **numbers)
 
 
@@ -178,7 +192,9 @@ def _stored(c: NeuroController) -> tuple:
     return (c.mlp, c.scales, c.tau_d, c.i_max, c.current_limit)
 
 
-def save_neuro_controller(path: str | os.PathLike[str], controller: NeuroController, *, note: str = "") -> None:
+def save_neuro_controller(
+    path: str | os.PathLike[str], controller: NeuroController, *, note: str = ""
+) -> None:
     """Write `controller` to `path` (format in the module docstring), atomically."""
     if not isinstance(controller, NeuroController):
         raise ValueError(f"controller must be a NeuroController, got {type(controller).__name__}")
@@ -207,26 +223,44 @@ def load_neuro_controller(
         try:
             cfg = json.loads(line.decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as err:
-            raise ValueError(f"{path}: not a softwrist neuro-controller file (bad JSON header)") from err
+            raise ValueError(
+                f"{path}: not a softwrist neuro-controller file (bad JSON header)"
+            ) from err
         if not isinstance(cfg, dict) or cfg.get("format") != NEURO_FORMAT:
-            raise ValueError(f"{path}: not a softwrist neuro-controller file (format {cfg.get('format') if isinstance(cfg, dict) else None!r})")
+            raise ValueError(
+                f"{path}: not a softwrist neuro-controller file (format {cfg.get('format') if isinstance(cfg, dict) else None!r})"
+            )
         if cfg.get("version") != NEURO_VERSION:
-            raise ValueError(f"{path}: neuro-controller file version {cfg.get('version')!r}, this softwrist reads version {NEURO_VERSION}")
+            raise ValueError(
+                f"{path}: neuro-controller file version {cfg.get('version')!r}, this softwrist reads version {NEURO_VERSION}"
+            )
         features = cfg.get("features")
         if features not in FEATURES:
             raise ValueError(f"{path}: unknown features {features!r}")
         want = [FEATURES[features], *HIDDEN, 1]
         if cfg.get("layers") != want:
-            raise ValueError(f"{path}: layer sizes {cfg.get('layers')!r}, expected {want} (the paper's 5-7-10 network)")
+            raise ValueError(
+                f"{path}: layer sizes {cfg.get('layers')!r}, expected {want} (the paper's 5-7-10 network)"
+            )
         base = WristParams() if params is None else params
         numbers = {}
         for key in ("current_limit", "dt", "tau_d", "i_max"):
             v = cfg.get(key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ValueError(f"{path}: header {key!r} must be a positive finite number, got {v!r}")
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not math.isfinite(v)
+                or v <= 0
+            ):
+                raise ValueError(
+                    f"{path}: header {key!r} must be a positive finite number, got {v!r}"
+                )
             numbers[key] = float(v)
         scales = cfg.get("scales")
-        if not (isinstance(scales, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in scales)):
+        if not (
+            isinstance(scales, list)
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in scales)
+        ):
             raise ValueError(f"{path}: header 'scales' must be a list of numbers, got {scales!r}")
         try:
             if params is None:  # the common case; a skeleton costs ~10 ms of eager JAX
@@ -240,5 +274,7 @@ def load_neuro_controller(
         except Exception as err:  # shape/dtype mismatch or truncated file
             raise ValueError(f"{path}: weights do not match the header's network ({err})") from err
         return eqx.tree_at(
-            lambda c: (c.mlp, c.scales, c.tau_d, c.i_max, c.current_limit), skeleton, (mlp, scales, tau_d, i_max, limit)
+            lambda c: (c.mlp, c.scales, c.tau_d, c.i_max, c.current_limit),
+            skeleton,
+            (mlp, scales, tau_d, i_max, limit),
         )

@@ -13,9 +13,9 @@ from .base import (
     ErrorFilterState,
     Observation,
     as_scalar,
+    design_point,
     nominal_model,
     pid_pole_placement,
-    design_point,
 )
 
 #: The paper's gains (section 5.1, "crude tuning"), read as A/m, A/(m s), A s/m.
@@ -98,9 +98,13 @@ class PID(AbstractFilteredController):
         damping: float = PID_DAMPING,
         integral_pole: float = PID_INTEGRAL_POLE,
     ):
-        params, self.dt = design_point(params, dt, bandwidth=bandwidth, damping=damping, integral_pole=integral_pole)
+        params, self.dt = design_point(
+            params, dt, bandwidth=bandwidth, damping=damping, integral_pole=integral_pole
+        )
         if kp is None or ki is None or kd is None:
-            dkp, dki, dkd = pid_pole_placement(nominal_model(params), bandwidth, damping, integral_pole)
+            dkp, dki, dkd = pid_pole_placement(
+                nominal_model(params), bandwidth, damping, integral_pole
+            )
             kp = dkp if kp is None else kp
             ki = dki if ki is None else ki
             kd = dkd if kd is None else kd
@@ -113,7 +117,9 @@ class PID(AbstractFilteredController):
         self.i_max = as_scalar("i_max", i_max)
 
     @classmethod
-    def paper(cls, params: WristParams | None = None, *, dt: float = 1e-3, tau_d: float = 0.01) -> "PID":
+    def paper(
+        cls, params: WristParams | None = None, *, dt: float = 1e-3, tau_d: float = 0.01
+    ) -> PID:
         """The paper's published gains, `Kp = 100 A/m`, `Ki = 10 A/(m s)`, `Kd = 100 A s/m`,
         with Simulink's default derivative filter (`N = 100`, `tau_d = 0.01 s`). Unstable on
         our plant (see the class docstring); kept for the record and the tests."""
@@ -121,4 +127,7 @@ class PID(AbstractFilteredController):
 
     def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
         del output, obs
-        return self.kp * error.previous + self.ki * error.integral + self.kd * error.derivative, law_state
+        return (
+            self.kp * error.previous + self.ki * error.integral + self.kd * error.derivative,
+            law_state,
+        )

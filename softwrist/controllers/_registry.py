@@ -19,7 +19,13 @@ from ._pid import PID
 from ._smc import SlidingMode
 from .base import AbstractController, resolve_params
 
-__all__ = ["CONTROLLER_NAMES", "controller_help", "controller_names", "make_controller", "register_controller"]
+__all__ = [
+    "CONTROLLER_NAMES",
+    "controller_help",
+    "controller_names",
+    "make_controller",
+    "register_controller",
+]
 
 
 class _Entry(NamedTuple):
@@ -30,7 +36,9 @@ class _Entry(NamedTuple):
 _REGISTRY: dict[str, _Entry] = {}
 
 
-def register_controller(name: str, factory: Callable[[WristParams, float], AbstractController], help: str) -> None:
+def register_controller(
+    name: str, factory: Callable[[WristParams, float], AbstractController], help: str
+) -> None:
     """Add `name` -> `factory(params, dt)` to the registry (`ValueError` if taken)."""
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"controller name must be an identifier, got {name!r}")
@@ -50,13 +58,29 @@ def _shipped(name: str, adaptive: bool = False):
 
 
 register_controller("pid", lambda p, dt: PID(p, dt=dt), "PID, pole placement on the nominal model")
-register_controller("nn", _shipped("nn_lm"), "the paper's neuro-controller: PID data + Levenberg-Marquardt (= nn_lm)")
-register_controller("nn_lm", _shipped("nn_lm"), "shipped network trained by Levenberg-Marquardt on PID data")
-register_controller("nn_e2e", _shipped("nn_e2e"), "shipped network trained end to end through the plant")
-register_controller("nn_adaptive", _shipped("nn_e2e", adaptive=True), "nn_e2e with online last-layer adaptation")
-register_controller("smc", lambda p, dt: SlidingMode(p, dt=dt), "sliding mode, integral surface, boundary layer")
-register_controller("mrac", lambda p, dt: MRAC(p, dt=dt), "model-reference adaptive control (Lyapunov law)")
-register_controller("model", lambda p, dt: ModelBased(p, dt=dt), "model-based: inverse statics + feedback")
+register_controller(
+    "nn",
+    _shipped("nn_lm"),
+    "the paper's neuro-controller: PID data + Levenberg-Marquardt (= nn_lm)",
+)
+register_controller(
+    "nn_lm", _shipped("nn_lm"), "shipped network trained by Levenberg-Marquardt on PID data"
+)
+register_controller(
+    "nn_e2e", _shipped("nn_e2e"), "shipped network trained end to end through the plant"
+)
+register_controller(
+    "nn_adaptive", _shipped("nn_e2e", adaptive=True), "nn_e2e with online last-layer adaptation"
+)
+register_controller(
+    "smc", lambda p, dt: SlidingMode(p, dt=dt), "sliding mode, integral surface, boundary layer"
+)
+register_controller(
+    "mrac", lambda p, dt: MRAC(p, dt=dt), "model-reference adaptive control (Lyapunov law)"
+)
+register_controller(
+    "model", lambda p, dt: ModelBased(p, dt=dt), "model-based: inverse statics + feedback"
+)
 
 
 def controller_names() -> tuple[str, ...]:
@@ -80,7 +104,9 @@ def _entry(name: str) -> _Entry:
         raise ValueError(f"controller must be one of {controller_names()}, got {name!r}") from None
 
 
-def make_controller(name: str, params: WristParams | None = None, *, dt: float = 1e-3) -> AbstractController:
+def make_controller(
+    name: str, params: WristParams | None = None, *, dt: float = 1e-3
+) -> AbstractController:
     """Controller `name` (see `CONTROLLER_NAMES` / `controller_help`) designed on `params`
     (default nominal) for the control period `dt` (s). **Raises** `ValueError` for an unknown
     name or a shipped network made for another `dt`."""

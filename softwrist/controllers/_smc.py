@@ -15,8 +15,8 @@ from .base import (
     Observation,
     SecondOrderModel,
     as_scalar,
-    nominal_model,
     design_point,
+    nominal_model,
 )
 
 
@@ -80,5 +80,7 @@ class SlidingMode(AbstractFilteredController):
         de = obs.reference_rate - dy
         s = de + 2 * lam * e + lam**2 * error.integral
         sat = jnp.clip(s / self.phi, -1.0, 1.0)
-        u = (obs.reference_accel + m.a1 * dy + m.a0 * y + 2 * lam * de + lam**2 * e + self.k * sat) / m.b
+        u = (
+            obs.reference_accel + m.a1 * dy + m.a0 * y + 2 * lam * de + lam**2 * e + self.k * sat
+        ) / m.b
         return u, law_state

@@ -5,13 +5,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from softwrist_rig.controller import MLPController
 from softwrist_rig.runtime import marker_pose_from_wrist
 from softwrist_rig.stepper import TendonStepperMap
 from softwrist_rig.tracking import WristPoseEstimator
 
 from .._params import WristParams
-from ._scene import DEFAULT_INTRINSICS, MARKER_ID, MARKER_LENGTH_M, MARKER_OFFSET_M, TRACKERS, ZERO_POSE, make_tracker
+from ._scene import (
+    DEFAULT_INTRINSICS,
+    MARKER_ID,
+    MARKER_LENGTH_M,
+    MARKER_OFFSET_M,
+    TRACKERS,
+    ZERO_POSE,
+    make_tracker,
+)
 
 __all__ = ["bench_rig_host_path"]
 
@@ -30,7 +39,9 @@ def _bench_frames(k, d, truth: WristPoseEstimator, n: int, seed: int = 0) -> lis
     return frames
 
 
-def bench_rig_host_path(params: WristParams | None = None, *, frames: int = 300, repeat: int = 3) -> dict:
+def bench_rig_host_path(
+    params: WristParams | None = None, *, frames: int = 300, repeat: int = 3
+) -> dict:
     """Host cost of one rig tick (`softwrist_rig.runtime.benchmark_host_path`): 640x480 frame ->
     detect + pose -> wrist state -> MLP (the shipped NeuroController exported for 100 Hz) ->
     tendon model -> SET_TARGETS frame bytes; no camera I/O, no sleeping.

@@ -24,12 +24,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
+
 from softwrist_rig.stepper import TendonStepperMap
 
 from .._params import WristParams
 from .._plant import WristOutputs, WristPlant, WristState
 
-__all__ = ["BridgeState", "EmulatedWrist", "PLANT_DT", "tension_from_steps"]
+__all__ = ["PLANT_DT", "BridgeState", "EmulatedWrist", "tension_from_steps"]
 
 PLANT_DT = 1e-3
 
@@ -40,7 +41,9 @@ def tension_from_steps(stepper: TendonStepperMap, positions) -> np.ndarray:
     p = np.asarray(positions, dtype=np.float64)
     if p.shape != (4,):
         raise ValueError(f"positions must have shape (4,) (motors 1, 2, 4, 5), got {p.shape}")
-    x_mm = np.asarray(stepper.direction) * (p - np.asarray(stepper.zero_steps)) / stepper.steps_per_mm
+    x_mm = (
+        np.asarray(stepper.direction) * (p - np.asarray(stepper.zero_steps)) / stepper.steps_per_mm
+    )
     t = stepper.tendon_stiffness * (x_mm - stepper.pretension_offset_mm)
     return np.clip(t, 0.0, stepper.max_tension)
 
@@ -50,7 +53,7 @@ class BridgeState(eqx.Module):
     firmware uptime (ms; -1 before the first status) and plant time (s) it has reached."""
 
     plant: WristState
-    tension: Float[Array, "4"]
+    tension: Float[Array, 4]
     uptime_ms: int
     time: float
 
@@ -75,7 +78,9 @@ class EmulatedWrist(eqx.Module):
         tension = jnp.asarray(tension, dtype=float)
         n = 0 if state.uptime_ms < 0 else int(np.clip(uptime_ms - state.uptime_ms, 0, 1000))
         plant, out = _advance(self, state.plant, state.tension, tension, jnp.asarray(n, jnp.int32))
-        return BridgeState(plant=plant, tension=tension, uptime_ms=int(uptime_ms), time=state.time + n * PLANT_DT), out
+        return BridgeState(
+            plant=plant, tension=tension, uptime_ms=int(uptime_ms), time=state.time + n * PLANT_DT
+        ), out
 
     def _advance(self, state, t_from, t_to, n):
         def sub(j, s):
@@ -112,8 +117,15 @@ class EmulatedCamera:
                  *, diverged_rad: float, diverged_error):  # fmt: skip
         self.wrist, self.stepper, self.link = wrist, stepper, link
         self.state = wrist.init()
-        self._pose_of, self._diverged_rad, self._diverged_error = pose_of, diverged_rad, diverged_error
-        self.record: dict[str, list] = {k: [] for k in ("time", "uptime_ms", "positions", "angles", "tip_deflection", "tensions")}
+        self._pose_of, self._diverged_rad, self._diverged_error = (
+            pose_of,
+            diverged_rad,
+            diverged_error,
+        )
+        self.record: dict[str, list] = {
+            k: []
+            for k in ("time", "uptime_ms", "positions", "angles", "tip_deflection", "tensions")
+        }
         self._camera = camera_factory(self._pose)
 
     def _pose(self):

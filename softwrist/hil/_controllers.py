@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
+
 from softwrist_rig.controller import MLPSpec
 
 from .._conventions import FEATURE_ORDER
@@ -74,7 +75,7 @@ class SpecController(AbstractFilteredController):
 
     def __init__(self, spec: MLPSpec):
         if not isinstance(spec, MLPSpec):
-            raise ValueError(f"spec must be an MLPSpec, got {type(spec).__name__}")  # noqa: TRY004 - the project raises ValueError for bad arguments
+            raise ValueError(f"spec must be an MLPSpec, got {type(spec).__name__}")
         self.mlp = TanhMLP.from_arrays(spec.weights, spec.biases, spec.activations)
         self.input_scales = jnp.asarray(spec.input_scales)
         self.tau_d = jnp.asarray(spec.tau_d)

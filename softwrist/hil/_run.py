@@ -43,6 +43,7 @@ from typing import Any
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
+
 from softwrist_rig.controller import MLPController, MLPSpec, load_weights
 from softwrist_rig.runtime import SyntheticCamera, marker_pose_from_wrist
 from softwrist_rig.stepper import TendonStepperMap
@@ -51,7 +52,13 @@ from softwrist_rig.tracking import WristPoseEstimator
 from .._conventions import direction_plane
 from .._episode import episode_metrics
 from .._params import WristParams
-from .._simulate import DIVERGED_ANGLE_RAD, make_scenario, reference_deflection, simulate, step_reference
+from .._simulate import (
+    DIVERGED_ANGLE_RAD,
+    make_scenario,
+    reference_deflection,
+    simulate,
+    step_reference,
+)
 from .._trajlog import Trajectory, save_trajectory
 from ._bridge import PLANT_DT, EmulatedCamera, EmulatedWrist
 from ._controllers import HIL_RATE_HZ, SpecController, tanh_pid_spec
@@ -93,7 +100,6 @@ def hil_available() -> str | None:
     except EmulatorError as e:
         return str(e)
     return None
-
 
 
 def run_hil(
@@ -138,7 +144,9 @@ def run_hil(
         raise ValueError(f"duration must be in (0, 120] s, got {duration}")
     params = WristParams() if params is None else params
     if spec is None:
-        spec = load_weights(weights) if weights is not None else tanh_pid_spec(params, 1.0 / rate_hz)
+        spec = (
+            load_weights(weights) if weights is not None else tanh_pid_spec(params, 1.0 / rate_hz)
+        )
     dt = 1.0 / rate_hz
     if abs(spec.dt - dt) > 1e-9 * dt:
         raise ValueError(
@@ -169,7 +177,9 @@ def run_hil(
     tip0 = np.asarray(straight.tip_position)
 
     def marker_pose(out) -> tuple[np.ndarray, np.ndarray]:
-        return marker_pose_from_wrist(truth, np.asarray(out.angles), np.asarray(out.tip_position) - tip0)
+        return marker_pose_from_wrist(
+            truth, np.asarray(out.angles), np.asarray(out.tip_position) - tip0
+        )
 
     stepper = TendonStepperMap(
         torque_constant=float(params.torque_constant), pulley_radius=float(params.pulley_radius),
@@ -177,10 +187,14 @@ def run_hil(
     )  # fmt: skip
     # zero pose recorded from frames of the straight wrist, as on the rig
     pose_straight = marker_pose(straight)
-    cam0 = SyntheticCamera(k, d, MARKER_LENGTH_M, lambda: pose_straight, marker_id=MARKER_ID, seed=seed + 1)
+    cam0 = SyntheticCamera(
+        k, d, MARKER_LENGTH_M, lambda: pose_straight, marker_id=MARKER_ID, seed=seed + 1
+    )
     zero = [trk.estimate(cam0.read()[1]) for _ in range(ZERO_FRAMES)]
     if all(z is None for z in zero):
-        raise RuntimeError("the tracker found no marker in the straight-wrist frames (check the calibration)")
+        raise RuntimeError(
+            "the tracker found no marker in the straight-wrist frames (check the calibration)"
+        )
     estimator = WristPoseEstimator.from_zero_poses(zero, marker_offset_m=MARKER_OFFSET_M)
 
     try:
@@ -209,19 +223,22 @@ def run_hil(
                 f"HIL loop diverged after {h['n_ticks']} ticks ({e}); {h['overruns']} ticks overran "
                 f"the {1e3 * dt:g} ms period (median tick {1e3 * (h['tick_cost_median_s'] or 0):.1f} ms): "
                 "is the host overloaded? simavr needs a free core to keep real time",
-                h["overruns"], h["n_ticks"],
+                h["overruns"],
+                h["n_ticks"],
             ) from None
     finally:
         try:
             if link is not None:
                 link.close()
-        except Exception:  # noqa: BLE001, S110 - closing is best effort; the emulator goes next
+        except Exception:
             pass
         emu.close()
 
     n = min(len(camera.record["time"]), header["n_ticks"])
     if n < 2:
-        raise RuntimeError(f"HIL run ended after {n} ticks ({header['stop_reason']}: {header['error']})")
+        raise RuntimeError(
+            f"HIL run ended after {n} ticks ({header['stop_reason']}: {header['error']})"
+        )
     arrays = {key: np.asarray(v)[:n] for key, v in arrays.items()}
     plant_truth = camera.truth(n)
     extras = {
@@ -260,7 +277,9 @@ def _metrics(record, plane: int) -> dict[str, Any]:
     return {**episode_metrics(record, plane), "final_angle_deg": final}
 
 
-def _pure_simulation(params: WristParams, spec: MLPSpec, ref_angles: np.ndarray, plane: int) -> dict:
+def _pure_simulation(
+    params: WristParams, spec: MLPSpec, ref_angles: np.ndarray, plane: int
+) -> dict:
     """The same controller (as [`SpecController`][]) and reference in `simulate`, 1 ms plant
     substeps, no delay or noise."""
     ctrl = SpecController(spec)

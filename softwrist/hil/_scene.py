@@ -54,4 +54,9 @@ def scene(calibration: str | None = None, tracker: str = "roi"):
 
         cal = load_calibration(calibration)
         k, d = cal.camera_matrix, cal.dist_coeffs
-    return k, d, WristPoseEstimator(ZERO_POSE, marker_offset_m=MARKER_OFFSET_M), make_tracker(k, d, tracker)
+    return (
+        k,
+        d,
+        WristPoseEstimator(ZERO_POSE, marker_offset_m=MARKER_OFFSET_M),
+        make_tracker(k, d, tracker),
+    )

@@ -16,21 +16,44 @@ import numpy as np
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The `identify` command's arguments."""
-    parser.add_argument("logs", nargs="+", metavar="LOG", help="trajectory logs (.npz: simulate --save, rig sim, rig run)")
-    parser.add_argument("--per-spring", action="store_true", help="one factor per spring (default: one global scale)")
+    parser.add_argument(
+        "logs",
+        nargs="+",
+        metavar="LOG",
+        help="trajectory logs (.npz: simulate --save, rig sim, rig run)",
+    )
+    parser.add_argument(
+        "--per-spring",
+        action="store_true",
+        help="one factor per spring (default: one global scale)",
+    )
     parser.add_argument("--hand-mass", action="store_true", help="also identify the hand mass")
-    parser.add_argument("--params", metavar="FILE", help="nominal parameters (JSON; default the built-in wrist)")
-    parser.add_argument("--out", metavar="FILE", help="write the identified parameters (JSON, for train --params)")
+    parser.add_argument(
+        "--params", metavar="FILE", help="nominal parameters (JSON; default the built-in wrist)"
+    )
+    parser.add_argument(
+        "--out", metavar="FILE", help="write the identified parameters (JSON, for train --params)"
+    )
     parser.add_argument("--profile", action="store_true",
                         help="check the first parameter's interval against its profile likelihood")  # fmt: skip
     parser.add_argument("--tolerance", type=float, default=0.05,
                         help="relative 95 %% half-width below which a parameter is identifiable (default 0.05)")  # fmt: skip
-    parser.add_argument("--max-steps", type=int, default=100, help="Levenberg-Marquardt steps (default 100)")
+    parser.add_argument(
+        "--max-steps", type=int, default=100, help="Levenberg-Marquardt steps (default 100)"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def identify_logs(paths, *, per_spring=False, hand_mass=False, params_file=None, tolerance=0.05,
-                  max_steps=100, profile=False) -> tuple[dict, object]:
+def identify_logs(
+    paths,
+    *,
+    per_spring=False,
+    hand_mass=False,
+    params_file=None,
+    tolerance=0.05,
+    max_steps=100,
+    profile=False,
+) -> tuple[dict, object]:
     """Identify from log files; **returns** `(summary dict as --json prints it, Identification)`."""  # fmt: skip
     import jax
 
@@ -89,8 +112,10 @@ def run(args) -> int:
     if args.out:
         from ._params_json import save_params_json
 
-        meta = {k: summary[k] for k in ("parameters", "ci95", "identifiable", "residual_rms_m", "logs")}
-        save_params_json(args.out, ident.params, metadata={"identification": meta})
+        meta = {
+            k: summary[k] for k in ("parameters", "ci95", "identifiable", "residual_rms_m", "logs")
+        }
+        save_params_json(args.out, ident.params, metadata={"identification": meta})  # pyright: ignore[reportAttributeAccessIssue]
         summary["saved"] = args.out
     if args.json:
         print(json.dumps(summary, allow_nan=False, default=float))
@@ -118,17 +143,29 @@ def run(args) -> int:
 
 def add_excite_arguments(parser: argparse.ArgumentParser) -> None:
     """The `excite` command's arguments."""
-    parser.add_argument("--out", required=True, metavar="PLAN", help="excitation plan to write (.npz)")
+    parser.add_argument(
+        "--out", required=True, metavar="PLAN", help="excitation plan to write (.npz)"
+    )
     parser.add_argument("--dt", type=float, default=1e-3, help="tick (s, default 0.001)")
     parser.add_argument("--chirp-s", type=float, default=6.0, help="length of each chirp (s)")
     parser.add_argument("--f-low", type=float, default=0.5, help="chirp start frequency (Hz)")
     parser.add_argument("--f-high", type=float, default=60.0, help="chirp end frequency (Hz)")
-    parser.add_argument("--amplitude", type=float, default=0.04, help="chirp amplitude (A, signed plane current)")
+    parser.add_argument(
+        "--amplitude", type=float, default=0.04, help="chirp amplitude (A, signed plane current)"
+    )
     parser.add_argument("--step-current", type=float, default=0.12, help="step current (A)")
-    parser.add_argument("--hold", type=float, default=0.75, help="step hold and free-decay time (s)")
-    parser.add_argument("--simulate", metavar="LOG", help="also write the log of running the plan in simulation")
-    parser.add_argument("--stiffness-scale", type=float, default=1.0, help="with --simulate: hidden spring factor")
-    parser.add_argument("--noise-std", type=float, default=5e-4, help="with --simulate: marker noise (m)")
+    parser.add_argument(
+        "--hold", type=float, default=0.75, help="step hold and free-decay time (s)"
+    )
+    parser.add_argument(
+        "--simulate", metavar="LOG", help="also write the log of running the plan in simulation"
+    )
+    parser.add_argument(
+        "--stiffness-scale", type=float, default=1.0, help="with --simulate: hidden spring factor"
+    )
+    parser.add_argument(
+        "--noise-std", type=float, default=5e-4, help="with --simulate: marker noise (m)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="with --simulate: noise seed")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -145,7 +182,11 @@ def run_excite(args) -> int:
     plan = excitation_plan(dt=args.dt, chirp_s=args.chirp_s, f_low=args.f_low, f_high=args.f_high,
                            amplitude=args.amplitude, step_current=args.step_current, hold=args.hold)  # fmt: skip
     save_plan(args.out, plan)
-    out = {"plan": args.out, "duration_s": float(len(plan["time"]) * args.dt), "segments": plan["header"]["segments"]}
+    out = {
+        "plan": args.out,
+        "duration_s": float(len(plan["time"]) * args.dt),
+        "segments": plan["header"]["segments"],
+    }
     if args.simulate:
         from .._trajlog import save_trajectory
 
@@ -161,7 +202,9 @@ def run_excite(args) -> int:
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"excitation plan ({out['duration_s']:.1f} s, {len(out['segments'])} segments) written to {args.out}")
+        print(
+            f"excitation plan ({out['duration_s']:.1f} s, {len(out['segments'])} segments) written to {args.out}"
+        )
         if args.simulate:
             print(f"simulated log written to {args.simulate}")
     return 0

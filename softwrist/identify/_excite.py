@@ -41,8 +41,16 @@ PLAN_FORMAT = "softwrist-excitation"
 PLAN_VERSION = 1
 
 
-def excitation_plan(*, dt: float = 1e-3, chirp_s: float = 6.0, f_low: float = 0.5, f_high: float = 60.0,
-                    amplitude: float = 0.04, step_current: float = 0.12, hold: float = 0.75) -> dict:
+def excitation_plan(
+    *,
+    dt: float = 1e-3,
+    chirp_s: float = 6.0,
+    f_low: float = 0.5,
+    f_high: float = 60.0,
+    amplitude: float = 0.04,
+    step_current: float = 0.12,
+    hold: float = 0.75,
+) -> dict:
     """The plan of the module docstring as a dict of numpy arrays plus `header`."""  # fmt: skip
     checks = {"--dt": dt, "--chirp-s": chirp_s, "--f-low": f_low, "--f-high": f_high,
               "--amplitude": amplitude, "--step-current": step_current, "--hold": hold}  # fmt: skip
@@ -52,18 +60,24 @@ def excitation_plan(*, dt: float = 1e-3, chirp_s: float = 6.0, f_low: float = 0.
     if f_high <= f_low:
         raise ValueError(f"--f-high: must exceed --f-low ({f_low} Hz), got {f_high}")
     if f_high >= 0.5 / dt:
-        raise ValueError(f"--f-high: must stay below the Nyquist frequency {0.5 / dt:g} Hz, got {f_high}")
+        raise ValueError(
+            f"--f-high: must stay below the Nyquist frequency {0.5 / dt:g} Hz, got {f_high}"
+        )
     if max(amplitude, step_current) >= 1.5:
         raise ValueError("--amplitude/--step-current: must stay below the 1.5 A current limit")
-    n = int(round(chirp_s / dt))
+    n = round(chirp_s / dt)
     t = dt * np.arange(n)
     k = math.log(f_high / f_low) / chirp_s
     chirp = amplitude * np.sin(2 * np.pi * f_low * (np.exp(k * t) - 1) / k)
     segs, names = [], []
-    for name, d in (("chirp_plane_0", (1, 0)), ("chirp_plane_1", (0, 1)), ("chirp_diagonal", (1, 1))):
+    for name, d in (
+        ("chirp_plane_0", (1, 0)),
+        ("chirp_plane_1", (0, 1)),
+        ("chirp_diagonal", (1, 1)),
+    ):
         segs.append(chirp[:, None] * np.asarray(d, float)[None, :])
         names.append(name)
-    h = int(round(hold / dt))
+    h = round(hold / dt)
     for name, d in (("step_radial", (1, 0)), ("step_ulnar", (-1, 0)), ("step_extension", (0, 1)),
                     ("step_flexion", (0, -1))):  # fmt: skip
         seg = np.zeros((2 * h, 2))

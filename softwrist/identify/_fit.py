@@ -147,18 +147,30 @@ class Identification:
 
     @property
     def identifiable(self) -> dict[str, bool]:
-        return {n: bool(np.isfinite(s) and Z95 * s <= self.tolerance) for n, s in zip(self.names, self.std)}
+        return {
+            n: bool(np.isfinite(s) and Z95 * s <= self.tolerance)
+            for n, s in zip(self.names, self.std)
+        }
 
 
 def _arrays(logs: list[LogData]):
-    data = tuple((jnp.asarray(d.currents), jnp.asarray(d.measured), jnp.asarray(d.mask)) for d in logs)
+    data = tuple(
+        (jnp.asarray(d.currents), jnp.asarray(d.measured), jnp.asarray(d.mask)) for d in logs
+    )
     timing = tuple((float(d.dt), int(d.offset)) for d in logs)
     return data, timing
 
 
-def identify(logs: list[LogData], *, per_spring: bool = False, hand_mass: bool = False,
-             base: WristParams | None = None, tolerance: float = 0.05, rtol: float = 1e-8,
-             max_steps: int = 100) -> Identification:
+def identify(
+    logs: list[LogData],
+    *,
+    per_spring: bool = False,
+    hand_mass: bool = False,
+    base: WristParams | None = None,
+    tolerance: float = 0.05,
+    rtol: float = 1e-8,
+    max_steps: int = 100,
+) -> Identification:
     """Fit the parameters of the module docstring to `logs` (see [`read_logs`][]).
 
     **Arguments:** `per_spring` (five spring factors instead of one scale), `hand_mass` (also fit
@@ -182,7 +194,7 @@ def identify(logs: list[LogData], *, per_spring: bool = False, hand_mass: bool =
     rss = float(r @ r)
     s2 = rss / max(n - p, 1)
     s = math.sqrt(s2)
-    u, sv, vt = np.linalg.svd(jac / s, full_matrices=False)  # J / s: sensitivity in noise units
+    _u, sv, vt = np.linalg.svd(jac / s, full_matrices=False)  # J / s: sensitivity in noise units
     with np.errstate(divide="ignore"):
         inv = np.where(sv > sv[0] * 1e-12, 1.0 / sv**2, np.inf)
     cov = (vt.T * inv) @ vt if np.all(np.isfinite(inv)) else np.full((p, p), np.inf)
@@ -194,8 +206,14 @@ def identify(logs: list[LogData], *, per_spring: bool = False, hand_mass: bool =
     )  # fmt: skip
 
 
-def profile_interval(logs: list[LogData], ident: Identification, index: int = 0, *, points: int = 9,
-                     span: float = 3.0) -> dict:
+def profile_interval(
+    logs: list[LogData],
+    ident: Identification,
+    index: int = 0,
+    *,
+    points: int = 9,
+    span: float = 3.0,
+) -> dict:
     """Profile-likelihood 95 % interval of parameter `index`: on `points` values of its log over
     `theta_i +- span sd_i` re-fit the other parameters, and cut `RSS - RSS_min = 3.84 s^2` by
     linear interpolation. **Returns** `{"parameter", "grid", "delta_chi2", "ci95" (factor),
@@ -210,14 +228,20 @@ def profile_interval(logs: list[LogData], ident: Identification, index: int = 0,
     s2 = (ident.noise_std_m / _RESIDUAL_UNIT) ** 2
     rss = []
     for v in grid:
-        _, r, _, _, _ = _solve(free0, data, ident.base, ident.names, timing, index, jnp.asarray(v), 1e-8, 100)
+        _, r, _, _, _ = _solve(
+            free0, data, ident.base, ident.names, timing, index, jnp.asarray(v), 1e-8, 100
+        )
         r = np.asarray(r)
         rss.append(float(r @ r))
     rss = np.asarray(rss)
     delta = (rss - rss.min()) / s2
     # the minimum of the profile is at the estimate; interpolate the crossings on each side
     mid = int(np.argmin(delta))
-    lo = np.interp(CHI2_95, delta[: mid + 1][::-1], grid[: mid + 1][::-1]) if delta[0] >= CHI2_95 else -np.inf
+    lo = (
+        np.interp(CHI2_95, delta[: mid + 1][::-1], grid[: mid + 1][::-1])
+        if delta[0] >= CHI2_95
+        else -np.inf
+    )
     hi = np.interp(CHI2_95, delta[mid:], grid[mid:]) if delta[-1] >= CHI2_95 else np.inf
     gn = ident.ci95[ident.names[index]]
     half = Z95 * sd
@@ -268,9 +292,13 @@ def identifiability(logs: list[LogData], ident: Identification) -> dict:
             "second marker on disc 2 or 3"
         )
     if "damping_scale" in bad:
-        advice.append("damping: let the wrist ring freely after steps (free decay of the first mode)")
+        advice.append(
+            "damping: let the wrist ring freely after steps (free decay of the first mode)"
+        )
     if "hand_mass_scale" in bad:
-        advice.append("hand mass: excite above the first bending mode, where inertia and stiffness separate")
+        advice.append(
+            "hand mass: excite above the first bending mode, where inertia and stiffness separate"
+        )
     if bad and not all(planes):
         which = "plane 1 (extension/flexion)" if planes[0] else "plane 0 (radial/ulnar)"
         advice.append(f"only one plane is excited; add {which} motions")

@@ -52,19 +52,33 @@ def log_data(traj: Trajectory, path: str = "log") -> LogData:
     steps = np.diff(t)
     dt = float(np.median(steps))
     if not np.all(np.abs(steps - dt) <= 1e-6 * dt + 1e-9):
-        raise ValueError(f"{path}: time: not uniformly sampled (spacing {steps.min():.3g} to {steps.max():.3g} s)")
+        raise ValueError(
+            f"{path}: time: not uniformly sampled (spacing {steps.min():.3g} to {steps.max():.3g} s)"
+        )
     offset = round(float(t[0]) / dt)
     if offset not in (0, 1) or abs(float(t[0]) - offset * dt) > 1e-6 * dt + 1e-9:
-        raise ValueError(f"{path}: time: starts at {t[0]:.6g} s; expected 0 or one tick ({dt:.6g} s)")
+        raise ValueError(
+            f"{path}: time: starts at {t[0]:.6g} s; expected 0 or one tick ({dt:.6g} s)"
+        )
     if not np.all(np.isfinite(traj.currents)):
         raise ValueError(f"{path}: currents: NaN or inf in the known input")
     if not np.any(traj.currents != 0):
         raise ValueError(f"{path}: currents: all zero, the log holds no excitation")
     mask = np.all(np.isfinite(traj.tip_deflection), axis=1)
     if mask.sum() < MIN_SAMPLES:
-        raise ValueError(f"{path}: tip_deflection: only {int(mask.sum())} finite samples (marker lost)")
+        raise ValueError(
+            f"{path}: tip_deflection: only {int(mask.sum())} finite samples (marker lost)"
+        )
     measured = np.where(mask[:, None], traj.tip_deflection, 0.0)
-    return LogData(path, np.asarray(traj.currents), measured, mask, dt, int(offset), traj.header.get("source", ""))
+    return LogData(
+        path,
+        np.asarray(traj.currents),
+        measured,
+        mask,
+        dt,
+        int(offset),
+        traj.header.get("source", ""),
+    )
 
 
 def read_logs(paths: list[str]) -> list[LogData]:
@@ -75,13 +89,21 @@ def read_logs(paths: list[str]) -> list[LogData]:
     for p in paths:
         d = log_data(load_trajectory(p), os.fspath(p))
         if out and abs(d.dt - out[0].dt) > 1e-9 * out[0].dt:
-            raise ValueError(f"{p}: time: rate {1 / d.dt:.6g} Hz differs from {out[0].path}'s {1 / out[0].dt:.6g} Hz")
+            raise ValueError(
+                f"{p}: time: rate {1 / d.dt:.6g} Hz differs from {out[0].path}'s {1 / out[0].dt:.6g} Hz"
+            )
         out.append(d)
     return out
 
 
-def measured_log(result: SimulationResult, noise_std: float, seed: int, *, params: WristParams | None = None,
-                 metadata: dict | None = None) -> Trajectory:
+def measured_log(
+    result: SimulationResult,
+    noise_std: float,
+    seed: int,
+    *,
+    params: WristParams | None = None,
+    metadata: dict | None = None,
+) -> Trajectory:
     """A trajectory log of one simulated episode as a camera would see it: the known inputs
     (`currents`, `tensions`, `reference`) as simulated, the marker signal `tip_deflection` with
     white Gaussian noise of `noise_std` (m) and `angles` with `noise_std / L` (rad, `L` the wrist
@@ -106,7 +128,14 @@ def measured_log(result: SimulationResult, noise_std: float, seed: int, *, param
     )  # fmt: skip
 
 
-def save_measured_log(path: str | os.PathLike, result: SimulationResult, noise_std: float, seed: int = 0, *,
-                      params: WristParams | None = None, metadata: dict | None = None) -> None:
+def save_measured_log(
+    path: str | os.PathLike,
+    result: SimulationResult,
+    noise_std: float,
+    seed: int = 0,
+    *,
+    params: WristParams | None = None,
+    metadata: dict | None = None,
+) -> None:
     """`softwrist simulate ... --noise-std M --save LOG`: write [`measured_log`][] atomically."""  # fmt: skip
     save_trajectory(path, measured_log(result, noise_std, seed, params=params, metadata=metadata))

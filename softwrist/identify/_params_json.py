@@ -22,10 +22,17 @@ PARAMS_FORMAT = "softwrist-params"
 PARAMS_VERSION = 1
 
 
-def save_params_json(path: str | os.PathLike, params: WristParams, *, metadata: dict | None = None) -> None:
+def save_params_json(
+    path: str | os.PathLike, params: WristParams, *, metadata: dict | None = None
+) -> None:
     """Write every field of `params` (and free JSON `metadata`) to `path` atomically."""
     fields = {n: np.asarray(getattr(params, n)).tolist() for n in params.__dataclass_fields__}
-    doc = {"format": PARAMS_FORMAT, "version": PARAMS_VERSION, "params": fields, "metadata": metadata or {}}
+    doc = {
+        "format": PARAMS_FORMAT,
+        "version": PARAMS_VERSION,
+        "params": fields,
+        "metadata": metadata or {},
+    }
     with atomic_open(path, "w") as f:
         json.dump(doc, f, indent=2, allow_nan=False)
         f.write("\n")
@@ -44,7 +51,9 @@ def load_params_json(path: str | os.PathLike) -> WristParams:
     if not isinstance(doc, dict) or doc.get("format") != PARAMS_FORMAT:
         raise ValueError(f"{path}: format: not a {PARAMS_FORMAT!r} file")
     if doc.get("version") != PARAMS_VERSION:
-        raise ValueError(f"{path}: version: {doc.get('version')!r}, this softwrist reads {PARAMS_VERSION}")
+        raise ValueError(
+            f"{path}: version: {doc.get('version')!r}, this softwrist reads {PARAMS_VERSION}"
+        )
     unknown = sorted(set(doc) - {"format", "version", "params", "metadata"})
     if unknown:
         raise ValueError(f"{path}: {unknown[0]}: unknown key")
@@ -59,7 +68,9 @@ def load_params_json(path: str | os.PathLike) -> WristParams:
         try:
             values[name] = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
-            raise ValueError(f"{path}: params.{name}: must be a number or a list of numbers") from None
+            raise ValueError(
+                f"{path}: params.{name}: must be a number or a list of numbers"
+            ) from None
     try:
         return WristParams().replace(**values)
     except ValueError as e:

@@ -29,13 +29,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="quick global-stiffness sweep without a file: N scales from A to B")  # fmt: skip
     parser.add_argument("--controller", action="append", metavar="NAME",
                         help="with --stiffness-scale: controller (repeat, or 'all'; default all)")  # fmt: skip
-    parser.add_argument("--duration", type=float, default=5.0, help="with --stiffness-scale: episode seconds")
+    parser.add_argument(
+        "--duration", type=float, default=5.0, help="with --stiffness-scale: episode seconds"
+    )
     parser.add_argument("--chunk-size", type=int, help="members per chunk (overrides the config)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--coordinator", metavar="HOST:PORT",
                         help="jax.distributed coordinator (or SOFTWRIST_COORDINATOR)")  # fmt: skip
-    parser.add_argument("--num-processes", type=int, help="jax.distributed process count (or SOFTWRIST_NUM_PROCESSES)")
-    parser.add_argument("--process-id", type=int, help="this process's id (or SOFTWRIST_PROCESS_ID)")
+    parser.add_argument(
+        "--num-processes",
+        type=int,
+        help="jax.distributed process count (or SOFTWRIST_NUM_PROCESSES)",
+    )
+    parser.add_argument(
+        "--process-id", type=int, help="this process's id (or SOFTWRIST_PROCESS_ID)"
+    )
 
 
 def _config_from_args(args) -> StudyConfig:
@@ -43,7 +51,9 @@ def _config_from_args(args) -> StudyConfig:
         raise ValueError("--stiffness-scale: give a CONFIG file or --stiffness-scale, not both")
     if args.config:
         if args.controller:
-            raise ValueError("--controller: only with --stiffness-scale (a CONFIG names its controllers)")
+            raise ValueError(
+                "--controller: only with --stiffness-scale (a CONFIG names its controllers)"
+            )
         return load_config(args.config)
     if not args.stiffness_scale:
         raise ValueError("CONFIG: give a study file (sweeps/*.toml) or --stiffness-scale A:B:N")
@@ -51,8 +61,14 @@ def _config_from_args(args) -> StudyConfig:
     return quick_config(args.stiffness_scale, names, duration_s=args.duration)
 
 
-def run_sweep(config: StudyConfig, out: str, *, progress: bool = True, chunk_size: int | None = None,
-              after_chunk: Callable[[int], None] | None = None) -> dict:
+def run_sweep(
+    config: StudyConfig,
+    out: str,
+    *,
+    progress: bool = True,
+    chunk_size: int | None = None,
+    after_chunk: Callable[[int], None] | None = None,
+) -> dict:
     """Run (or resume) a study into `out`: chunk files, then (process 0) the table, the plots and
     `study.json`. **Returns** the summary that `--json` prints. **Raises** `ValueError` if `out`
     holds another study's results."""  # fmt: skip
@@ -70,7 +86,9 @@ def run_sweep(config: StudyConfig, out: str, *, progress: bool = True, chunk_siz
         except (OSError, ValueError):
             old = None
         if old != digest:
-            raise ValueError(f"--out: {out} holds another study's results (digest {old}); use another folder")
+            raise ValueError(
+                f"--out: {out} holds another study's results (digest {old}); use another folder"
+            )
     os.makedirs(out, exist_ok=True)
     head = {"study": config.name, "digest": digest, "config": dataclasses.asdict(config)}
     if jax.process_index() == 0:
@@ -101,7 +119,9 @@ def run(args) -> int:
     config = _config_from_args(args)
     init_distributed(args.coordinator, args.num_processes, args.process_id)
     out = args.out or f"sweep-{config.name}"
-    summary = run_sweep(config, out, progress=not (args.no_progress or args.json), chunk_size=args.chunk_size)
+    summary = run_sweep(
+        config, out, progress=not (args.no_progress or args.json), chunk_size=args.chunk_size
+    )
     if args.json:
         print(json.dumps(summary))
     elif "table" in summary:

@@ -54,7 +54,10 @@ from ._controllers import CONTROLLER_NAMES, FIXED_RATE_CONTROLLERS, METRIC_KEYS
 #: Swept parameters and what they mean (units in the name).
 PARAMETERS: dict[str, str] = {
     "stiffness_scale": "factor on all five spring stiffnesses",
-    **{f"spring_{i}": f"factor on spring {i}'s stiffness (times stiffness_scale)" for i in range(1, 6)},
+    **{
+        f"spring_{i}": f"factor on spring {i}'s stiffness (times stiffness_scale)"
+        for i in range(1, 6)
+    },
     "payload_kg": "mass added at the hand's centre of mass (kg)",
     "control_rate_hz": "controller rate (Hz); the episode is sampled at it",
     "delay_ticks": "measurement delay (controller ticks, integer)",
@@ -98,7 +101,9 @@ def _number(value: Any, key: str, *, positive=False, nonneg=False, integer=False
 def _check_value(name: str, value: float, key: str) -> float:
     if name == "stiffness_scale" or name.startswith("spring_"):
         if value <= 0:
-            raise _err(key, f"stiffness must be > 0 (a factor on the nominal springs), got {value!r}")
+            raise _err(
+                key, f"stiffness must be > 0 (a factor on the nominal springs), got {value!r}"
+            )
     elif name == "control_rate_hz":
         if value <= 0:
             raise _err(key, f"rate must be > 0 Hz, got {value!r}")
@@ -200,7 +205,9 @@ def _parse_parameter(name: str, spec: Any, method: str) -> tuple[str, Any]:
         stop = _check_value(name, _number(spec["stop"], f"{key}.stop"), f"{key}.stop")
         num = _number(spec["num"], f"{key}.num", integer=True)
         if num < 1 or start > stop or (num > 1 and start == stop):
-            raise _err(key, f"empty range: need start <= stop and num >= 1, got {start}:{stop}:{num:g}")
+            raise _err(
+                key, f"empty range: need start <= stop and num >= 1, got {start}:{stop}:{num:g}"
+            )
         out = tuple(float(v) for v in np.linspace(start, stop, int(num)))
     if name == "delay_ticks":
         out = tuple(float(int(v)) for v in out)
@@ -222,9 +229,13 @@ def parse_config(data: dict, *, source: str = "config") -> StudyConfig:
         raise _err("study.name", "missing (it names the output files)")
     name = study["name"]
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
-        raise _err("study.name", f"must be a non-empty word of letters, digits, - and _, got {name!r}")
+        raise _err(
+            "study.name", f"must be a non-empty word of letters, digits, - and _, got {name!r}"
+        )
     duration = _number(study.get("duration_s", 5.0), "study.duration_s", positive=True)
-    limit = _number(study.get("divergence_limit_deg", 80.0), "study.divergence_limit_deg", positive=True)
+    limit = _number(
+        study.get("divergence_limit_deg", 80.0), "study.divergence_limit_deg", positive=True
+    )
     chunk = _number(study.get("chunk_size", 64), "study.chunk_size", positive=True, integer=True)
     seed = _number(study.get("seed", 0), "study.seed", nonneg=True, integer=True)
 
@@ -232,18 +243,24 @@ def parse_config(data: dict, *, source: str = "config") -> StudyConfig:
     if isinstance(controllers, str):
         controllers = [controllers]
     if not isinstance(controllers, list) or not controllers:
-        raise _err("study.controllers", "must be a non-empty list of names or \"all\"")
+        raise _err("study.controllers", 'must be a non-empty list of names or "all"')
     if "all" in controllers:
         controllers = [c for c in CONTROLLER_NAMES if c != "nn"]  # nn is nn_lm under another name
     for c in controllers:
         if c not in CONTROLLER_NAMES:
-            raise _err("study.controllers", f"unknown controller {c!r} (known: {', '.join(CONTROLLER_NAMES)}, all)")
+            raise _err(
+                "study.controllers",
+                f"unknown controller {c!r} (known: {', '.join(CONTROLLER_NAMES)}, all)",
+            )
     scenarios = study.get("scenarios", ["step"])
     if not isinstance(scenarios, list) or not scenarios:
         raise _err("study.scenarios", "must be a non-empty list")
     for s in scenarios:
         if s not in SCENARIO_KINDS and s not in MOTIONS:
-            raise _err("study.scenarios", f"unknown scenario {s!r} (known: {', '.join(SCENARIO_KINDS + MOTIONS)})")
+            raise _err(
+                "study.scenarios",
+                f"unknown scenario {s!r} (known: {', '.join(SCENARIO_KINDS + MOTIONS)})",
+            )
     metrics = study.get("metrics", ["steady_state_error_rad", "settling_time_s", "rmse_m"])
     if not isinstance(metrics, list) or not metrics:
         raise _err("study.metrics", "must be a non-empty list")
@@ -275,10 +292,15 @@ def parse_config(data: dict, *, source: str = "config") -> StudyConfig:
     if "control_rate_hz" in grid:
         fixed = [c for c in controllers if c in FIXED_RATE_CONTROLLERS]
         if fixed and any(r != 1000.0 for r in grid["control_rate_hz"]):
-            raise _err("study.controllers", f"{', '.join(fixed)} run at 1000 Hz only; drop them from a rate study")
+            raise _err(
+                "study.controllers",
+                f"{', '.join(fixed)} run at 1000 Hz only; drop them from a rate study",
+            )
         for r in grid["control_rate_hz"]:
             if duration * r < 2:
-                raise _err("parameters.control_rate_hz", f"{r} Hz gives fewer than 2 ticks in {duration} s")
+                raise _err(
+                    "parameters.control_rate_hz", f"{r} Hz gives fewer than 2 ticks in {duration} s"
+                )
     elif duration * 1000 < 2:
         raise _err("study.duration_s", "too short for two ticks at 1 kHz")
 
@@ -291,7 +313,9 @@ def parse_config(data: dict, *, source: str = "config") -> StudyConfig:
     _unknown(scen, _SCENARIO_KEYS, "scenario")
     direction = scen.get("direction", "ulnar")
     if direction not in ("radial", "ulnar", "extension", "flexion"):
-        raise _err("scenario.direction", f"must be radial, ulnar, extension or flexion, got {direction!r}")
+        raise _err(
+            "scenario.direction", f"must be radial, ulnar, extension or flexion, got {direction!r}"
+        )
     angle = _number(scen.get("angle_deg", 30.0), "scenario.angle_deg", positive=True)
     if angle >= 80:
         raise _err("scenario.angle_deg", f"must be below 80 deg, got {angle}")
@@ -337,8 +361,14 @@ def parse_range(text: str, key: str = "--stiffness-scale") -> dict:
     return {"start": nums[0], "stop": nums[1], "num": nums[2]}
 
 
-def quick_config(stiffness_scale: str, controllers: list[str], *, duration_s: float = 5.0,
-                 scenarios: tuple[str, ...] = ("step",), chunk_size: int = 64) -> StudyConfig:
+def quick_config(
+    stiffness_scale: str,
+    controllers: list[str],
+    *,
+    duration_s: float = 5.0,
+    scenarios: tuple[str, ...] = ("step",),
+    chunk_size: int = 64,
+) -> StudyConfig:
     """The config of `softwrist sweep --stiffness-scale A:B:N --controller NAME...`: a global
     stiffness grid on the named scenarios."""  # fmt: skip
     spec = parse_range(stiffness_scale)
@@ -350,5 +380,7 @@ def quick_config(stiffness_scale: str, controllers: list[str], *, duration_s: fl
         })  # fmt: skip
     except ValueError as e:
         msg = str(e)
-        msg = msg.replace("parameters.stiffness_scale", "--stiffness-scale").replace("study.controllers", "--controller")
+        msg = msg.replace("parameters.stiffness_scale", "--stiffness-scale").replace(
+            "study.controllers", "--controller"
+        )
         raise ValueError(msg) from None

@@ -43,9 +43,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .._atomic import atomic_open
 from .._params import WristParams
 from .._simulate import (
-    RESULTS,
     COMPILER_OPTIONS,
     DIRECTIONS,
+    RESULTS,
     Scenario,
     SimulationResult,
     make_scenario,
@@ -102,13 +102,17 @@ def make_plan(config: StudyConfig, *, devices: int = 1, chunk_size: int | None =
     size = devices * math.ceil(size / devices)
     groups, chunks = [], []
     rates, delays = samples["control_rate_hz"][sample_of], samples["delay_ticks"][sample_of]
-    keys = sorted({(c, x, r, int(d)) for c, x, r, d in zip(controller_of, scenario_of, rates, delays)})
+    keys = sorted(
+        {(c, x, r, int(d)) for c, x, r, d in zip(controller_of, scenario_of, rates, delays)}
+    )
     for c, x, r, d in keys:
         mine = ids[(controller_of == c) & (scenario_of == x) & (rates == r) & (delays == d)]
         groups.append(Group(config.controllers[c], config.scenarios[x], float(r), int(d), mine))
         for start in range(0, len(mine), size):
             chunks.append((len(groups) - 1, mine[start : start + size]))
-    return Plan(config, samples, sample_of, controller_of, scenario_of, tuple(groups), tuple(chunks))
+    return Plan(
+        config, samples, sample_of, controller_of, scenario_of, tuple(groups), tuple(chunks)
+    )
 
 
 def scenario_inputs(config: StudyConfig, kind: str, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -125,7 +129,9 @@ def scenario_inputs(config: StudyConfig, kind: str, dt: float) -> tuple[np.ndarr
     n = ref.shape[0]
     wrench = np.zeros((n, 4))
     if kind == "push":
-        wrench = pulse_wrench(n, dt, force=config.push_force_N, direction=_OPPOSITE[config.direction])
+        wrench = pulse_wrench(
+            n, dt, force=config.push_force_N, direction=_OPPOSITE[config.direction]
+        )
     elif kind == "drift":
         plane, sign = DIRECTIONS[config.direction]
         wrench[:, 2 + plane] = -sign * config.drift_moment_Nm * np.arange(n) / (n - 1)
@@ -136,26 +142,43 @@ def _batched_scenario(base: Scenario, scale, payload, noise, keys) -> tuple[Scen
     """The group's scenario with per-member leaves, and its `vmap` axes (reference, wrench and
     prefilter shared; stiffness, payload, noise level and key per member)."""
     fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(Scenario)}
-    batched = Scenario(**{**fields, "stiffness_scale": scale, "payload": payload, "noise_std": noise, "key": keys})
-    axes = Scenario(**{**{k: None for k in fields}, "delay": base.delay,
+    batched = Scenario(
+        **{**fields, "stiffness_scale": scale, "payload": payload, "noise_std": noise, "key": keys}
+    )
+    axes = Scenario(**{**dict.fromkeys(fields), "delay": base.delay,
                        "stiffness_scale": 0, "payload": 0, "noise_std": 0, "key": 0})  # fmt: skip
     return batched, axes
 
 
 _UNUSED = np.zeros((0,))
-_RECORD = ("time", "reference", "reference_deflection", "reference_model", "angles", "tip_deflection")
+_RECORD = (
+    "time",
+    "reference",
+    "reference_deflection",
+    "reference_model",
+    "angles",
+    "tip_deflection",
+)
 
 
 @eqx.filter_jit(compiler_options=COMPILER_OPTIONS)
 def _episodes(params, controller, scenarios, axes):
     res = jax.vmap(lambda s: simulate(params, controller, s), in_axes=(axes,))(scenarios)
-    ok = jnp.all(jnp.isfinite(res.angles), axis=(1, 2)) & jnp.all(jnp.isfinite(res.tip_deflection), axis=(1, 2))
+    ok = jnp.all(jnp.isfinite(res.angles), axis=(1, 2)) & jnp.all(
+        jnp.isfinite(res.tip_deflection), axis=(1, 2)
+    )
     peak = jnp.max(jnp.abs(jnp.where(jnp.isfinite(res.angles), res.angles, 0.0)), axis=(1, 2))
     return {k: getattr(res, k) for k in _RECORD}, ok, peak
 
 
-def run_group_chunk(plan: Plan, group: Group, members: np.ndarray, *, devices=None,
-                    params: WristParams | None = None) -> dict[str, np.ndarray]:
+def run_group_chunk(
+    plan: Plan,
+    group: Group,
+    members: np.ndarray,
+    *,
+    devices=None,
+    params: WristParams | None = None,
+) -> dict[str, np.ndarray]:
     """Run `members` (ids of one group) as one sharded, vmapped batch. **Returns** numpy arrays
     per member: the record fields of `_RECORD` (leading member axis), `finite` (bool) and
     `peak_angle` (rad, max |angle| over the finite ticks)."""  # fmt: skip
@@ -170,13 +193,24 @@ def run_group_chunk(plan: Plan, group: Group, members: np.ndarray, *, devices=No
     padded = np.concatenate([members, np.full(size - len(members), members[-1])])
     s = plan.samples
     si = plan.sample_of[padded]
-    scale = s["stiffness_scale"][si][:, None] * np.stack([s[f"spring_{i}"][si] for i in range(1, 6)], 1)
-    keys = jax.vmap(lambda m: jax.random.fold_in(jax.random.PRNGKey(cfg.seed), m))(jnp.asarray(padded))
+    scale = s["stiffness_scale"][si][:, None] * np.stack(
+        [s[f"spring_{i}"][si] for i in range(1, 6)], 1
+    )
+    keys = jax.vmap(lambda m: jax.random.fold_in(jax.random.PRNGKey(cfg.seed), m))(
+        jnp.asarray(padded)
+    )
     batched, axes = _batched_scenario(
-        base, jnp.asarray(scale), jnp.asarray(s["payload_kg"][si]), jnp.asarray(s["noise_std_m"][si]), keys
+        base,
+        jnp.asarray(scale),
+        jnp.asarray(s["payload_kg"][si]),
+        jnp.asarray(s["noise_std_m"][si]),
+        keys,
     )
     mesh = Mesh(np.array(devices), ("members",))
-    split, whole = NamedSharding(mesh, PartitionSpec("members")), NamedSharding(mesh, PartitionSpec())
+    split, whole = (
+        NamedSharding(mesh, PartitionSpec("members")),
+        NamedSharding(mesh, PartitionSpec()),
+    )
     batched = jax.tree.map(lambda x, a: jax.device_put(x, whole if a is None else split), batched, axes,
                            is_leaf=lambda x: x is None)  # fmt: skip
     record, ok, peak = _episodes(params, controller, batched, axes)
@@ -187,7 +221,9 @@ def run_group_chunk(plan: Plan, group: Group, members: np.ndarray, *, devices=No
     return out
 
 
-def score(plan: Plan, group: Group, members: np.ndarray, raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+def score(
+    plan: Plan, group: Group, members: np.ndarray, raw: dict[str, np.ndarray]
+) -> dict[str, np.ndarray]:
     """Metrics, validity mask and status of each member of a chunk from its records."""
     cfg = plan.config
     plane = DIRECTIONS[cfg.direction][0]
@@ -201,7 +237,11 @@ def score(plan: Plan, group: Group, members: np.ndarray, raw: dict[str, np.ndarr
             continue  # metrics stay null: valid = False
         # episode_metrics reads only the _RECORD fields; the others are not transferred
         # (the non-finite case is handled above; the divergence limit is the study's own)
-        fields = {f: raw[f][i] if f in raw else _UNUSED for f in SimulationResult.__dataclass_fields__ if f != "status"}
+        fields = {
+            f: raw[f][i] if f in raw else _UNUSED
+            for f in SimulationResult.__dataclass_fields__
+            if f != "status"
+        }
         one = SimulationResult(**fields, status=RESULTS.successful)
         m = episode_metrics(one, plane)
         m["max_angle_deg"] = math.degrees(float(raw["peak_angle"][i]))
@@ -234,7 +274,12 @@ def _read_chunk(path: str, digest: str, members: np.ndarray) -> dict[str, np.nda
 
 def _write_chunk(path: str, digest: str, scored: dict[str, np.ndarray]) -> None:
     with atomic_open(path, "wb", make_parents=True) as f:
-        np.savez(f, format=np.int64(_CHUNK_FORMAT), digest=np.frombuffer(digest.encode(), np.uint8), **scored)
+        np.savez(
+            f,
+            format=np.int64(_CHUNK_FORMAT),
+            digest=np.frombuffer(digest.encode(), np.uint8),
+            **scored,
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,8 +296,14 @@ class SweepResults:
     seconds: float
 
 
-def run_plan(plan: Plan, out: str, *, progress: bool = True, params: WristParams | None = None,
-             after_chunk: Callable[[int], None] | None = None) -> SweepResults:
+def run_plan(
+    plan: Plan,
+    out: str,
+    *,
+    progress: bool = True,
+    params: WristParams | None = None,
+    after_chunk: Callable[[int], None] | None = None,
+) -> SweepResults:
     """Evaluate this process's chunks of `plan` (reusing finished chunk files in `out`), gather
     every process's results and return them (see the module docstring)."""  # fmt: skip
     t0 = time.perf_counter()
@@ -283,7 +334,11 @@ def run_plan(plan: Plan, out: str, *, progress: bool = True, params: WristParams
         group = plan.groups[g]
         scored = score(plan, group, members, run_group_chunk(plan, group, members, params=params))
         _write_chunk(_chunk_path(out, i), digest, scored)
-        values[members], valid[members], status[members] = scored["values"], scored["valid"], scored["status"]
+        values[members], valid[members], status[members] = (
+            scored["values"],
+            scored["valid"],
+            scored["status"],
+        )
         computed += 1
         if bar is not None:
             bar.update(1)
@@ -312,7 +367,9 @@ def _gather(plan: Plan, values, valid, status):
     return allv[owner, rows], allm[owner, rows], alls[owner, rows]
 
 
-def init_distributed(coordinator: str | None, num_processes: int | None, process_id: int | None) -> bool:
+def init_distributed(
+    coordinator: str | None, num_processes: int | None, process_id: int | None
+) -> bool:
     """Initialise `jax.distributed` when a coordinator is given (flags, else the environment
     variables `SOFTWRIST_COORDINATOR`, `SOFTWRIST_NUM_PROCESSES`, `SOFTWRIST_PROCESS_ID`).
     **Returns** whether it did. Must run before any other JAX computation."""

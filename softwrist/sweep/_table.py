@@ -93,7 +93,9 @@ def write_plots(results: SweepResults, out: str) -> list[str]:
     ok = results.status == STATUSES.index("successful")
     paths = []
     for xi, scen in enumerate(cfg.scenarios):
-        fig, axes = plt.subplots(1, len(cfg.metrics), figsize=(4.2 * len(cfg.metrics), 3.6), squeeze=False)
+        fig, axes = plt.subplots(
+            1, len(cfg.metrics), figsize=(4.2 * len(cfg.metrics), 3.6), squeeze=False
+        )
         for ax, key in zip(axes[0], cfg.metrics):
             j = METRICS.index(key)
             for ci, ctrl in enumerate(cfg.controllers):
@@ -114,7 +116,12 @@ def write_plots(results: SweepResults, out: str) -> list[str]:
                         ax.plot(x_all[idx][~good], y[~good], "x", color=line.get_color(), ms=5)
             ax.set_xlabel(cfg.plot_x)
             ax.set_ylabel(key)
-            if key in ("steady_state_error_rad", "steady_state_error_m", "rmse_m", "tracking_rmse_m"):
+            if key in (
+                "steady_state_error_rad",
+                "steady_state_error_m",
+                "rmse_m",
+                "tracking_rmse_m",
+            ):
                 ax.set_yscale("log")
         axes[0][0].legend(fontsize=6)
         fig.suptitle(f"{cfg.name}: scenario {scen} (x: not successful)")
@@ -136,7 +143,9 @@ def write_plots(results: SweepResults, out: str) -> list[str]:
         ax.set_ylabel(f"standardised effect on {cfg.metrics[0]}")
         ax.axhline(0, color="k", lw=0.5)
         ax.legend(fontsize=7)
-        fig.suptitle(f"{cfg.name}: sensitivity to each spring (Latin hypercube, successful members)")
+        fig.suptitle(
+            f"{cfg.name}: sensitivity to each spring (Latin hypercube, successful members)"
+        )
         path = os.path.join(out, f"{cfg.name}_sensitivity.png")
         _save(fig, path)
         paths.append(path)

@@ -168,8 +168,6 @@ def _np_pearson(a: np.ndarray, b: np.ndarray) -> float:
     return float((a * b).sum() / den) if den > 0 else float("nan")
 
 
-
-
 @eqx.filter_jit
 def _eval_metrics(model, data: _Data):
     return _metrics(model, data)

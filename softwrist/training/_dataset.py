@@ -105,7 +105,12 @@ def _check_int(name: str, v, lo: int) -> int:
 
 
 def _check_float(name: str, v, lo: float, hi: float = math.inf) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
+    if (
+        isinstance(v, bool)
+        or not isinstance(v, (int, float))
+        or not math.isfinite(v)
+        or not lo <= v <= hi
+    ):
         raise ValueError(f"{name} must be a number in [{lo}, {hi}], got {v!r}")
     return float(v)
 
@@ -194,7 +199,9 @@ def make_pid_dataset(
     rows = np.arange(n_episodes)
     err = np.asarray(res.reference_deflection - res.measurement)[rows, :, planes]  # (B, T) m
     cur = np.asarray(res.plane_current)[rows, :, planes]  # (B, T) A
-    integ, deriv = (np.asarray(a) for a in _filter_signals(jnp.asarray(err), dt, pid.tau_d, pid.i_max))
+    integ, deriv = (
+        np.asarray(a) for a in _filter_signals(jnp.asarray(err), dt, pid.tau_d, pid.i_max)
+    )
     xs, ys, eps = [], [], []
     for b, d in enumerate(draws):
         keep = slice(d["offset"], None, stride)
@@ -273,8 +280,12 @@ def load_dataset(path: str | os.PathLike[str]) -> PIDDataset:
     if not isinstance(meta, dict) or meta.get("format") != DATASET_FORMAT:
         raise ValueError(f"{stem}.json: not a {DATASET_FORMAT} file")
     if meta.get("version") != DATASET_VERSION:
-        raise ValueError(f"{stem}.json: version {meta.get('version')!r}, this softwrist reads {DATASET_VERSION}")
+        raise ValueError(
+            f"{stem}.json: version {meta.get('version')!r}, this softwrist reads {DATASET_VERSION}"
+        )
     n = y.shape[0]
     if x.shape != (n, 3) or episode.shape != (n,) or meta.get("stats", {}).get("n_samples") != n:
-        raise ValueError(f"{stem}: arrays x {x.shape}, y {y.shape}, episode {episode.shape} do not match the metadata")
+        raise ValueError(
+            f"{stem}: arrays x {x.shape}, y {y.shape}, episode {episode.shape} do not match the metadata"
+        )
     return PIDDataset(x=x, y=y, episode=episode, meta=meta)

@@ -89,11 +89,17 @@ class E2EConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"E2EConfig.{name} must be a positive number, got {v!r}")
-        if not (self.effort_weight >= 0 and self.payload_max >= 0 and 0 <= self.stiffness_spread < 0.9):
-            raise ValueError("E2EConfig: effort_weight, payload_max >= 0 and 0 <= stiffness_spread < 0.9 required")
+        if not (
+            self.effort_weight >= 0 and self.payload_max >= 0 and 0 <= self.stiffness_spread < 0.9
+        ):
+            raise ValueError(
+                "E2EConfig: effort_weight, payload_max >= 0 and 0 <= stiffness_spread < 0.9 required"
+            )
         lo, hi = self.amplitude_deg
         if not 0 <= lo <= hi < 80:
-            raise ValueError(f"E2EConfig.amplitude_deg must satisfy 0 <= min <= max < 80, got {self.amplitude_deg}")
+            raise ValueError(
+                f"E2EConfig.amplitude_deg must satisfy 0 <= min <= max < 80, got {self.amplitude_deg}"
+            )
 
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -118,7 +124,7 @@ def e2e_batch(config: E2EConfig, step: int, *, dt: float = 1e-3):
     rng = np.random.default_rng((config.seed, step))
     dirs = list(DIRECTIONS)
     out = []
-    for i in range(config.batch):
+    for _i in range(config.batch):
         d = dirs[int(rng.integers(0, 4))]
         angle = float(rng.uniform(*config.amplitude_deg))
         scale = float(rng.uniform(1 - config.stiffness_spread, 1 + config.stiffness_spread))
@@ -160,7 +166,9 @@ def _e2e_step(controller, opt_state, params, scenarios, hyper):
     layers, frozen = eqx.partition(_trainable(controller), eqx.is_inexact_array)
 
     def loss_fn(lay):
-        return e2e_loss(_with(controller, eqx.combine(lay, frozen)), params, scenarios, effort_weight)
+        return e2e_loss(
+            _with(controller, eqx.combine(lay, frozen)), params, scenarios, effort_weight
+        )
 
     loss, grads = eqx.filter_value_and_grad(loss_fn)(layers)
     with jax.numpy_dtype_promotion("standard"):  # optax mixes its int32 step count with floats
@@ -193,11 +201,15 @@ def load_checkpoint(path, controller, opt_state):
         if not isinstance(header, dict) or header.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"{path}: not a softwrist e2e checkpoint")
         if header.get("version") != CHECKPOINT_VERSION:
-            raise ValueError(f"{path}: checkpoint version {header.get('version')!r}, expected {CHECKPOINT_VERSION}")
+            raise ValueError(
+                f"{path}: checkpoint version {header.get('version')!r}, expected {CHECKPOINT_VERSION}"
+            )
         try:
             mlp, opt_state = eqx.tree_deserialise_leaves(fh, (_trainable(controller), opt_state))
         except Exception as err:
-            raise ValueError(f"{path}: checkpoint arrays do not match this controller ({err})") from err
+            raise ValueError(
+                f"{path}: checkpoint arrays do not match this controller ({err})"
+            ) from err
     return _with(controller, mlp), opt_state, header
 
 
@@ -233,11 +245,15 @@ def train_e2e(
     if checkpoint is not None and os.path.exists(checkpoint):
         ctrl_c, opt_c, header = load_checkpoint(checkpoint, controller, opt_state)
         if header.get("config") != config.to_json():
-            raise ValueError(f"{checkpoint}: written with another config; delete it or pass the same config")
+            raise ValueError(
+                f"{checkpoint}: written with another config; delete it or pass the same config"
+            )
         controller, opt_state, start = ctrl_c, opt_c, int(header["step"])
         losses = list(header["losses"])
         times = [float("nan")] * start
-    hyper = tuple(jnp.asarray(float(v)) for v in (config.effort_weight, config.learning_rate, config.clip))
+    hyper = tuple(
+        jnp.asarray(float(v)) for v in (config.effort_weight, config.learning_rate, config.clip)
+    )
     for step in range(start, config.steps):
         scen = e2e_batch(config, step, dt=controller.dt)
         controller, opt_state, loss = _e2e_step(controller, opt_state, params, scen, hyper)
@@ -245,7 +261,11 @@ def train_e2e(
         times.append(time.perf_counter() - t0)
         done = step + 1
         if checkpoint is not None and (done % config.checkpoint_every == 0 or done == config.steps):
-            save_checkpoint(checkpoint, controller, opt_state, step=done, config=config, losses=losses)
+            save_checkpoint(
+                checkpoint, controller, opt_state, step=done, config=config, losses=losses
+            )
         if progress is not None:
             progress({"step": done, "loss": losses[-1], "seconds": times[-1]})
-    return controller, E2EHistory(loss=np.asarray(losses), wall_time=np.asarray(times), resumed_from=start)
+    return controller, E2EHistory(
+        loss=np.asarray(losses), wall_time=np.asarray(times), resumed_from=start
+    )

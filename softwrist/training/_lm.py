@@ -36,6 +36,7 @@ the `progress` callback. The Jacobian is built per sample, `vmap(jacrev)`: for 1
 ~5 ms against ~56 ms for `jax.jacfwd` and ~800 ms for `jax.jacrev` of the stacked residual
 vector (2-core CPU, float64; see `benchmarks/lm_vs_adam.md`).
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -56,9 +57,6 @@ from ._scaling import ScaledModel
 _MU_MIN = 1e-20
 
 _STOP_REASONS = ("goal", "max_epochs", "min_grad", "mu_max", "max_fail")
-
-
-
 
 
 def _residual_fn(static, unravel, x: Array, y: Array) -> Callable[[Array], Array]:
@@ -268,7 +266,9 @@ def train_lm(
     log = EpochLog(("grad_norm", "mu", "n_rejected"), model, data.x_va.shape[0] > 0)
 
     def record(m, g, mu_v, n_rej):
-        return log.record(m, grad_norm=float(np.linalg.norm(np.asarray(g))), mu=float(mu_v), n_rejected=int(n_rej))
+        return log.record(
+            m, grad_norm=float(np.linalg.norm(np.asarray(g))), mu=float(mu_v), n_rejected=int(n_rej)
+        )
 
     vals = record(metrics, grad, mu, 0)
     epoch = 0

@@ -43,7 +43,12 @@ def _supervised_setup(dataset, features, seed, params, dt):
     if dt is None:
         dt = float(dataset.meta["settings"]["dt_s"])
     ctrl = NeuroController(
-        jax.random.PRNGKey(seed), params, dt=dt, features=features, tau_d=pid["tau_d"], i_max=pid["i_max"]
+        jax.random.PRNGKey(seed),
+        params,
+        dt=dt,
+        features=features,
+        tau_d=pid["tau_d"],
+        i_max=pid["i_max"],
     )
     x = dataset.inputs(features) / np.asarray(ctrl.scales)[None, :]
     y = dataset.y[:, None] / float(ctrl.current_limit)
@@ -54,7 +59,9 @@ def _supervised_setup(dataset, features, seed, params, dt):
 
 def _fit(trainer, dataset, features, seed, params, dt, progress, kwargs):
     ctrl, net, x, y = _supervised_setup(dataset, features, seed, params, dt)
-    best, hist = trainer(net, x, y, key=jax.random.PRNGKey(seed + 1), normalise=False, progress=progress, **kwargs)
+    best, hist = trainer(
+        net, x, y, key=jax.random.PRNGKey(seed + 1), normalise=False, progress=progress, **kwargs
+    )
     return eqx.tree_at(lambda c: c.mlp, ctrl, best.model), hist
 
 
