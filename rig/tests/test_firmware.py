@@ -223,7 +223,9 @@ def test_reset_on_open_forgets_the_zero(emu, link):
     bare.set_limits([-LIMIT] * 4, [LIMIT] * 4)
     with pytest.raises(RigNakError, match="NOT_ZEROED"):
         bare.set_targets([10, 0, 0, 0])
-    # the motors (pin counts) did not move back: the old position is physical
+    # the motors (pin counts) did not move back: the old position is physical (the event is
+    # read from the emulator's log; on a loaded host it may arrive after the NAK)
+    emu.wait_event("STEPSTOP", timeout=3.0)
     assert emu.events_of("STEPSTOP")[-1].positions[0] == 300
 
 

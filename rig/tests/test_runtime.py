@@ -334,7 +334,8 @@ def test_roi_tracker_matches_full_frame(estimator, tracker):
         prev_full, prev_roi = full, fast
     assert roi.roi_hits == 11 and roi.full_searches == 1
     # A jump out of the window falls back to the full frame.
-    far = Pose(prev_roi.rvec, prev_roi.tvec, MID, 0.0, [*prev_roi.corners_px, 250.0, 180.0])
+    shifted = np.asarray(prev_roi.corners_px) + np.array([250.0, 180.0])  # the marker moved far
+    far = Pose(prev_roi.rvec, prev_roi.tvec, MID, 0.0, shifted)
     rv, tv = marker_pose_from_wrist(estimator, [0.0, 0.0])
     img = SyntheticCamera(K, D, L, lambda: (rv, tv), marker_id=MID).read()[1]
     assert roi.estimate(img, far) is not None and roi.full_searches == 2
