@@ -90,6 +90,7 @@ _RIG_UNITS = {
     "plane_command": "A",
     "targets": "steps",
     "tick_cost": "s",
+    "control_dt": "s",
 }
 _RIG_EXTRAS = (*_RIG_UNITS, "target_valid", "flags")
 _HEADER_MEMBER = "header"

@@ -258,30 +258,9 @@ def register(sub) -> argparse.ArgumentParser:
 def _save_rig_log(path, arrays, header, meta) -> None:
     from .._trajlog import Trajectory, save_trajectory
 
-    n = len(arrays["time"])
-    t = arrays["time"]
-    if n == 0:
-        raise ValueError("the run recorded no ticks; no log written")
-    if n > 1 and not np.all(np.diff(t) > 0):  # the clock never stands still, but be safe
-        t = np.arange(n) * header["dt"]
-    extras = {k: arrays[k] for k in ("reference_deflection", "error", "plane_command", "targets",
-                                     "target_valid", "flags", "tick_cost")}  # fmt: skip
-    units = {
-        "reference_deflection": "m",
-        "error": "m",
-        "plane_command": "A",
-        "targets": "steps",
-        "tick_cost": "s",
-    }
-    traj = Trajectory(
-        time=t, reference=arrays["reference"], angles=arrays["angles"],
-        tip_deflection=arrays["tip_deflection"], currents=arrays["currents"],
-        tensions=arrays["tensions"],
-        header={"source": "rig", "metadata": {**meta, "runtime": header}, "units": units},
-        extras=extras,
-    )  # fmt: skip
+    record = Trajectory.from_rig_run(arrays, header, source="rig", metadata=meta)
     # angles/tip are NaN on ticks where the marker was lost; the header lists them
-    save_trajectory(path, traj, allow_nonfinite=True)
+    save_trajectory(path, record, allow_nonfinite=True)
 
 
 def run_rig_run(args) -> int:
