@@ -61,13 +61,22 @@ def test_coverage_small_seed_set(episode):
     assert sum(covered) >= 7  # P(<= 6 of 10 | p = 0.95) ~ 1e-4
 
 
-def test_warns_when_the_log_cannot_separate(episode):
+def test_warns_when_the_log_cannot_separate(episode, tmp_path, capsys):
     # marker noise 50 mm: the 1 s response (~15 mm) is buried, nothing is identifiable
     ident = _fit(episode, 0, noise=5e-2)
     report = identifiability([log_data(measured_log(episode, 5e-2, 0))], ident)
     assert not any(report["identifiable"].values())
     assert report["warnings"] and "not identifiable" in report["warnings"][0]
     assert report["weak_directions"]
+    # the command still prints valid JSON (unbounded intervals as null) and writes the file
+    save_measured_log(tmp_path / "noisy.npz", episode, 5e-2, seed=0)
+    parser = argparse.ArgumentParser()
+    _command.add_arguments(parser)
+    args = parser.parse_args([str(tmp_path / "noisy.npz"), "--json", "--out", str(tmp_path / "p.json")])
+    assert _command.run(args) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert not any(s["identifiable"].values()) and s["report"]["warnings"]
+    load_params_json(tmp_path / "p.json")
 
 
 # ------------------------------------------------------------------------------ bad logs

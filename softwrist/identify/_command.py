@@ -81,6 +81,18 @@ def identify_logs(paths, *, per_spring=False, hand_mass=False, params_file=None,
     return summary, ident
 
 
+def _json_safe(x):
+    """Infinite bounds (an unidentifiable parameter's interval, a zero singular value) become
+    JSON `null`; the `identifiable` flags say why."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
+
+
 def run(args) -> int:
     """Run `identify`; **returns** the exit code (0)."""
     summary, ident = identify_logs(args.logs, per_spring=args.per_spring, hand_mass=args.hand_mass,
@@ -90,10 +102,10 @@ def run(args) -> int:
         from ._params_json import save_params_json
 
         meta = {k: summary[k] for k in ("parameters", "ci95", "identifiable", "residual_rms_m", "logs")}
-        save_params_json(args.out, ident.params, metadata={"identification": meta})
+        save_params_json(args.out, ident.params, metadata={"identification": _json_safe(meta)})
         summary["saved"] = args.out
     if args.json:
-        print(json.dumps(summary, allow_nan=False, default=float))
+        print(json.dumps(_json_safe(summary), allow_nan=False, default=float))
         return 0
     print(f"identified from {len(summary['logs'])} log(s), {summary['samples']} samples, "
           f"{summary['iterations']} Levenberg-Marquardt steps in {summary['seconds']:.2f} s; "

@@ -142,8 +142,9 @@ class Identification:
     @property
     def ci95(self) -> dict[str, tuple[float, float]]:
         """95 % intervals of the factors (Gauss-Newton, in log-parameters)."""
-        return {n: (float(math.exp(t - Z95 * s)), float(math.exp(t + Z95 * s)))
-                for n, t, s in zip(self.names, self.theta, self.std)}  # fmt: skip
+        with np.errstate(over="ignore"):  # an unidentifiable parameter's bound is 0 or inf
+            return {n: (float(np.exp(t - Z95 * s)), float(np.exp(t + Z95 * s)))
+                    for n, t, s in zip(self.names, self.theta, self.std)}  # fmt: skip
 
     @property
     def identifiable(self) -> dict[str, bool]:
