@@ -295,9 +295,10 @@ def _sweep_fn(params, ctrl, base, chunk: int):
     return run
 
 
-def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int = 64) -> dict:
+def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int = 32) -> dict:
     """`sweep_1024` closed loop: 1024 episodes of 5 s (nn_e2e, random per-spring stiffness
-    factors in [0.5, 1.5]), vmapped in chunks of 64; baseline: a Python loop of the jitted
+    factors in [0.5, 1.5]), vmapped in chunks of 32 (idle 2-core CPU: chunks of 8, 16, 32, 64
+    took 4.7, 4.1, 3.0, 3.8 s); baseline: a Python loop of the jitted
     single episode, timed over 64 members and scaled to 1024 (`baseline_members`)."""
     ctrl, _ = _closed_loop_setup(params)
     base, scales = _sweep_scenarios(params, members)
