@@ -57,7 +57,9 @@ def identify_logs(
     """Identify from log files; **returns** `(summary dict as --json prints it, Identification)`."""  # fmt: skip
     import jax
 
-    if not jax.config.jax_enable_x64:  # the library never flips it; the softwrist command does
+    if not jax.config.read(
+        "jax_enable_x64"
+    ):  # the library never flips it; the softwrist command does
         raise ValueError("float64 is off: call jax.config.update('jax_enable_x64', True) first")
     from ._fit import identifiability, identify, profile_interval
     from ._logs import read_logs
@@ -187,7 +189,9 @@ def run_excite(args) -> int:
     """Run `excite`; **returns** the exit code (0)."""
     import jax
 
-    if not jax.config.jax_enable_x64:  # the library never flips it; the softwrist command does
+    if not jax.config.read(
+        "jax_enable_x64"
+    ):  # the library never flips it; the softwrist command does
         raise ValueError("float64 is off: call jax.config.update('jax_enable_x64', True) first")
     from .._params import WristParams
     from ._excite import excitation_plan, save_plan, simulate_plan
