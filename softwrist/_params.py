@@ -315,7 +315,7 @@ class WristParams(eqx.Module):
       than the 50-70 mm a prosthetic wrist unit usually takes, a stated compromise).
     - `tendon_offset` 0.015 m: peripheral tendon holes on a 15 mm radius, 5 mm in from the rim.
     - `marker_offset` 0.030 m: the ArUco marker's centre (what the camera measures) lies this
-      far distal of disc 5 along the hand, as in the rig (`softwrist._hil.MARKER_OFFSET_M`, 30 mm
+      far distal of disc 5 along the hand, as in the rig (`softwrist_rig.scene.MARKER_OFFSET_M`, 30 mm
       distal and 18 mm dorsal; the dorsal part does not move the marker sideways to first order).
 
     Springs and equivalent backbone

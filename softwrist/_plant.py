@@ -479,7 +479,7 @@ class WristPlant(eqx.Module):
         [`softwrist.tension_from_position`][] `= clip(tendon_stiffness (x - tendon_slack_length),
         0, max_tension)` and is applied without lag ([`step_tension`][]).
 
-        What this mode leaves out (as `softwrist._hil` does today): the change of each tendon's
+        What this mode leaves out (as the HIL bridge `softwrist.hil` does): the change of each tendon's
         path length with the bend (a tendon at offset `r` shortens by about `r theta`), which
         would add a stiffness `tendon_stiffness r^2` per taut tendon about disc 5; the lumped
         `tendon_stiffness` is meant to be calibrated at the working pose."""

@@ -1,4 +1,4 @@
-"""softwrist._cli_rig: `softwrist export` and `softwrist rig run|calibrate|sim` end to end, and
+"""softwrist.cli.rig and softwrist.cli.export: `softwrist export` and `softwrist rig run|calibrate|sim` end to end, and
 clear argument errors. Run through `softwrist.cli.main`, the same parsers
 that softwrist.cli wires in."""
 

@@ -1,7 +1,7 @@
 """The rig's default scene: camera intrinsics, marker geometry and the tracker factory.
 
 What ``softwrist rig run`` needs on hardware lives here, in the rig package, so the hardware
-path imports no simulator; the hardware-in-the-loop simulation (``softwrist._hil``) uses the
+path imports no simulator; the hardware-in-the-loop simulation (``softwrist.hil``) uses the
 same values.
 
 - :data:`DEFAULT_INTRINSICS`: a 640x480 webcam, fx = fy = 615 px (55 deg horizontal field of

@@ -220,7 +220,7 @@ def register(sub) -> argparse.ArgumentParser:
     s = rs.add_parser(
         "sim", help="hardware-in-the-loop: JAX plant + synthetic camera + real firmware in simavr",
         description="Closed-loop step through the rig's host software and the real firmware in "
-        "simavr around the JAX plant (softwrist._hil); prints HIL and pure-simulation metrics.",
+        "simavr around the JAX plant (softwrist.hil); prints HIL and pure-simulation metrics.",
     )  # fmt: skip
     s.add_argument(
         "--duration",
