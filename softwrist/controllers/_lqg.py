@@ -11,7 +11,7 @@ import scipy.linalg
 from jaxtyping import Array, Float
 
 from .._params import WristParams
-from .base import AbstractController, Observation, check_dt, check_positive
+from .base import AbstractController, Observation, design_point
 
 #: Default weights (see [`LQG`][]): output error (1/m^2), integral (1/(m s)^2), current (1/A^2),
 #: input-disturbance intensity (A^2 per tick), measurement noise (m, rms). From
@@ -136,10 +136,7 @@ class LQG(AbstractController):
         noise: float = LQG_DEFAULTS["noise"],
         feedforward: bool = False,
     ):
-        params = WristParams() if params is None else params
-        self.dt = check_dt(dt)
-        for name, v in (("q_y", q_y), ("q_i", q_i), ("r", r), ("w", w), ("noise", noise)):
-            check_positive(name, v)
+        params, self.dt = design_point(params, dt, q_y=q_y, q_i=q_i, r=r, w=w, noise=noise)
         mats = lqg_matrices(params, self.dt, delay, output, offset, q_y, q_i, r, w, noise)
         n = mats["a"].shape[0]
         self.a = jnp.asarray(mats["a"])
