@@ -78,3 +78,19 @@ def test_stale_checkpoint_is_a_one_line_error(tmp_path, capsys):
     assert main(["train", "--method", "e2e", "--quick", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "not a softwrist neuro-controller file" in err and err.count("\n") == 1, err
+
+
+def test_train_on_identified_params(tmp_path, capsys):
+    # the identify -> train workflow: a parameter file (as `softwrist identify --out` writes it)
+    # is the wrist the data set and the network are made on
+    soft = sw.WristParams()
+    # (a softer wrist makes the PID of the data set saturate: the tanh fit refuses such targets)
+    soft = soft.replace(spring_stiffness=1.15 * np.asarray(soft.spring_stiffness))
+    sw.save_params_json(tmp_path / "wrist.json", soft)
+    args = ["train", "--method", "lm", "--quick", "--json", "--out", str(tmp_path)]
+    assert main([*args, "--params", str(tmp_path / "wrist.json")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["params"] == str(tmp_path / "wrist.json") and out["R_all"] > 0.98
+    assert (tmp_path / "nn_lm.eqx").stat().st_size > 0
+    assert main([*args, "--params", str(tmp_path / "missing.json")]) == 2
+    assert "no such file" in capsys.readouterr().err

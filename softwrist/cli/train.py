@@ -63,6 +63,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--save-dataset", action="store_true", help="also write <out>/pid_dataset.npz/.json"
     )
+    parser.add_argument(
+        "--params",
+        metavar="FILE",
+        default=None,
+        help="train on this wrist (a parameter JSON, e.g. from softwrist identify --out) instead "
+        "of the built-in one",
+    )
 
 
 def _bar(total, desc, enabled):
@@ -71,12 +78,11 @@ def _bar(total, desc, enabled):
     return tqdm(total=total, desc=desc, disable=not enabled, leave=False, file=sys.stderr)
 
 
-def _nominal_metrics(controller):
-    from .._compare import episode_metrics
-    from .._params import WristParams
+def _nominal_metrics(controller, params):
+    from .._episode import episode_metrics
     from .._simulate import make_scenario, simulate, step_reference
 
-    res = simulate(WristParams(), controller, make_scenario(step_reference("ulnar", 30.0)))
+    res = simulate(params, controller, make_scenario(step_reference("ulnar", 30.0)), throw=False)
     return episode_metrics(res, 0)
 
 
@@ -90,15 +96,20 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError(
             "--method e2e trains the 'pid'-feature network (error alone cannot remove steady-state error)"
         )
+    from .._params import WristParams
+    from ..identify import load_params_json
+
+    params = WristParams() if args.params is None else load_params_json(args.params)
+    out_params = {"params": args.params or "built-in"}
     writable_folder(args.out, "--out")
     os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
     ds_kw = {"n_episodes": 12, "duration": 2.0} if args.quick else {}
     lm_kw = {"max_epochs": 50} if args.quick else {}
-    out: dict = {"method": args.method, "features": args.features}
+    out: dict = {"method": args.method, "features": args.features, **out_params}
 
     def supervised(method):
-        ds = make_pid_dataset(seed=args.seed, **ds_kw)
+        ds = make_pid_dataset(seed=args.seed, params=params, **ds_kw)
         if args.save_dataset:
             save_dataset(os.path.join(args.out, "pid_dataset"), ds)
         total = lm_kw.get("max_epochs", 1000) if method == "lm" else (300 if args.quick else 3000)
@@ -106,10 +117,10 @@ def run(args: argparse.Namespace) -> int:
             cb = lambda rec: (bar.update(1), bar.set_postfix(R=f"{rec['r_all']:.4f}"))
             if method == "lm":
                 ctrl, hist = fit_lm(
-                    ds, features=args.features, seed=args.seed, progress=cb, **lm_kw
+                    ds, features=args.features, seed=args.seed, params=params, progress=cb, **lm_kw
                 )
             else:
-                ctrl, hist = fit_adam(ds, features=args.features, seed=args.seed, progress=cb,
+                ctrl, hist = fit_adam(ds, features=args.features, seed=args.seed, params=params, progress=cb,
                                       epochs=total)  # fmt: skip
         out.update(R_all=hist.r_all, R_train=hist.r_train, R_val=hist.r_val, R_test=hist.r_test,
                    epochs=hist.n_epochs, stop_reason=hist.stop_reason, n_samples=ds.n_samples)  # fmt: skip
@@ -144,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
                 **{**cfg.to_json(), "amplitude_deg": cfg.amplitude_deg, "steps": args.steps}
             )
         ckpt = os.path.join(args.out, "e2e_checkpoint.eqx")
-        out["metrics_before"] = _nominal_metrics(start)
+        out["metrics_before"] = _nominal_metrics(start, params)
         with _bar(cfg.steps, "e2e", bar_on) as bar:
 
             def cb(rec):
@@ -152,14 +163,14 @@ def run(args: argparse.Namespace) -> int:
                 bar.set_postfix(loss=f"{rec['loss']:.4f}")
                 bar.refresh()
 
-            ctrl, hist = train_e2e(start, config=cfg, checkpoint=ckpt, progress=cb)
+            ctrl, hist = train_e2e(start, params, config=cfg, checkpoint=ckpt, progress=cb)
         path = os.path.join(args.out, "nn_e2e.eqx")
         save_neuro_controller(path, ctrl, note=f"softwrist train --method e2e --seed {args.seed}"
                               f"{' --quick' if args.quick else ''}; {cfg.steps} steps from {out['start']}")  # fmt: skip
         os.remove(ckpt)
         out.setdefault("R_all", None)  # LM weights loaded, not trained here
         out.update(loss_first=float(hist.loss[0]), loss_last=float(hist.loss[-1]), epochs=cfg.steps,
-                   resumed_from=hist.resumed_from, metrics_after=_nominal_metrics(ctrl))  # fmt: skip
+                   resumed_from=hist.resumed_from, metrics_after=_nominal_metrics(ctrl, params))  # fmt: skip
     out["seconds"] = time.perf_counter() - t0
     out["weights"] = path
     if args.json:
