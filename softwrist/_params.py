@@ -364,9 +364,9 @@ class WristParams(eqx.Module):
 
     disc_radius: Float[ArrayLike, ""] = _default(_DISC_RADIUS)
     disc_thickness: Float[ArrayLike, ""] = _default(_DISC_THICKNESS)
-    disc_spacing: Float[ArrayLike, 5] = _default(_D["disc_spacing"])
+    disc_spacing: Float[ArrayLike, "5"] = _default(_D["disc_spacing"])
     tendon_offset: Float[ArrayLike, ""] = _default(0.015)
-    spring_stiffness: Float[ArrayLike, 5] = _default(_D["spring_stiffness"])
+    spring_stiffness: Float[ArrayLike, "5"] = _default(_D["spring_stiffness"])
     youngs_modulus: Float[ArrayLike, ""] = _default(_D["youngs_modulus"])
     shear_modulus: Float[ArrayLike, ""] = _default(_D["shear_modulus"])
     area: Float[ArrayLike, ""] = _default(_D["area"])
@@ -387,7 +387,7 @@ class WristParams(eqx.Module):
     current_limit: Float[ArrayLike, ""] = _default(1.5)
     motor_time_constant: Float[ArrayLike, ""] = _default(0.01)
     pretension_current: Float[ArrayLike, ""] = _default(0.0)
-    gravity: Float[ArrayLike, 3] = _default(_D["gravity"])
+    gravity: Float[ArrayLike, "3"] = _default(_D["gravity"])
     marker_offset: Float[ArrayLike, ""] = _default(0.030)
     tendon_stiffness: Float[ArrayLike, ""] = _default(5000.0)
     tendon_slack_length: Float[ArrayLike, ""] = _default(0.0005)
@@ -463,7 +463,7 @@ class WristParams(eqx.Module):
         return self.torque_constant * self.current_limit / self.pulley_radius  # pyright: ignore[reportReturnType]
 
 
-def segment_properties(params: WristParams) -> dict[str, Float[Array, 5]]:
+def segment_properties(params: WristParams) -> dict[str, Float[Array, "5"]]:
     """Per-segment beam properties (each of shape (5,)): `length` (m), `EI` (N m^2),
     `kGA` (N), `EA` (N), `rhoA` (kg/m), `rhoI` (kg m). See the module docstring."""
     k = jnp.asarray(params.spring_stiffness)

@@ -223,9 +223,9 @@ class WristState(eqx.Module):
     - `time`: simulated time (s).
     """
 
-    q: Float[Array, 25]
-    v: Float[Array, 25]
-    tension: Float[Array, 4]
+    q: Float[Array, "25"]
+    v: Float[Array, "25"]
+    tension: Float[Array, "4"]
     time: Float[Array, ""]
 
 
@@ -242,11 +242,11 @@ class WristOutputs(eqx.Module):
       beyond disc 5's centre along its axis, the ArUco marker the camera measures.
     """
 
-    angles: Float[Array, 2]
-    tip_deflection: Float[Array, 2]
-    tip_position: Float[Array, 3]
-    tension: Float[Array, 4]
-    marker_deflection: Float[Array, 2]
+    angles: Float[Array, "2"]
+    tip_deflection: Float[Array, "2"]
+    tip_position: Float[Array, "3"]
+    tension: Float[Array, "4"]
+    marker_deflection: Float[Array, "2"]
 
 
 def _rot_apply_e1(psi):
@@ -290,7 +290,7 @@ def _rotation_vectors(theta):
     return jnp.stack([jnp.zeros_like(theta[0]), -theta[1], theta[0]], axis=-1)
 
 
-def angles_from_rotations(theta: Float[ArrayLike, 2]) -> Float[Array, 2]:
+def angles_from_rotations(theta: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
     """Bending angles (atan2 decomposition of the axis direction) from plane rotations (rad)."""
     # for psi = (0, -theta_1, theta_0): R(psi) e1 = (cos phi, sinc(phi) theta_0, sinc(phi) theta_1)
     # with phi = |theta| (Rodrigues, psi is perpendicular to e1)
@@ -303,7 +303,7 @@ def angles_from_rotations(theta: Float[ArrayLike, 2]) -> Float[Array, 2]:
     return jnp.stack([jnp.arctan2(sinc * theta[0], cos), jnp.arctan2(sinc * theta[1], cos)])
 
 
-def rotations_from_angles(angles: Float[ArrayLike, 2]) -> Float[Array, 2]:
+def rotations_from_angles(angles: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
     """Inverse of [`angles_from_rotations`][] (for |angles| < 90 deg)."""
     a = jnp.asarray(angles)
     d = jnp.stack([jnp.ones(()), jnp.tan(a[0]), jnp.tan(a[1])])
@@ -336,12 +336,12 @@ class WristPlant(eqx.Module):
     dt: float = eqx.field(static=True)
     bend: _Modes
     axial: _Modes
-    omega: Float[Array, 25]
-    damping: Float[Array, 25]
+    omega: Float[Array, "25"]
+    damping: Float[Array, "25"]
     disc: _Discrete
     tension_gain: Float[Array, "25 4"]  # modal force per newton of each tendon
     wrench_gain: Float[Array, "25 4"]  # modal force per unit hand wrench component
-    gravity: Float[Array, 25]  # modal gravity force
+    gravity: Float[Array, "25"]  # modal gravity force
     lag: Float[Array, ""]
 
     def __init__(self, params: WristParams, dt: float = 1e-3):
@@ -410,9 +410,9 @@ class WristPlant(eqx.Module):
     def step(
         self,
         state: WristState,
-        currents: Float[ArrayLike, 4],
+        currents: Float[ArrayLike, "4"],
         dt: float | None = None,
-        wrench: Float[ArrayLike, 4] | None = None,
+        wrench: Float[ArrayLike, "4"] | None = None,
     ) -> WristState:
         """Advance one tick with the motor currents held.
 
@@ -454,9 +454,9 @@ class WristPlant(eqx.Module):
     def step_tension(
         self,
         state: WristState,
-        tensions: Float[ArrayLike, 4],
+        tensions: Float[ArrayLike, "4"],
         dt: float | None = None,
-        wrench: Float[ArrayLike, 4] | None = None,
+        wrench: Float[ArrayLike, "4"] | None = None,
     ) -> WristState:
         """Advance one tick with the tendon tensions (N, tendons 1, 2, 4, 5) held exactly (zero-
         order hold, no motor lag): the input of a tension-controlled or position-driven
@@ -469,9 +469,9 @@ class WristPlant(eqx.Module):
     def step_position(
         self,
         state: WristState,
-        wound_in: Float[ArrayLike, 4],
+        wound_in: Float[ArrayLike, "4"],
         dt: float | None = None,
-        wrench: Float[ArrayLike, 4] | None = None,
+        wrench: Float[ArrayLike, "4"] | None = None,
     ) -> WristState:
         """Advance one tick in the **position-driven mode** of the rig's steppers: `wound_in`
         (m, tendons 1, 2, 4, 5) is the tendon length each spool has wound in from its homed
@@ -554,7 +554,7 @@ class WristPlant(eqx.Module):
         )
 
     def static_state(
-        self, currents: Float[ArrayLike, 4], wrench: Float[ArrayLike, 4] | None = None
+        self, currents: Float[ArrayLike, "4"], wrench: Float[ArrayLike, "4"] | None = None
     ) -> WristState:
         """The equilibrium state under constant currents (A) and hand wrench, with gravity."""
         t = tension_from_current(self.params, currents)
@@ -572,13 +572,13 @@ class WristPlant(eqx.Module):
         qb = jnp.stack([phi @ q[_P0], phi @ q[_P1]])
         return qb, self.axial.shapes @ q[_AX]
 
-    def tip_rotations(self, state: WristState) -> Float[Array, 2]:
+    def tip_rotations(self, state: WristState) -> Float[Array, "2"]:
         """Small-rotation angles theta_5 (rad) of disc 5 per plane: a linear map of the state.
         [`angles_from_rotations`][] turns them into the bending angles."""
         tip_rot = self.bend.shapes[-1]
         return jnp.stack([jnp.sum(tip_rot * state.q[_P0]), jnp.sum(tip_rot * state.q[_P1])])
 
-    def angles(self, state: WristState) -> Float[Array, 2]:
+    def angles(self, state: WristState) -> Float[Array, "2"]:
         """Bending angles (rad) of disc 5, as in [`WristOutputs`][] (cheap: no disc poses)."""
         return angles_from_rotations(self.tip_rotations(state))
 
@@ -624,7 +624,7 @@ class WristPlant(eqx.Module):
 
     def marker_deflection_linear(
         self, state: WristState, offset: Float[ArrayLike, ""] | None = None
-    ) -> Float[Array, 2]:
+    ) -> Float[Array, "2"]:
         """Small-displacement sideways position (m, planes 0 and 1) of the point `offset` (m,
         default `params.marker_offset`) beyond disc 5 on its axis, `w_5 + offset theta_5`: the
         linear output map of the measured marker (what `softwrist._lti` uses)."""
@@ -641,7 +641,7 @@ class WristPlant(eqx.Module):
         e = 0.5 * jnp.sum((vb @ mb) * vb) + 0.5 * jnp.sum((qb @ kb) * qb)
         return e + 0.5 * va @ ma @ va + 0.5 * qa @ ka @ qa
 
-    def natural_frequencies(self) -> tuple[Float[Array, 10], Float[Array, 5]]:
+    def natural_frequencies(self) -> tuple[Float[Array, "10"], Float[Array, "5"]]:
         """Undamped natural frequencies (Hz) of the bending and axial modes."""
         return self.bend.omega / (2 * jnp.pi), self.axial.omega / (2 * jnp.pi)
 
@@ -655,7 +655,7 @@ def _hand_wrench_forces(params: WristParams, wrench) -> Float[Array, "2 10"]:
     return f
 
 
-def static_compliance(params: WristParams, wrench: Float[ArrayLike, 4] | None = None):
+def static_compliance(params: WristParams, wrench: Float[ArrayLike, "4"] | None = None):
     """Static linear response of disc 5's rotation (rad) per plane moment (N m), and the
     rotation (2,) that gravity alone (plus the optional constant hand `wrench`, as in
     [`WristPlant.step`][]) causes."""
@@ -670,8 +670,8 @@ def static_compliance(params: WristParams, wrench: Float[ArrayLike, 4] | None = 
 
 @eqx.filter_jit
 def currents_for(
-    params: WristParams, angles: Float[ArrayLike, 2], wrench: Float[ArrayLike, 4] | None = None
-) -> Float[Array, 4]:
+    params: WristParams, angles: Float[ArrayLike, "2"], wrench: Float[ArrayLike, "4"] | None = None
+) -> Float[Array, "4"]:
     """Static motor currents (A, motors 1, 2, 4, 5) that hold disc 5 at the bending `angles`
     (rad, planes 0 and 1) — inverse statics, used by the model-based controller.
 
@@ -690,7 +690,7 @@ def currents_for(
     return motor_from_plane_moment(params, moments)
 
 
-def gravity_sag(params: WristParams) -> Float[Array, 2]:
+def gravity_sag(params: WristParams) -> Float[Array, "2"]:
     """Bending angles (rad, planes 0 and 1) of the uncontrolled wrist (tendons slack) under
     gravity and the hand: the static sag."""
     plant = WristPlant(params, dt=1e-3)

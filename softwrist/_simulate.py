@@ -255,7 +255,7 @@ class Scenario(eqx.Module):
 
     reference: Float[Array, "T 2"]
     wrench: Float[Array, "T 4"]
-    stiffness_scale: Float[Array, 5]
+    stiffness_scale: Float[Array, "5"]
     payload: Float[Array, ""]
     noise_std: Float[Array, ""]
     prefilter: Float[Array, ""]
@@ -376,7 +376,7 @@ class SimulationResult(eqx.Module):
         return jax.tree.map(lambda x: np.asarray(x)[i], self)
 
 
-def reference_deflection(params: WristParams, angles: Float[ArrayLike, 2]) -> Float[Array, 2]:
+def reference_deflection(params: WristParams, angles: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
     """Reference tip deflection (m, (2,)) for target bending angles (rad, (2,)): disc 5's
     deflection in the static equilibrium of the plant with `params` under
     `currents_for(params, angles)` (inverse statics, gravity compensated)."""
@@ -418,7 +418,7 @@ def _output_map(plant: WristPlant) -> Float[Array, "27 25"]:
     ], 0)  # fmt: skip
 
 
-def _tip_from_outputs(y: Float[Array, 27], length: Float[Array, 5]) -> Float[Array, 2]:
+def _tip_from_outputs(y: Float[Array, "27"], length: Float[Array, "5"]) -> Float[Array, "2"]:
     """Tip deflection (m, (2,)) from `_output_map(plant) @ q`: the constant-curvature chain of
     `WristPlant.disc_poses` with each chord direction `R(psi) e1 = (cos|c|, sinc|c| c_0,
     sinc|c| c_1)` written out for its chord rotation `c`. Equal to
@@ -435,7 +435,7 @@ def _tip_from_outputs(y: Float[Array, 27], length: Float[Array, 5]) -> Float[Arr
     return jnp.sum(chord[None, :] * c, axis=1)
 
 
-def _motor_currents(u: Float[Array, 2]) -> Float[Array, 4]:
+def _motor_currents(u: Float[Array, "2"]) -> Float[Array, "4"]:
     """`plane_to_motor(u)` written elementwise (motors 1, 2, 4, 5: radial pulls 1+2, ulnar 4+5,
     extension 1+4, flexion 2+5), so the tick needs no matrix product for it."""
     pos, neg = jnp.maximum(u, 0.0), jnp.maximum(-u, 0.0)

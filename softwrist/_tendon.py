@@ -33,13 +33,15 @@ _PLANE_POSITIVE = np.asarray(TENDON_DIRECTIONS > 0, dtype=float).T  # (2 planes,
 _PLANE_NEGATIVE = np.asarray(TENDON_DIRECTIONS < 0, dtype=float).T
 
 
-def tension_from_current(params: WristParams, currents: Float[ArrayLike, 4]) -> Float[Array, 4]:
+def tension_from_current(params: WristParams, currents: Float[ArrayLike, "4"]) -> Float[Array, "4"]:
     """Steady tendon tensions (N, each >= 0) for motor currents (A, any sign)."""
     i = jnp.clip(jnp.asarray(currents) + params.pretension_current, 0.0, params.current_limit)
     return params.torque_constant * i / params.pulley_radius  # pyright: ignore[reportReturnType]
 
 
-def tension_from_position(params: WristParams, wound_in: Float[ArrayLike, 4]) -> Float[Array, 4]:
+def tension_from_position(
+    params: WristParams, wound_in: Float[ArrayLike, "4"]
+) -> Float[Array, "4"]:
     """Tendon tensions (N, each in `[0, max_tension]`) of the position-driven mode: spool
     positions `wound_in` (m of tendon wound in from the homed, just-slack position) stretch
     the tendon path of stiffness `tendon_stiffness` (N/m) once the slack `tendon_slack_length`
@@ -50,17 +52,19 @@ def tension_from_position(params: WristParams, wound_in: Float[ArrayLike, 4]) ->
     return jnp.clip(t, 0.0, params.max_tension)
 
 
-def position_from_tension(params: WristParams, tensions: Float[ArrayLike, 4]) -> Float[Array, 4]:
+def position_from_tension(
+    params: WristParams, tensions: Float[ArrayLike, "4"]
+) -> Float[Array, "4"]:
     """Inverse of [`tension_from_position`][] for tensions in `[0, max_tension]` (N -> m)."""
     return params.tendon_slack_length + jnp.asarray(tensions) / params.tendon_stiffness  # pyright: ignore[reportReturnType]
 
 
-def moments_from_tension(params: WristParams, tensions: Float[ArrayLike, 4]) -> Float[Array, 2]:
+def moments_from_tension(params: WristParams, tensions: Float[ArrayLike, "4"]) -> Float[Array, "2"]:
     """Bending moments (N m) on disc 5 in the two planes from tendon tensions (N)."""
     return params.tendon_offset * (jnp.asarray(TENDON_DIRECTIONS).T @ jnp.asarray(tensions))  # pyright: ignore[reportReturnType]
 
 
-def plane_to_motor(command: Float[ArrayLike, 2]) -> Float[Array, 4]:
+def plane_to_motor(command: Float[ArrayLike, "2"]) -> Float[Array, "4"]:
     """Map a signed current command per plane (A) to the four motor currents (A, >= 0).
 
     Plane 0: positive = radial (tendons 1+2), negative = ulnar (4+5). Plane 1: positive =
@@ -76,6 +80,8 @@ def plane_moment_per_amp(params: WristParams) -> Float[Array, ""]:
     return 2 * params.tendon_offset / jnp.sqrt(2.0) * params.torque_constant / params.pulley_radius  # pyright: ignore[reportReturnType]
 
 
-def motor_from_plane_moment(params: WristParams, moments: Float[ArrayLike, 2]) -> Float[Array, 4]:
+def motor_from_plane_moment(
+    params: WristParams, moments: Float[ArrayLike, "2"]
+) -> Float[Array, "4"]:
     """Motor currents (A, >= 0, not clipped) that give the plane moments (N m) via the pairs."""
     return plane_to_motor(jnp.asarray(moments) / plane_moment_per_amp(params))

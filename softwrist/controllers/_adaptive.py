@@ -66,7 +66,7 @@ class AdaptiveLawState(eqx.Module):
 
     theta: Float[Array, "2 11"]
     model: Float[Array, "2 2"]
-    started: Float[Array, 2]
+    started: Float[Array, "2"]
 
 
 @final
@@ -82,7 +82,7 @@ class AdaptiveNeuroController(AbstractFilteredController):
     gamma: Float[Array, ""]
     theta_max: Float[Array, ""]
     model_phi: Float[Array, "2 2"]
-    model_gamma: Float[Array, 2]
+    model_gamma: Float[Array, "2"]
     dt: float = eqx.field(static=True)
 
     def __init__(

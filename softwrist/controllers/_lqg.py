@@ -27,7 +27,7 @@ class LQGState(eqx.Module):
     """Predicted model state `x` (2 planes, n) and the error integral `(2,)` (m s)."""
 
     x: Float[Array, "2 n"]
-    integral: Float[Array, 2]
+    integral: Float[Array, "2"]
 
 
 def lqg_matrices(
@@ -155,7 +155,7 @@ class LQG(AbstractController):
     def init(self) -> LQGState:
         return LQGState(x=jnp.zeros((2, self.a.shape[0])), integral=jnp.zeros(2))
 
-    def step(self, state: LQGState, obs: Observation) -> tuple[Float[Array, 2], LQGState]:
+    def step(self, state: LQGState, obs: Observation) -> tuple[Float[Array, "2"], LQGState]:
         y, yd = obs.measurement, obs.reference
         innov = y - state.x @ self.c
         x = state.x + innov[:, None] * self.m[None, :]

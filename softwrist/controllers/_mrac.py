@@ -60,11 +60,11 @@ class MRAC(AbstractFilteredController):
     """
 
     a_m: Float[Array, "2 2"]
-    b_m: Float[Array, 2]
-    pb: Float[Array, 2]
-    theta0: Float[Array, 3]
-    bound: Float[Array, 3]
-    gamma: Float[Array, 3]
+    b_m: Float[Array, "2"]
+    pb: Float[Array, "2"]
+    theta0: Float[Array, "3"]
+    bound: Float[Array, "3"]
+    gamma: Float[Array, "3"]
     sigma: Float[Array, ""]
     tau_d: Float[Array, ""]
     i_max: Float[Array, ""]

@@ -50,14 +50,14 @@ class Observation(eqx.Module):
     - `measurement`: measured tip deflection `y_o` (m), possibly delayed and noisy.
     """
 
-    reference: Float[Array, 2]
-    reference_rate: Float[Array, 2]
-    reference_accel: Float[Array, 2]
-    reference_angle: Float[Array, 2]
-    measurement: Float[Array, 2]
+    reference: Float[Array, "2"]
+    reference_rate: Float[Array, "2"]
+    reference_accel: Float[Array, "2"]
+    reference_angle: Float[Array, "2"]
+    measurement: Float[Array, "2"]
 
     @property
-    def error(self) -> Float[Array, 2]:
+    def error(self) -> Float[Array, "2"]:
         """Deflection error `e = y_d - y_o` (m), the paper's eq. (1)."""
         return self.reference - self.measurement
 
@@ -78,7 +78,7 @@ class AbstractController(eqx.Module):
         """The controller state at rest (zero error history)."""
 
     @abc.abstractmethod
-    def step(self, state: eqx.Module, obs: Observation) -> tuple[Float[Array, 2], eqx.Module]:
+    def step(self, state: eqx.Module, obs: Observation) -> tuple[Float[Array, "2"], eqx.Module]:
         """One tick: the signed plane currents (A, shape (2,)) and the next state."""
 
 
@@ -87,10 +87,10 @@ class ErrorFilterState(eqx.Module):
     a signal, plus a flag `(2,)` that is 0 until the first sample (no derivative kick from the
     zero initial 'previous' value)."""
 
-    integral: Float[Array, 2]
-    derivative: Float[Array, 2]
-    previous: Float[Array, 2]
-    started: Float[Array, 2]
+    integral: Float[Array, "2"]
+    derivative: Float[Array, "2"]
+    previous: Float[Array, "2"]
+    started: Float[Array, "2"]
 
 
 def error_filter_init() -> ErrorFilterState:
@@ -99,7 +99,7 @@ def error_filter_init() -> ErrorFilterState:
 
 
 def error_filter_update(
-    state: ErrorFilterState, x: Float[Array, 2], dt: float, tau_d: ArrayLike, i_max: ArrayLike
+    state: ErrorFilterState, x: Float[Array, "2"], dt: float, tau_d: ArrayLike, i_max: ArrayLike
 ) -> ErrorFilterState:
     """Advance the clamped integral and the filtered derivative (module docstring) by one tick."""
     a = jnp.exp(-dt / jnp.asarray(tau_d))
@@ -173,7 +173,7 @@ class AbstractFilteredController(AbstractController):
     @abc.abstractmethod
     def law(
         self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state: Any
-    ) -> tuple[Float[Array, 2], Any]:
+    ) -> tuple[Float[Array, "2"], Any]:
         """The command (A, (2,), before the limit) and the law's next state, from the updated
         filters of the error (`error.previous` is `e_k`) and of the measurement."""
 
@@ -182,7 +182,9 @@ class AbstractFilteredController(AbstractController):
             error=error_filter_init(), output=error_filter_init(), law=self.law_init()
         )
 
-    def step(self, state: FilteredState, obs: Observation) -> tuple[Float[Array, 2], FilteredState]:
+    def step(
+        self, state: FilteredState, obs: Observation
+    ) -> tuple[Float[Array, "2"], FilteredState]:
         ef = error_filter_update(state.error, obs.error, self.dt, self.tau_d, self.i_max)
         yf = error_filter_update(state.output, obs.measurement, self.dt, self.tau_d, jnp.inf)
         u, law_state = self.law(ef, yf, obs, state.law)
@@ -278,7 +280,7 @@ def pid_pole_placement(
     return kp, ki, kd
 
 
-def plane_commands_from_motor(currents: Float[ArrayLike, 4]) -> Float[Array, 2]:
+def plane_commands_from_motor(currents: Float[ArrayLike, "4"]) -> Float[Array, "2"]:
     """Signed plane commands (A) whose [`softwrist.plane_to_motor`][] image is `currents`
     (motors 1, 2, 4, 5), for currents of that form: `u_0 = (i1 + i2 - i4 - i5)/2`,
     `u_1 = (i1 + i4 - i2 - i5)/2`."""

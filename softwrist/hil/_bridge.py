@@ -53,7 +53,7 @@ class BridgeState(eqx.Module):
     firmware uptime (ms; -1 before the first status) and plant time (s) it has reached."""
 
     plant: WristState
-    tension: Float[Array, 4]
+    tension: Float[Array, "4"]
     uptime_ms: int
     time: float
 
