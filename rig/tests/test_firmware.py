@@ -48,7 +48,10 @@ def pump(link, seconds, until=None):
 
 
 def test_handshake(emu):
-    link = emu.link(timeout=2.0)  # the first request may come before the firmware has booted
+    link = emu.link(timeout=1.0, retries=5)
+    # The first request may come before the firmware has booted (and be lost): wait until it
+    # answers a STATUS (allowed before a handshake) so that the one-shot HELLO below is heard.
+    assert not link.status().flags & P.StatusFlag.READY
     with pytest.raises(RigNakError, match="NOT_READY"):
         link.set_targets([1, 0, 0, 0])  # motion refused before HELLO
     info = link.handshake()
@@ -192,7 +195,10 @@ def test_garbage_is_counted_and_survived(emu, link):
 
 
 def test_firmware_refuses_other_protocol_versions(emu):
-    link = emu.link(timeout=2.0)  # the first request may come before the firmware has booted
+    link = emu.link(timeout=1.0, retries=5)
+    # The first request may come before the firmware has booted (and be lost): wait until it
+    # answers a STATUS (allowed before a handshake) so that the one-shot HELLO below is heard.
+    assert not link.status().flags & P.StatusFlag.READY
     # Header in v2 but the HELLO payload asks for v1: NAK BAD_VERSION naming the firmware's.
     with pytest.raises(RigNakError, match="BAD_VERSION") as e:
         link._transact(
