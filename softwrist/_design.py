@@ -16,7 +16,7 @@ controllers today).
   the rig's loop).
 - [`design_smc`][]: `softwrist.controllers.SlidingMode` whose boundary-layer *interior* is the
   PID of the same design in the SMC's own parameters (`lam`, `eta = k/phi`, `tau_d`: inside
-  `|s| < phi` the law is exactly a PID with `kp = (lam^2 - a0 + 2 lam eta)/b`,
+  `|s| < phi` the law is exactly a PID with `kp = (lam^2 + 2 lam eta)/b`,
   `kd = (2 lam - a1 + eta)/b`, `ki = eta lam^2 / b`), and whose switching gain `k` comes from
   the reaching condition, so that the layer `phi = k / eta` is thin: the saturated switching
   term acts during the transients. The margins are those of the interior (the linear loop);
@@ -477,7 +477,8 @@ def smc_interior_gains(model, lam, eta):
     """PID gains `(kp, ki, kd)` of `SlidingMode`'s law inside the boundary layer, on its
     nominal model `model` (`a0`, `a1`, `b`) with `eta = k / phi` (module docstring)."""
     a0, a1, b = float(model.a0), float(model.a1), float(model.b)
-    return ((lam**2 - a0 + 2 * lam * eta) / b, eta * lam**2 / b, (2 * lam - a1 + eta) / b)
+    del a0  # compensated at the reference: feed-forward, not in the loop (`SlidingMode`)
+    return ((lam**2 + 2 * lam * eta) / b, eta * lam**2 / b, (2 * lam - a1 + eta) / b)
 
 
 def design_smc(

@@ -288,7 +288,7 @@ PRESETS: dict[str, dict] = {
     ),
 }
 #: The preset whose values are the class defaults (`WristParams()`).
-DEFAULT_PRESET = "seed"
+DEFAULT_PRESET = "credible"
 _D = PRESETS[DEFAULT_PRESET]
 
 

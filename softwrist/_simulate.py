@@ -90,6 +90,11 @@ COMPILER_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
 RIG_DT = 0.01
 RIG_DELAY_TICKS = 3
 RIG_NOISE_STD = 2e-4
+#: Default pre-roll (s) of every episode ([`Scenario`][]`.hold`): the controller holds the wrist
+#: straight for 2 s before the reference starts, so that it has taken up the hand's weight
+#: (the credible preset's gravity) when the measured episode begins. 2 s: every shipped
+#: controller holds the straight pose within 2 % by then (tests/test_simulate.py).
+HOLD_S = 2.0
 DEFAULT_DURATION = 5.0
 REFERENCE_OMEGA = 5.0
 REFERENCE_ZETA = 1.0
@@ -251,6 +256,8 @@ class Scenario(eqx.Module):
       reference. `prefilter_omega` () rad/s and `prefilter_zeta` (): that model.
     - `key`: `jax.random.PRNGKey` (uint32 (2,)) for the noise.
     - `delay` (static int): measurement delay in controller ticks (ring buffer).
+    - `hold` (static float) s: the controller first holds the wrist straight for this long
+      before `t = 0` (not recorded; see [`HOLD_S`][]).
     """
 
     reference: Float[Array, "T 2"]
@@ -263,6 +270,7 @@ class Scenario(eqx.Module):
     prefilter_zeta: Float[Array, ""]
     key: Array
     delay: int = eqx.field(static=True)
+    hold: float = eqx.field(static=True, default=0.0)
 
 
 def make_scenario(
@@ -277,8 +285,13 @@ def make_scenario(
     prefilter_omega: float = REFERENCE_OMEGA,
     prefilter_zeta: float = REFERENCE_ZETA,
     seed: int = 0,
+    hold: float | None = None,
 ) -> Scenario:
-    """Validate and pack a [`Scenario`][] (see its fields; `seed` gives the noise key)."""
+    """Validate and pack a [`Scenario`][] (see its fields; `seed` gives the noise key; `hold`
+    (s) defaults to [`HOLD_S`][])."""
+    hold = HOLD_S if hold is None else hold
+    if not (isinstance(hold, (int, float)) and math.isfinite(hold) and hold >= 0):
+        raise ValueError(f"hold must be a finite number of seconds >= 0, got {hold!r}")
     ref = np.asarray(reference, dtype=float)
     if ref.ndim != 2 or ref.shape[1] != 2 or ref.shape[0] < 2:
         raise ValueError(f"reference must have shape (T >= 2, 2) (rad), got {ref.shape}")
@@ -311,6 +324,7 @@ def make_scenario(
         prefilter_zeta=jnp.asarray(float(prefilter_zeta)),
         key=jax.random.PRNGKey(int(seed)),
         delay=int(delay),
+        hold=float(hold),
     )
 
 
@@ -492,8 +506,17 @@ def _simulate(
 
     # reference model, run ahead of the loop (it does not depend on the plant)
     phi, gam = _reference_model_matrices(scenario.prefilter_omega, scenario.prefilter_zeta, dt)
-    s0 = plant.init()
-    y0 = plant.observe(s0).tip_deflection
+    # The wrist starts at rest and straight, the tendons at the tensions that hold it there
+    # against gravity (slack without gravity), and the controller holds it straight for
+    # `scenario.hold` s before t = 0 (the pre-roll, not recorded): a rig is held before a step,
+    # not dropped with slack tendons, and the controllers' integrators take up the load there.
+    n_pre = round(scenario.hold / dt)
+    s0 = plant.static_state(currents_for(plant_params, jnp.zeros(2)))
+    r_straight = _tip_from_outputs(
+        nominal_map @ nominal_plant.static_state(currents_for(nominal, jnp.zeros(2))).q,
+        nominal_length,
+    )
+    y0 = plant.observe(s0).tip_deflection if n_pre == 0 else r_straight
 
     def ref_model(x, rk):  # x: (2 states, 2 planes)
         acc = (
@@ -552,10 +575,22 @@ def _simulate(
         state = jax.lax.fori_loop(0, substeps, sub, state) if substeps > 1 else sub(0, state)
         return (state, cstate, buf, k + 1), record
 
-    buf0 = jnp.broadcast_to(y0 + noise[0], (slots, 2))
-    carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32))
+    y_start = plant.observe(s0).tip_deflection
     xs = (obs_ref, obs_rate, obs_acc, r_ang, scenario.wrench, noise)
+    if n_pre:
+        noise_pre = scenario.noise_std * jax.random.normal(
+            jax.random.fold_in(scenario.key, 1), (n_pre, 2), dtype=r.dtype
+        )
+        zeros = jnp.zeros((n_pre, 2), dtype=r.dtype)
+        pre = (jnp.broadcast_to(r_straight, (n_pre, 2)), zeros, zeros, zeros,
+               jnp.zeros((n_pre, 4), dtype=r.dtype), noise_pre)  # fmt: skip
+        xs = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), pre, xs)
+        buf0 = jnp.broadcast_to(y_start + noise_pre[0], (slots, 2))
+    else:
+        buf0 = jnp.broadcast_to(y_start + noise[0], (slots, 2))
+    carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32))
     _, rec = jax.lax.scan(tick, carry0, xs, unroll=_UNROLL)
+    rec = rec[n_pre:]
     rot, tip, meas, u, currents, tensions = (
         rec[:, i:j] for i, j in ((0, 2), (2, 4), (4, 6), (6, 8), (8, 12), (12, 16))
     )
@@ -704,9 +739,11 @@ def stack_scenarios(scenarios: list[Scenario]) -> Scenario:
         raise ValueError("scenarios must be a non-empty list")
     delays = {s.delay for s in scenarios}
     shapes = {s.reference.shape for s in scenarios}
-    if len(delays) != 1 or len(shapes) != 1:
+    holds = {s.hold for s in scenarios}
+    if len(delays) != 1 or len(shapes) != 1 or len(holds) != 1:
         raise ValueError(
-            f"scenarios must share delay and length; got delays {delays}, shapes {shapes}"
+            f"scenarios must share delay, hold and length; got delays {delays}, holds {holds}, "
+            f"shapes {shapes}"
         )
     return jax.tree.map(lambda *x: jnp.stack(x), *scenarios)
 

@@ -122,11 +122,13 @@ def test_reference_deflection_and_recorded_currents():
 
 
 def test_disable_jit_smoke_and_substeps():
-    with jax.disable_jit():  # 5 ticks un-jitted against the start of the (cached) jitted episode
-        a = _simulate(P, PID(P), make_scenario(step_reference(duration=0.005)), 1, None)
-    b = simulate(P, PID(P), make_scenario(step_reference(duration=DUR)))
+    # 5 ticks un-jitted against the start of the (cached) jitted episode; also a short pre-roll
+    # (a 2 s one would be 2000 un-jitted ticks)
+    with jax.disable_jit():
+        a = _simulate(P, PID(P), make_scenario(step_reference(duration=0.005), hold=0.003), 1, None)
+    b = simulate(P, PID(P), make_scenario(step_reference(duration=DUR), hold=0.003))
     np.testing.assert_allclose(a.tip_deflection, b.tip_deflection[:5], atol=1e-14)
-    c = simulate(P, PID(P), make_scenario(step_reference(duration=DUR)), substeps=4)
+    c = simulate(P, PID(P), make_scenario(step_reference(duration=DUR), hold=0.003), substeps=4)
     # the plant is exact for held currents, so substeps change nothing
     np.testing.assert_allclose(c.tip_deflection, b.tip_deflection, atol=1e-12)
 

@@ -13,6 +13,8 @@ from typing import NamedTuple
 
 from .._params import WristParams
 from ._adaptive import AdaptiveNeuroController, load_shipped_network
+from ._designs import LQG_DESIGNS, PID_DESIGNS, SMC_DESIGNS, design_for
+from ._lqg import LQG
 from ._model_based import ModelBased
 from ._mrac import MRAC
 from ._pid import PID
@@ -57,7 +59,31 @@ def _shipped(name: str, adaptive: bool = False):
     return make
 
 
-register_controller("pid", lambda p, dt: PID(p, dt=dt), "PID, pole placement on the nominal model")
+def _pid(params: WristParams, dt: float) -> AbstractController:
+    gains = design_for(PID_DESIGNS, dt)
+    return PID(params, dt=dt) if gains is None else PID(params, dt=dt, **gains)
+
+
+def _smc(params: WristParams, dt: float) -> AbstractController:
+    design = design_for(SMC_DESIGNS, dt)
+    return SlidingMode(params, dt=dt) if design is None else SlidingMode(params, dt=dt, **design)
+
+
+def _lqg(params: WristParams, dt: float) -> AbstractController:
+    design = design_for(LQG_DESIGNS, dt)
+    if design is None:
+        raise ValueError(
+            f"lqg has shipped designs for dt in {sorted(LQG_DESIGNS)} s only, not {dt} s "
+            "(softwrist._design.design_lqg makes one for another loop)"
+        )
+    return LQG(params, dt=dt, **design)
+
+
+register_controller(
+    "pid",
+    _pid,
+    "PID designed on the full model for this loop (1 kHz or the rig's), else pole placement",
+)
 register_controller(
     "nn",
     _shipped("nn_lm"),
@@ -72,14 +98,17 @@ register_controller(
 register_controller(
     "nn_adaptive", _shipped("nn_e2e", adaptive=True), "nn_e2e with online last-layer adaptation"
 )
-register_controller(
-    "smc", lambda p, dt: SlidingMode(p, dt=dt), "sliding mode, integral surface, boundary layer"
-)
+register_controller("smc", _smc, "sliding mode, integral surface, boundary layer")
 register_controller(
     "mrac", lambda p, dt: MRAC(p, dt=dt), "model-reference adaptive control (Lyapunov law)"
 )
 register_controller(
     "model", lambda p, dt: ModelBased(p, dt=dt), "model-based: inverse statics + feedback"
+)
+register_controller(
+    "lqg",
+    _lqg,
+    "model-based: LQR with integral action and a Kalman filter on the full modal model",
 )
 
 

@@ -27,10 +27,17 @@ class SlidingMode(AbstractFilteredController):
     nominal model `y'' + a1 y' + a0 y = b u` ([`nominal_model`][]):
 
         s = e' + 2 lam e + lam^2 int(e),                e = y_d - y
-        u = [ y_d'' + a1 y' + a0 y + 2 lam e' + lam^2 e + k sat(s / phi) ] / b,
+        u = [ y_d'' + a1 y' + a0 y_d + 2 lam e' + lam^2 e + k sat(s / phi) ] / b,
 
-    so that on the model `s' = -k sat(s/phi)` and on `s = 0` the error obeys
-    `(d/dt + lam)^2 e = 0`. `y'` is the measurement's filtered derivative (`tau_d`), `e' =
+    so that on the model `s' = -k sat(s/phi) + a0 e` and on `s = 0` the error obeys
+    `(d/dt + lam)^2 e = 0` up to the spring term. The spring force is compensated at the
+    *reference* (`a0 y_d`, the "desired compensation" form of Sadegh & Horowitz, IJRR 1990),
+    not at the measurement: compensating `a0 y` (the textbook form) makes the law's
+    proportional gain `(lam^2 - a0 + 2 lam eta)/b` negative whenever `lam^2 + 2 lam eta < a0`,
+    which on the credible preset (a0 = 94 1/s^2) is every design the margins allow, and under
+    gravity the wrist then sags past 90 deg while the law pushes it further (measured: a
+    diverged hold at 1 kHz); compensated at `y_d` the proportional gain is
+    `(lam^2 + 2 lam eta)/b > 0`. `y'` is the measurement's filtered derivative (`tau_d`), `e' =
     y_d' - y'` with `y_d'`, `y_d''` from the observation. The integral term (Slotine & Li's
     `(d/dt + lam)^n int e` surface) removes the steady-state error a boundary layer otherwise
     leaves under model error. `sat` makes it chattering-free: inside `|s| < phi` the law is
@@ -81,6 +88,11 @@ class SlidingMode(AbstractFilteredController):
         s = de + 2 * lam * e + lam**2 * error.integral
         sat = jnp.clip(s / self.phi, -1.0, 1.0)
         u = (
-            obs.reference_accel + m.a1 * dy + m.a0 * y + 2 * lam * de + lam**2 * e + self.k * sat
+            obs.reference_accel
+            + m.a1 * dy
+            + m.a0 * obs.reference
+            + 2 * lam * de
+            + lam**2 * e
+            + self.k * sat
         ) / m.b
         return u, law_state

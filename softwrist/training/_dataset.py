@@ -187,7 +187,10 @@ def make_pid_dataset(
         else:
             ref = sinusoid_reference(direction, angle, frequency=freq, duration=duration, dt=dt)
         wrench = pulse_wrench(n, dt, direction=OPPOSITE[direction], start=push_at) if push else None
-        scenarios.append(make_scenario(ref, wrench=wrench, stiffness_scale=scale, payload=payload))
+        # no pre-roll: the inputs' integral and derivative are recomputed below from the logged
+        # errors starting at zero, which is the PID's own state only if it starts at t = 0 too
+        scenarios.append(make_scenario(ref, wrench=wrench, stiffness_scale=scale, payload=payload,
+                                       hold=0.0))  # fmt: skip
         draws.append({
             "direction": direction, "reference": kind, "angle_deg": angle, "stiffness_scale": scale,
             "payload_kg": payload, "disturbance_start_s": push_at if push else None,

@@ -12,7 +12,10 @@ by backpropagating through whole closed-loop episodes (`softwrist.simulate_many`
 `softwrist._simulate` (the same model `tracking_rmse_m` uses), `s_y = 1 mm`, `u` the signed plane
 current, `w_u` the effort weight (`E2EConfig.effort_weight`). Each step draws a new batch from
 `(seed, step)` alone (a step of 5-45 deg in one of the four directions, every spring scaled by
-`1 +- 30 %`, a payload `0-0.2 kg`), so a resumed run sees the same batches as an uninterrupted one.
+one factor uniform in `1 +- 30 %` and then each by its own factor uniform in `1 +- 20 %`, a
+payload `0-0.2 kg`, on half of the episodes a push of 2 N for 0.3 s against the motion at a time
+uniform in 1.5-2.5 s: the training set of `softwrist._robust`, whose held-out set is disjoint
+from it), so a resumed run sees the same batches as an uninterrupted one.
 Full BPTT: the carry is ~60 numbers per episode, so storing the 3000 ticks of 8 episodes takes a
 few MB; no truncation or checkpointed scan is needed. One `eqx.filter_jit` covers the gradient and
 the Adam update.
@@ -42,9 +45,15 @@ import numpy as np
 import optax
 
 from .._atomic import atomic_open
-from .._conventions import DIRECTIONS
+from .._conventions import DIRECTIONS, OPPOSITE_DIRECTIONS
 from .._params import WristParams
-from .._simulate import make_scenario, simulate_many, stack_scenarios, step_reference
+from .._simulate import (
+    make_scenario,
+    pulse_wrench,
+    simulate_many,
+    stack_scenarios,
+    step_reference,
+)
 from ..controllers import NeuroController
 
 CHECKPOINT_FORMAT = "softwrist-e2e-checkpoint"
@@ -60,7 +69,12 @@ class E2EConfig:
     - `learning_rate`: Adam step size on the raw weights; `clip`: global gradient-norm clip.
     - `effort_weight`: `w_u` of the loss (module docstring).
     - `amplitude_deg`: (min, max) step size (deg); `stiffness_spread`: springs scaled by a factor
-      uniform in `1 +- spread`; `payload_max` (kg).
+      uniform in `1 +- spread`; `spring_spread`: then each spring by its own factor uniform in
+      `1 +- spring_spread`; `payload_max` (kg).
+    - `push_force` (N), `push_length` (s), `push_start` (min, max) s, `push_fraction`: the one
+      push shape, on that fraction of the episodes (0 turns it off).
+    - `noise_std` (m), `delay` (ticks): the measurement of the loop trained for (the rig's
+      0.2 mm and 3 ticks for a rig-rate network; 0 at 1 kHz).
     - `reference_omega` (rad/s): the reference model the loss tracks (default the simulator's
       `REFERENCE_OMEGA = 5`, critically damped).
     - `seed`: the batches are drawn from `(seed, step)`.
@@ -75,7 +89,14 @@ class E2EConfig:
     effort_weight: float = 1e-3
     amplitude_deg: tuple[float, float] = (5.0, 45.0)
     stiffness_spread: float = 0.3
+    spring_spread: float = 0.2
     payload_max: float = 0.2
+    push_force: float = 2.0
+    push_length: float = 0.3
+    push_start: tuple[float, float] = (1.5, 2.5)
+    push_fraction: float = 0.5
+    noise_std: float = 0.0
+    delay: int = 0
     reference_omega: float = 5.0
     seed: int = 0
     checkpoint_every: int = 10
@@ -90,11 +111,29 @@ class E2EConfig:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"E2EConfig.{name} must be a positive number, got {v!r}")
         if not (
-            self.effort_weight >= 0 and self.payload_max >= 0 and 0 <= self.stiffness_spread < 0.9
+            self.effort_weight >= 0
+            and self.payload_max >= 0
+            and 0 <= self.stiffness_spread < 0.9
+            and 0 <= self.spring_spread < 0.9
         ):
             raise ValueError(
-                "E2EConfig: effort_weight, payload_max >= 0 and 0 <= stiffness_spread < 0.9 required"
+                "E2EConfig: effort_weight, payload_max >= 0 and 0 <= stiffness_spread, "
+                "spring_spread < 0.9 required"
             )
+        push_ok = (
+            self.push_force >= 0
+            and self.push_length > 0
+            and 0 <= self.push_fraction <= 1
+            and 0 <= self.push_start[0] <= self.push_start[1]
+        )
+        if not push_ok:
+            raise ValueError(
+                "E2EConfig: push_force >= 0, push_length > 0, 0 <= push_fraction <= 1 and "
+                f"0 <= push_start min <= max required, got {self.push_force}, "
+                f"{self.push_length}, {self.push_fraction}, {self.push_start}"
+            )
+        if not (self.noise_std >= 0 and isinstance(self.delay, int) and self.delay >= 0):
+            raise ValueError("E2EConfig: noise_std >= 0 (m) and delay an int >= 0 required")
         lo, hi = self.amplitude_deg
         if not 0 <= lo <= hi < 80:
             raise ValueError(
@@ -104,6 +143,7 @@ class E2EConfig:
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["amplitude_deg"] = list(self.amplitude_deg)
+        d["push_start"] = list(self.push_start)
         return d
 
 
@@ -128,9 +168,19 @@ def e2e_batch(config: E2EConfig, step: int, *, dt: float = 1e-3):
         d = dirs[int(rng.integers(0, 4))]
         angle = float(rng.uniform(*config.amplitude_deg))
         scale = float(rng.uniform(1 - config.stiffness_spread, 1 + config.stiffness_spread))
+        springs = rng.uniform(1 - config.spring_spread, 1 + config.spring_spread, 5)
         payload = float(rng.uniform(0.0, config.payload_max))
+        push_at = float(rng.uniform(*config.push_start))
+        pushed = bool(rng.random() < config.push_fraction) and config.push_force > 0
         ref = step_reference(d, angle, duration=config.duration, dt=dt)
-        out.append(make_scenario(ref, stiffness_scale=scale, payload=payload,
+        wrench = None
+        if pushed:
+            wrench = pulse_wrench(ref.shape[0], dt, force=config.push_force,
+                                  direction=OPPOSITE_DIRECTIONS[d], start=push_at,
+                                  length=config.push_length)  # fmt: skip
+        out.append(make_scenario(ref, stiffness_scale=scale * springs, payload=payload,
+                                 wrench=wrench, noise_std=config.noise_std, delay=config.delay,
+                                 seed=int(rng.integers(0, 2**31 - 1)),
                                  prefilter_omega=config.reference_omega))  # fmt: skip
     return stack_scenarios(out)
 

@@ -33,6 +33,10 @@ from ._history import AdamHistory, LMHistory
 from ._lm import train_lm
 
 
+#: Targets at the current limit are fitted at this fraction of it (`_supervised_setup`).
+SATURATED_TARGET = 0.999
+
+
 def _supervised_setup(dataset, features, seed, params, dt):
     if not isinstance(dataset, PIDDataset):
         raise ValueError(f"dataset must be a PIDDataset, got {type(dataset).__name__}")
@@ -52,8 +56,12 @@ def _supervised_setup(dataset, features, seed, params, dt):
     )
     x = dataset.inputs(features) / np.asarray(ctrl.scales)[None, :]
     y = dataset.y[:, None] / float(ctrl.current_limit)
-    if np.any(np.abs(y) >= 1.0):
-        raise ValueError("targets reach the current limit; the tanh output cannot fit them")
+    if np.any(np.abs(y) > 1.0 + 1e-12):
+        raise ValueError("targets exceed the current limit; the tanh output cannot fit them")
+    # samples where the PID itself saturated (it catches the hand under gravity at the start of
+    # an episode) sit exactly at the limit, which tanh reaches only at infinite weights: fit
+    # them at 99.9 % of it
+    y = np.clip(y, -SATURATED_TARGET, SATURATED_TARGET)
     return ctrl, ctrl.mlp, x, y
 
 

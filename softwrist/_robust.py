@@ -1,0 +1,280 @@
+"""Robustness on cases the training never saw: the held-out set of `softwrist compare --robust`.
+
+**Training set** (what the end-to-end network is randomised over, `E2EConfig` defaults, and
+what the baselines were designed for): steps of 5-45 deg in the four directions; every spring
+scaled by one factor uniform in 0.7-1.3 and then each spring by its own factor uniform in
+0.8-1.2 (so the ratio of the stiffest to the weakest spring of a draw is at most 1.2/0.8 = 1.5);
+a payload uniform in 0-0.2 kg; one push shape (2 N for 0.3 s, at a time uniform in 1.5-2.5 s,
+against the motion) on half of the episodes; at the rig's rate also its delay and noise.
+
+**Held-out set** ([`HELD_OUT_CASES`][]), disjoint from it by construction:
+
+- `scale_0.5`, `scale_1.5`: every spring at 0.5 or 1.5 times nominal (training: 0.7-1.3 times
+  at most 1.2, i.e. >= 0.56 and <= 1.56 only with an extreme per-spring draw on top, never all
+  five springs there at once);
+- `springs_alternating_30pct` (1.3, 0.7, 1.3, 0.7, 1.3) and `springs_base_weak_30pct`
+  (0.7, 0.7, 1.0, 1.3, 1.3): per-spring patterns of +-30 %, whose stiffest-to-weakest ratio 1.86
+  no training draw reaches (<= 1.5);
+- `payload_0.3kg`: 0.3 kg added to the hand (training <= 0.2 kg);
+- `push_3N_0.5s_at_1.2s`: a 3 N push for 0.5 s at 1.2 s, while the step is still moving
+  (training: 2 N, 0.3 s, after 1.5 s);
+
+each on a 30 deg ulnar step (across gravity) and a 30 deg extension step (against gravity with
+the credible preset's palm-down forearm), 5 s. **Not in the set**: the slow drift (springs
+weakening 30 % over 20 s) asked for in issue 9; the plant's exact modal discretisation is built
+once per episode, so a time-varying stiffness needs a change of modal basis inside the scan
+that is not written yet.
+
+**Loops** ([`ROBUST_LOOPS`][]): `1kHz` (dt = 1 ms, no delay, no noise) and `rig` (the rig's
+100 Hz, 30 ms delay, 0.2 mm noise of `softwrist.rig_scenario`). A controller that has no
+variant for a loop (a shipped network trained at another `dt`) is reported as unavailable with
+the reason, not skipped silently.
+
+**Criteria** (issue 9): never diverges, settles within 3 s (2 % band about the reference),
+steady-state error <= 1e-3 rad; [`robust_summary`][] gives worst and median of each metric per
+controller and loop and which cases fail which criterion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ._conventions import DIRECTIONS, OPPOSITE_DIRECTIONS
+from ._episode import episode_metrics
+from ._params import WristParams
+from ._simulate import (
+    DEFAULT_DURATION,
+    RIG_DELAY_TICKS,
+    RIG_DT,
+    RIG_NOISE_STD,
+    make_scenario,
+    pulse_wrench,
+    simulate_many,
+    stack_scenarios,
+    step_reference,
+)
+from .controllers import CONTROLLER_NAMES, make_controller
+
+__all__ = [
+    "HELD_OUT_CASES",
+    "ROBUST_CRITERIA",
+    "ROBUST_DIRECTIONS",
+    "ROBUST_LOOPS",
+    "HeldOutCase",
+    "robust_scenarios",
+    "robust_summary",
+    "run_robust",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class HeldOutCase:
+    """One held-out case: a name, the per-spring stiffness factors (5,), the payload (kg) and an
+    optional push `(force N, start s, length s)` against the motion."""
+
+    name: str
+    stiffness_scale: tuple[float, ...] = (1.0,) * 5
+    payload: float = 0.0
+    push: tuple[float, float, float] | None = None
+
+
+#: The held-out set (module docstring).
+HELD_OUT_CASES: tuple[HeldOutCase, ...] = (
+    HeldOutCase("scale_0.5", stiffness_scale=(0.5,) * 5),
+    HeldOutCase("scale_1.5", stiffness_scale=(1.5,) * 5),
+    HeldOutCase("springs_alternating_30pct", stiffness_scale=(1.3, 0.7, 1.3, 0.7, 1.3)),
+    HeldOutCase("springs_base_weak_30pct", stiffness_scale=(0.7, 0.7, 1.0, 1.3, 1.3)),
+    HeldOutCase("payload_0.3kg", payload=0.3),
+    HeldOutCase("push_3N_0.5s_at_1.2s", push=(3.0, 1.2, 0.5)),
+)
+#: The steps every case is run on: (direction, angle deg).
+ROBUST_DIRECTIONS: tuple[tuple[str, float], ...] = (("ulnar", 30.0), ("extension", 30.0))
+#: The loops: name -> (dt s, delay ticks, noise m rms).
+ROBUST_LOOPS: dict[str, tuple[float, int, float]] = {
+    "1kHz": (1e-3, 0, 0.0),
+    "rig": (RIG_DT, RIG_DELAY_TICKS, RIG_NOISE_STD),
+}
+#: Issue 9's targets on the held-out set.
+ROBUST_CRITERIA = {"max_settling_time_s": 3.0, "max_steady_state_error_rad": 1e-3}
+
+
+def robust_scenarios(
+    loop: str = "1kHz",
+    *,
+    cases: Sequence[HeldOutCase] = HELD_OUT_CASES,
+    directions: Sequence[tuple[str, float]] = ROBUST_DIRECTIONS,
+    duration: float = DEFAULT_DURATION,
+    seed: int = 0,
+):
+    """The held-out set at one loop (a key of `ROBUST_LOOPS`) as one batched `Scenario`, in
+    the order `[(case, direction) for direction in directions for case in cases]`; the noise
+    of member `i` is seeded `seed + i`. **Returns** `(scenarios, labels)` with `labels` a list
+    of `(case name, direction)`."""
+    if loop not in ROBUST_LOOPS:
+        raise ValueError(f"loop must be one of {sorted(ROBUST_LOOPS)}, got {loop!r}")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    dt, delay, noise = ROBUST_LOOPS[loop]
+    members, labels = [], []
+    for direction, angle in directions:
+        if direction not in DIRECTIONS:
+            raise ValueError(f"direction must be one of {sorted(DIRECTIONS)}, got {direction!r}")
+        ref = step_reference(direction, angle, duration=duration, dt=dt)
+        for case in cases:
+            wrench = None
+            if case.push is not None:
+                force, start, length = case.push
+                wrench = pulse_wrench(
+                    ref.shape[0], dt, force=force, direction=OPPOSITE_DIRECTIONS[direction],
+                    start=start, length=length,
+                )  # fmt: skip
+            members.append(
+                make_scenario(
+                    ref,
+                    wrench=wrench,
+                    stiffness_scale=np.asarray(case.stiffness_scale),
+                    payload=case.payload,
+                    noise_std=noise,
+                    delay=delay,
+                    seed=seed + len(members),
+                )  # fmt: skip
+            )
+            labels.append((case.name, direction))
+    return stack_scenarios(members), labels
+
+
+def run_robust(
+    controllers: Sequence[str] = CONTROLLER_NAMES,
+    *,
+    loops: Sequence[str] = tuple(ROBUST_LOOPS),
+    params: WristParams | None = None,
+    duration: float = DEFAULT_DURATION,
+    cases: Sequence[HeldOutCase] = HELD_OUT_CASES,
+    directions: Sequence[tuple[str, float]] = ROBUST_DIRECTIONS,
+    make: Callable[[str, WristParams, float], Any] | None = None,
+    progress: bool = False,
+) -> dict[str, dict[str, Any]]:
+    """Every controller on the held-out set at every loop (one vmapped batch per controller
+    and loop). Controllers are designed on the nominal `params` (default `WristParams()`) and
+    built by `make(name, params, dt)` (default `make_controller`); one that cannot be built for
+    a loop (`ValueError`, e.g. a network shipped for another `dt`) is recorded as
+    `{"available": False, "reason": ...}`.
+
+    **Returns** `{loop: {controller: {"available": True, "cases": [{"case", "direction",
+    **episode_metrics}]}}}`.
+    """
+    params = WristParams() if params is None else params
+    build = make or (lambda name, p, dt: make_controller(name, p, dt=dt))
+    out: dict[str, dict[str, Any]] = {}
+    jobs = [(loop, name) for loop in loops for name in controllers]
+    if progress:
+        from tqdm import tqdm
+
+        jobs = tqdm(jobs, desc="held-out set", leave=False)
+    batches = {}
+    for loop, name in jobs:
+        if loop not in batches:
+            batches[loop] = robust_scenarios(
+                loop, cases=cases, directions=directions, duration=duration
+            )
+        scen, labels = batches[loop]
+        try:
+            ctrl = build(name, params, ROBUST_LOOPS[loop][0])
+        except ValueError as err:
+            out.setdefault(loop, {})[name] = {"available": False, "reason": str(err)}
+            continue
+        res = simulate_many(params, ctrl, scen)
+        rows = []
+        for i, (case, direction) in enumerate(labels):
+            plane = DIRECTIONS[direction][0]
+            rows.append({"case": case, "direction": direction,
+                         **episode_metrics(res.member(i), plane)})  # fmt: skip
+        out.setdefault(loop, {})[name] = {"available": True, "cases": rows}
+    return out
+
+
+def _stat(values, fn):
+    vals = [v for v in values if v is not None]
+    return None if len(vals) < len(values) or not vals else float(fn(vals))
+
+
+def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Worst and median settling time (s), steady-state error (rad) and RMSE (m) per loop and
+    controller of [`run_robust`][]'s results, the number of diverged episodes and the failing
+    cases of each criterion (`ROBUST_CRITERIA`). A metric that is `None` in some episode (never
+    settled, diverged) makes its worst `None` ("never")."""
+    crit = ROBUST_CRITERIA
+    summary: dict[str, dict[str, Any]] = {}
+    for loop, per in results.items():
+        for name, entry in per.items():
+            if not entry["available"]:
+                summary.setdefault(loop, {})[name] = entry
+                continue
+            rows = entry["cases"]
+            ts = [r["settling_time_s"] for r in rows]
+            ss = [r["steady_state_error_rad"] for r in rows]
+            rmse = [r["rmse_m"] for r in rows]
+            label = lambda r: f"{r['case']}/{r['direction']}"
+            diverged = [label(r) for r in rows if r["status"] != "successful"]
+            slow = [label(r) for r in rows
+                    if r["settling_time_s"] is None or r["settling_time_s"] > crit["max_settling_time_s"]]  # fmt: skip
+            off = [label(r) for r in rows
+                   if r["steady_state_error_rad"] is None
+                   or r["steady_state_error_rad"] > crit["max_steady_state_error_rad"]]  # fmt: skip
+            summary.setdefault(loop, {})[name] = {
+                "available": True,
+                "episodes": len(rows),
+                "diverged": len(diverged),
+                "settling_time_s": {"worst": _stat(ts, max), "median": _stat(ts, np.median)},
+                "steady_state_error_rad": {"worst": _stat(ss, max), "median": _stat(ss, np.median)},
+                "rmse_m": {"worst": _stat(rmse, max), "median": _stat(rmse, np.median)},
+                "failing": {
+                    "diverged": diverged,
+                    "settling_over_3s": slow,
+                    "steady_state_over_1e-3rad": off,
+                },  # fmt: skip
+                "meets_all": not (diverged or slow or off),
+            }
+    return summary
+
+
+def format_robust(summary: dict[str, dict[str, Any]]) -> str:
+    """[`robust_summary`][] as Markdown: one table per loop, a row per controller."""
+
+    def f(x, kind):
+        if x is None:
+            return "never"
+        return f"{x:.2f}" if kind == "t" else f"{x:.1e}"
+
+    lines = [
+        "Held-out set (softwrist._robust): "
+        + ", ".join(c.name for c in HELD_OUT_CASES)
+        + " x "
+        + ", ".join(f"{d} {a:g} deg" for d, a in ROBUST_DIRECTIONS),
+        "",
+    ]
+    for loop, per in summary.items():
+        lines += [f"### loop `{loop}`", ""]
+        lines.append(
+            "| controller | diverged | settling worst / median (s) | ss error worst / median "
+            "(rad) | RMSE worst / median (m) | meets all |"
+        )
+        lines.append("|---|---|---|---|---|---|")
+        for name, s in per.items():
+            if not s["available"]:
+                lines.append(f"| {name} | n/a: {s['reason']} | | | | |")
+                continue
+            t, e, r = s["settling_time_s"], s["steady_state_error_rad"], s["rmse_m"]
+            lines.append(
+                f"| {name} | {s['diverged']}/{s['episodes']} | {f(t['worst'], 't')} / "
+                f"{f(t['median'], 't')} | {f(e['worst'], 'e')} / {f(e['median'], 'e')} | "
+                f"{f(r['worst'], 'e')} / {f(r['median'], 'e')} | "
+                f"{'yes' if s['meets_all'] else 'no'} |"
+            )
+        lines.append("")
+    return "\n".join(lines)

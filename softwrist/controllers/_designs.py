@@ -1,0 +1,72 @@
+"""The shipped designs of the baselines at the two loops, as `make_controller` builds them.
+
+Each baseline comes in two variants (issue 9): the **1 kHz** loop (dt = 1 ms, no delay, no
+noise) and the **rig's loop** (`softwrist.RIG_DT` = 10 ms, `RIG_DELAY_TICKS` = 3 ticks of
+delay, `RIG_NOISE_STD` = 0.2 mm of noise). They were designed on the full modal model of the
+credible preset (`softwrist._design`, `output="deflection"`: the disc-5 deflection that
+`softwrist.simulate` feeds its controllers) under Ms <= 2, GM >= 6 dB, PM >= 45 deg; the
+searches take minutes, so their results are kept here with the margins they reached (measured
+2026-12-15 with `softwrist._design.design_pid` / `design_lqg` / `design_smc`, seed 0):
+
+| loop | design | gains | Ms | GM (dB) | PM (deg) | delay margin |
+|---|---|---|---|---|---|---|
+| 1 kHz | PID | kp 1.096 A/m, ki 71.27 A/(m s), kd 1.471 A s/m, tau_d 38.6 ms | 1.64 | 10.4 | 45.3 | 23.7 ms |
+| rig | PID | kp 0.8155, ki 7.480, kd 0.2048, tau_d 54.1 ms | 1.97 | 6.26 | 44.2 | 75.5 ms |
+| 1 kHz | LQG | q_y 100, q_i 1e4, w 316.2, noise 0.05 mm | 1.56 | 11.4 | 47.1 | 58.4 ms |
+| rig | LQG | q_y 31.62, q_i 3162, w 1.0, noise 0.2 mm, 3 ticks | 1.56 | 10.3 | 56.9 | 85.6 ms |
+| 1 kHz | SMC (interior) | lam 3.033, eta 2.751 rad/s, switching 0.1 A, tau_d 36.3 ms | 1.63 | 10.8 | 45.4 | 24.0 ms |
+| rig | SMC (interior) | lam 1.293, eta 1.028 rad/s, switching 0.3 A, tau_d 1.0 s | 1.98 | 9.18 | 92.7 | (crossover 0.019 rad/s) |
+
+The rig SMC is a weak design: the search ended on its `tau_d` bound (1 s) with the loop's
+crossover at 0.019 rad/s, i.e. the interior's integral is too slow to matter and the switching
+term does the work.
+
+(The rig PID's refined phase margin, 44.2 deg, misses the 45 deg that its coarse-grid search
+enforced, by 0.8 deg.) A design is used when the controller is asked for that `dt`; at any other
+`dt` the controllers fall back to their own first-mode designs (pole placement). The gains do
+not follow `params`: they are the nominal design, which is the point of testing them off the
+nominal plant (`softwrist compare --robust`).
+"""
+
+from __future__ import annotations
+
+import math
+
+# the rig's loop of `softwrist._simulate` (RIG_DT, RIG_DELAY_TICKS; the simulator imports the
+# controllers, so they are repeated here and tests/test_designs.py checks that they agree)
+RIG_DT = 0.01
+RIG_DELAY_TICKS = 3
+
+__all__ = ["LQG_DESIGNS", "PID_DESIGNS", "SMC_DESIGNS", "design_for"]
+
+#: dt (s) -> PID gains (see the module docstring).
+PID_DESIGNS: dict[float, dict[str, float]] = {
+    1e-3: dict(kp=1.0955592222217287, ki=71.27189216424281, kd=1.471174722366462,
+               tau_d=0.03862217114760044),
+    RIG_DT: dict(kp=0.8155020013870201, ki=7.479892573777939, kd=0.2047992023891351,
+                 tau_d=0.054095626048961586),
+}  # fmt: skip
+#: dt (s) -> LQG weights, loop delay and output (see the module docstring).
+LQG_DESIGNS: dict[float, dict] = {
+    1e-3: dict(q_y=100.0, q_i=10000.0, w=316.22776601683796, noise=5e-5, delay=0,
+               output="deflection"),
+    RIG_DT: dict(q_y=31.622776601683796, q_i=3162.2776601683795, w=1.0, noise=2e-4,
+                 delay=RIG_DELAY_TICKS, output="deflection"),
+}  # fmt: skip
+#: dt (s) -> SlidingMode parameters (see the module docstring): `lam`, `eta` (rad/s), the
+#: switching gain `k` (m/s^2) for a 0.1 A (1 kHz) or 0.3 A (rig: a thinner layer chatters with
+#: the delay) switching amplitude, `tau_d` (s), `i_max` (m s).
+SMC_DESIGNS: dict[float, dict[str, float]] = {
+    1e-3: dict(lam=3.033217181389856, eta=2.7509422426545322, k=0.6477383227181638,
+               tau_d=0.036341465991935995, i_max=0.3838860799208539),
+    RIG_DT: dict(lam=1.293072491101266, eta=1.0279284192968465, k=1.9432149681544912,
+                 tau_d=0.9999135084371128, i_max=5.65304227161833),
+}  # fmt: skip
+
+
+def design_for(table: dict, dt: float) -> dict | None:
+    """The entry of `table` for the loop period `dt` (s), or None."""
+    for key, value in table.items():
+        if math.isclose(key, dt, rel_tol=1e-9):
+            return dict(value)
+    return None

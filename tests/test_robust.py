@@ -1,0 +1,79 @@
+"""The held-out robustness set (`softwrist compare --robust`) and the shipped loop designs."""
+
+import json
+
+import numpy as np
+import pytest
+
+import softwrist as sw
+from softwrist import _robust as R
+from softwrist import _simulate as S
+from softwrist.controllers import _designs as D
+from softwrist.training import E2EConfig
+
+
+def test_rig_loop_constants_agree_with_the_simulator():
+    assert D.RIG_DT == S.RIG_DT and D.RIG_DELAY_TICKS == S.RIG_DELAY_TICKS
+    assert R.ROBUST_LOOPS["rig"] == (S.RIG_DT, S.RIG_DELAY_TICKS, S.RIG_NOISE_STD)
+
+
+def test_held_out_cases_lie_outside_the_training_set():
+    cfg = E2EConfig()
+    lo = (1 - cfg.stiffness_spread) * (1 - cfg.spring_spread)
+    hi = (1 + cfg.stiffness_spread) * (1 + cfg.spring_spread)
+    ratio_max = (1 + cfg.spring_spread) / (1 - cfg.spring_spread)
+    for case in R.HELD_OUT_CASES:
+        k = np.asarray(case.stiffness_scale)
+        uniform = np.all(k == k[0])
+        outside = (
+            (uniform and not (1 - cfg.stiffness_spread <= k[0] <= 1 + cfg.stiffness_spread))
+            or k.max() / k.min() > ratio_max
+            or case.payload > cfg.payload_max
+            or (case.push is not None and (case.push[0], case.push[2])
+                != (cfg.push_force, cfg.push_length))
+        )  # fmt: skip
+        assert outside, case.name
+        assert lo <= k.min() or not uniform or k[0] < 1 - cfg.stiffness_spread
+        assert k.max() <= hi or uniform
+
+
+def test_robust_run_and_summary_small():
+    case = R.HeldOutCase("scale_0.5", stiffness_scale=(0.5,) * 5)
+    res = R.run_robust(("pid", "nn_lm"), loops=("1kHz", "rig"), cases=(case,),
+                       directions=(("ulnar", 20.0),), duration=3.0)  # fmt: skip
+    assert res["rig"]["nn_lm"]["available"] is False
+    assert "dt" in res["rig"]["nn_lm"]["reason"]
+    rows = res["1kHz"]["pid"]["cases"]
+    assert [(r["case"], r["direction"]) for r in rows] == [("scale_0.5", "ulnar")]
+    summ = R.robust_summary(res)
+    s = summ["1kHz"]["pid"]
+    assert s["episodes"] == 1 and s["diverged"] == 0
+    # the summary's worst is the one episode's metric, and the criteria are applied to it
+    assert s["settling_time_s"]["worst"] == rows[0]["settling_time_s"]
+    ok = (rows[0]["settling_time_s"] is not None and rows[0]["settling_time_s"] <= 3.0
+          and rows[0]["steady_state_error_rad"] <= 1e-3)  # fmt: skip
+    assert s["meets_all"] == ok
+    json.dumps(summ, allow_nan=False)
+    text = R.format_robust(summ)
+    assert "| pid |" in text and "n/a" in text
+
+
+def test_robust_scenarios_bad_input():
+    with pytest.raises(ValueError, match="loop"):
+        R.robust_scenarios("10Hz")
+    with pytest.raises(ValueError, match="direction"):
+        R.robust_scenarios("1kHz", directions=(("up", 10.0),))
+
+
+@pytest.mark.parametrize("name", ["pid", "lqg", "smc"])
+def test_shipped_designs_hold_the_nominal_step_at_both_loops(name):
+    """Each baseline with a shipped design settles a 30 deg ulnar step on the nominal plant at
+    1 kHz and at the rig's loop (100 Hz, 30 ms, 0.2 mm noise)."""
+    p = sw.WristParams()
+    for dt, kw in ((1e-3, {}), (S.RIG_DT, {"delay": S.RIG_DELAY_TICKS,
+                                          "noise_std": S.RIG_NOISE_STD})):  # fmt: skip
+        ctrl = sw.make_controller(name, p, dt=dt)
+        ref = sw.step_reference("ulnar", 30.0, duration=5.0, dt=dt)
+        m = sw.episode_metrics(sw.simulate(p, ctrl, sw.make_scenario(ref, **kw), throw=False), 0)
+        assert m["status"] == "successful", (name, dt)
+        assert m["steady_state_error_m"] < 1e-3 * 15e-3 / np.deg2rad(30), (name, dt, m)
