@@ -142,7 +142,7 @@ def robust_scenarios(
                     noise_std=noise,
                     delay=delay,
                     seed=seed + len(members),
-                )  # fmt: skip
+                )
             )
             labels.append((case.name, direction))
     return stack_scenarios(members), labels
@@ -237,7 +237,7 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
                     "diverged": diverged,
                     "settling_over_3s": slow,
                     "steady_state_over_1e-3rad": off,
-                },  # fmt: skip
+                },
                 "meets_all": not (diverged or slow or off),
             }
     return summary

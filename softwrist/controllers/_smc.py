@@ -82,7 +82,7 @@ class SlidingMode(AbstractFilteredController):
 
     def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
         m, lam = self.model, self.lam
-        y, dy = obs.measurement, output.derivative
+        dy = output.derivative
         e = obs.error
         de = obs.reference_rate - dy
         s = de + 2 * lam * e + lam**2 * error.integral

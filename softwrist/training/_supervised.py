@@ -32,7 +32,6 @@ from ._dataset import PIDDataset
 from ._history import AdamHistory, LMHistory
 from ._lm import train_lm
 
-
 #: Targets at the current limit are fitted at this fraction of it (`_supervised_setup`).
 SATURATED_TARGET = 0.999
 
