@@ -198,13 +198,26 @@ def run_robust(
     return out
 
 
-def _stat(values, fn):
-    vals = [v for v in values if v is not None]
-    return None if len(vals) < len(values) or not vals else float(fn(vals))
+def _worst(values):
+    # None (never settled / not measured) ranks as the worst
+    return None if any(v is None for v in values) or not values else float(max(values))
+
+
+def _median(values):
+    # None ranks above every number: the median is "never" only if most episodes never settle
+    ranked = sorted(values, key=lambda v: (v is None, v if v is not None else 0.0))
+    n = len(ranked)
+    if n == 0:
+        return None
+    lo, hi = ranked[(n - 1) // 2], ranked[n // 2]
+    if lo is None or hi is None:
+        return None
+    return float((lo + hi) / 2)
 
 
 def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Worst and median settling time (s), steady-state error (rad) and RMSE (m) per loop and
+    """Worst and median settling time (s), steady-state error (rad: the bending angle; m: the
+    disc-5 deflection the controllers regulate) and RMSE (m) per loop and
     controller of [`run_robust`][]'s results, the number of diverged episodes and the failing
     cases of each criterion (`ROBUST_CRITERIA`). A metric that is `None` in some episode (never
     settled, diverged) makes its worst `None` ("never")."""
@@ -218,6 +231,7 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
             rows = entry["cases"]
             ts = [r["settling_time_s"] for r in rows]
             ss = [r["steady_state_error_rad"] for r in rows]
+            ss_m = [r["steady_state_error_m"] for r in rows]
             rmse = [r["rmse_m"] for r in rows]
             label = lambda r: f"{r['case']}/{r['direction']}"
             diverged = [label(r) for r in rows if r["status"] != "successful"]
@@ -230,9 +244,10 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
                 "available": True,
                 "episodes": len(rows),
                 "diverged": len(diverged),
-                "settling_time_s": {"worst": _stat(ts, max), "median": _stat(ts, np.median)},
-                "steady_state_error_rad": {"worst": _stat(ss, max), "median": _stat(ss, np.median)},
-                "rmse_m": {"worst": _stat(rmse, max), "median": _stat(rmse, np.median)},
+                "settling_time_s": {"worst": _worst(ts), "median": _median(ts)},
+                "steady_state_error_rad": {"worst": _worst(ss), "median": _median(ss)},
+                "steady_state_error_m": {"worst": _worst(ss_m), "median": _median(ss_m)},
+                "rmse_m": {"worst": _worst(rmse), "median": _median(rmse)},
                 "failing": {
                     "diverged": diverged,
                     "settling_over_3s": slow,
@@ -262,17 +277,19 @@ def format_robust(summary: dict[str, dict[str, Any]]) -> str:
         lines += [f"### loop `{loop}`", ""]
         lines.append(
             "| controller | diverged | settling worst / median (s) | ss error worst / median "
-            "(rad) | RMSE worst / median (m) | meets all |"
+            "(rad) | ss error worst / median (m) | RMSE worst / median (m) | meets all |"
         )
-        lines.append("|---|---|---|---|---|---|")
+        lines.append("|---|---|---|---|---|---|---|")
         for name, s in per.items():
             if not s["available"]:
-                lines.append(f"| {name} | n/a: {s['reason']} | | | | |")
+                lines.append(f"| {name} | n/a: {s['reason']} | | | | | |")
                 continue
             t, e, r = s["settling_time_s"], s["steady_state_error_rad"], s["rmse_m"]
+            em = s["steady_state_error_m"]
             lines.append(
                 f"| {name} | {s['diverged']}/{s['episodes']} | {f(t['worst'], 't')} / "
                 f"{f(t['median'], 't')} | {f(e['worst'], 'e')} / {f(e['median'], 'e')} | "
+                f"{f(em['worst'], 'e')} / {f(em['median'], 'e')} | "
                 f"{f(r['worst'], 'e')} / {f(r['median'], 'e')} | "
                 f"{'yes' if s['meets_all'] else 'no'} |"
             )
