@@ -28,6 +28,11 @@ nav:
       - Protocol: rig/PROTOCOL.md
       - Tracking: rig/TRACKING.md
       - Weights: rig/WEIGHTS.md
+  - Notes:
+      - Benchmarks: notes/benchmarks.md
+      - Training results: notes/training.md
+      - LM vs Adam (historical): notes/lm_vs_adam.md
+      - Sweep configs: notes/sweeps.md
   - API reference:
       - softwrist: api/softwrist.md
       - softwrist.beam: api/beam.md
@@ -54,6 +59,9 @@ markdown_extensions:
 extra_javascript:
   - javascripts/mathjax.js
   - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+
+hooks:
+  - docs/_ext/include_notes.py
 
 plugins:
   - search
