@@ -16,7 +16,6 @@ theme:
 nav:
   - Home: index.md
   - Model: model.md
-  - Verification: verification.md
   - Controllers: controllers.md
   - Training: training.md
   - Sweeps: sweeps.md
