@@ -4,6 +4,11 @@ repo_name: softwrist
 docs_dir: docs
 site_dir: site
 strict: true
+# helper scripts and the generated table snippet are not pages
+exclude_docs: |
+  _ext/
+  _gen/
+  img/*.md
 
 theme:
   name: material
@@ -54,6 +59,8 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
   - pymdownx.details
+  - pymdownx.snippets:
+      check_paths: true
 
 extra_javascript:
   - javascripts/mathjax.js
