@@ -25,7 +25,5 @@ NOTES = {
 def on_files(files, config):
     root = Path(config["config_file_path"]).parent
     for source, page in NOTES.items():
-        files.append(
-            File.generated(config, page, abs_src_path=str(root / source))
-        )
+        files.append(File.generated(config, page, abs_src_path=str(root / source)))
     return files

@@ -1,7 +1,7 @@
 """Turn the JSON of `softwrist design --json` into the Markdown table of docs/controllers.md.
 
-    softwrist design --preset credible --json > design.json
-    python docs/_gen/design_table.py design.json
+softwrist design --preset credible --json > design.json
+python docs/_gen/design_table.py design.json
 """
 
 from __future__ import annotations

@@ -32,9 +32,7 @@ for preset in ("seed", "credible"):
     seg = sw.segment_properties(p)
     sag = np.rad2deg(np.asarray(sw.gravity_sag(p)))
     hold = {k: float(v) for k, v in sw.holding_currents(p).items()}
-    zeros = {
-        a: _lti.output_zeros(p, offset=a) for a in (0.0, 0.02, 0.03, 0.05)
-    }
+    zeros = {a: _lti.output_zeros(p, offset=a) for a in (0.0, 0.02, 0.03, 0.05)}
     rhp = {a: [z for z in zs if z.real > 0] for a, zs in zeros.items()}
     crit = _lti.critical_marker_offset(p)
     i30 = np.asarray(sw.currents_for(p, np.array([-np.deg2rad(30.0), 0.0])))
