@@ -92,3 +92,4 @@ plugins:
             show_signature_annotations: false
             separate_signature: true
             merge_init_into_class: true
+            show_if_no_docstring: true
