@@ -66,6 +66,16 @@ extra_javascript:
   - javascripts/mathjax.js
   - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
 
+# mkdocs serve also rebuilds when the docstrings or the published notes change
+watch:
+  - softwrist
+  - rig/softwrist_rig
+  - rig/PROTOCOL.md
+  - rig/TRACKING.md
+  - rig/WEIGHTS.md
+  - benchmarks
+  - sweeps/README.md
+
 hooks:
   - docs/_ext/include_notes.py
 
