@@ -34,6 +34,7 @@ from ._fit import Identification as Identification
 from ._fit import identifiability as identifiability
 from ._fit import identify as identify
 from ._fit import profile_interval as profile_interval
+from ._logs import hil_log_data as hil_log_data
 from ._logs import log_data as log_data
 from ._logs import measured_log as measured_log
 from ._logs import read_logs as read_logs

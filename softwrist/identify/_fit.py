@@ -72,11 +72,16 @@ def apply_factors(base: WristParams, names: tuple[str, ...], factors) -> WristPa
     )
 
 
-def predict(params: WristParams, currents, dt: float, offset: int):
-    """Predicted tip deflection (T, 2) m of a log's samples from its currents (T, 4) A."""
+def predict(params: WristParams, currents, dt: float, offset: int, actuation: str = "current"):
+    """Predicted tip deflection (T, 2) m of a log's samples from its currents (T, 4) A, or with
+    `actuation="tension"` from tendon tensions (T, 4) N held per tick without lag."""
     plant = WristPlant(params, dt=dt)
     s0 = plant.init()
-    states = plant.rollout(s0, currents, method="parallel")  # after ticks 1..T
+    if actuation == "tension":  # position-driven steppers (a HIL log): a scan of step_tension
+        step = lambda s, t: (lambda s1: (s1, s1))(plant.step_tension(s, t))
+        states = jax.lax.scan(step, s0, currents)[1]
+    else:
+        states = plant.rollout(s0, currents, method="parallel")  # after ticks 1..T
     if offset == 0:
         states = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b[:-1]]), s0, states)
     return jax.vmap(lambda s: plant.observe(s).tip_deflection)(states)
@@ -85,8 +90,8 @@ def predict(params: WristParams, currents, dt: float, offset: int):
 def _residual(theta, data, base, names, timing):
     params = apply_factors(base, names, jnp.exp(theta))
     out = []
-    for (currents, measured, mask), (dt, offset) in zip(data, timing):
-        r = (predict(params, currents, dt, offset) - measured) / _RESIDUAL_UNIT
+    for (currents, measured, mask), (dt, offset, actuation) in zip(data, timing):
+        r = (predict(params, currents, dt, offset, actuation) - measured) / _RESIDUAL_UNIT
         out.append(jnp.where(mask[:, None], r, 0.0).reshape(-1))
     return jnp.concatenate(out)
 
@@ -158,7 +163,7 @@ def _arrays(logs: list[LogData]):
     data = tuple(
         (jnp.asarray(d.currents), jnp.asarray(d.measured), jnp.asarray(d.mask)) for d in logs
     )
-    timing = tuple((float(d.dt), int(d.offset)) for d in logs)
+    timing = tuple((float(d.dt), int(d.offset), d.actuation) for d in logs)
     return data, timing
 
 

@@ -11,6 +11,14 @@ left out of the fit; the input must be finite everywhere.
 rig start at `time[0] = 0` (sample `k` is taken before `currents[k]` is applied), the open-loop
 `simulate --current` log starts at `time[0] = dt` (sample `k` follows `currents[k]`). Any other
 start, an irregular clock, or a rate other than the other logs' is refused.
+
+**Hardware-in-the-loop logs** ([`hil_log_data`][]): the HIL plant is not driven by currents
+but by the tendon tensions that the firmware's stepper positions give (position-driven
+actuation, `softwrist.hil`), and the camera samples it at the loop rate (~50 Hz) on the
+firmware's millisecond clock, not uniformly. Such a log becomes identification data on the
+plant's 1 ms grid: the input is the recorded tension, interpolated between ticks exactly as the
+HIL bridge applies it (`actuation = "tension"`), and the measurement is present only at the
+ticks' milliseconds (the `mask` holds the rest out of the fit).
 """
 
 from __future__ import annotations
@@ -31,7 +39,10 @@ MIN_SAMPLES = 100
 @dataclasses.dataclass(frozen=True)
 class LogData:
     """One log ready for the fit: `currents` (T, 4) A, `measured` (T, 2) m, `mask` (T,) bool
-    (True where the marker was seen), `dt` (s), `offset` (0 or 1: ticks before sample 0)."""
+    (True where the marker was seen), `dt` (s), `offset` (0 or 1: ticks before sample 0),
+    `actuation`: `"current"` (the plant's motor model turns `currents` into tension) or
+    `"tension"` (`currents` holds tendon tensions (T, 4) N, applied without lag: the
+    position-driven steppers of a HIL log, see [`hil_log_data`][])."""
 
     path: str
     currents: np.ndarray
@@ -40,6 +51,7 @@ class LogData:
     dt: float
     offset: int
     source: str
+    actuation: str = "current"
 
 
 def log_data(traj: Trajectory, path: str = "log") -> LogData:
@@ -79,6 +91,52 @@ def log_data(traj: Trajectory, path: str = "log") -> LogData:
         int(offset),
         traj.header.get("source", ""),
     )
+
+
+def hil_log_data(
+    traj: Trajectory, path: str = "hil log", *, signal: str = "measured"
+) -> LogData:
+    """A hardware-in-the-loop log (`softwrist rig sim --log`, source `"hil"`) as identification
+    data (module docstring). **Arguments:** `signal`: `"measured"` fits the camera's tip
+    deflection (extra `measured_tip_deflection`, NaN where the marker was lost); `"truth"` fits
+    the plant's own (the core column: what a perfect camera would see, to separate the camera's
+    error from the rest). **Raises** `ValueError("<path>: <field>: <what is wrong>")`."""
+    if traj.header.get("source") != "hil":
+        raise ValueError(f"{path}: header: source is {traj.header.get('source')!r}, not 'hil'")
+    if signal not in ("measured", "truth"):
+        raise ValueError(f"signal: must be 'measured' or 'truth', got {signal!r}")
+    for name in ("plant_time", "measured_tip_deflection"):
+        if name not in traj.extras:
+            raise ValueError(f"{path}: {name}: missing (not a softwrist.hil log)")
+    dt = 1e-3  # the HIL plant's substep, softwrist.hil.PLANT_DT (identify does not import hil)
+    ms = np.rint(np.asarray(traj.extras["plant_time"], np.float64) / dt).astype(np.int64)
+    if ms.ndim != 1 or ms.shape[0] != traj.num_samples or ms[0] != 0 or np.any(np.diff(ms) < 0):
+        raise ValueError(f"{path}: plant_time: must start at 0 and never decrease")
+    tension = np.asarray(traj.tensions, np.float64)
+    if not np.all(np.isfinite(tension)):
+        raise ValueError(f"{path}: tensions: NaN or inf in the known input")
+    total = int(ms[-1])
+    if total < MIN_SAMPLES:
+        raise ValueError(f"{path}: plant_time: {total} ms; identification needs {MIN_SAMPLES}")
+    # tension of substep j (1-based) in the advance (ms[k-1], ms[k]]: linear from tick k-1's to
+    # tick k's, reached at the advance's last substep (softwrist.hil.EmulatedWrist.step)
+    j = np.arange(1, total + 1)
+    k = np.searchsorted(ms, j, side="left")  # the advance that contains substep j
+    n = np.maximum(ms[k] - ms[k - 1], 1)
+    frac = ((j - ms[k - 1]) / n)[:, None]
+    inputs = tension[k - 1] + frac * (tension[k] - tension[k - 1])
+    y = traj.extras["measured_tip_deflection"] if signal == "measured" else traj.tip_deflection
+    y = np.asarray(y, np.float64)
+    measured = np.zeros((total, 2))
+    mask = np.zeros(total, dtype=bool)
+    seen = (ms > 0) & np.all(np.isfinite(y), axis=1)
+    # sample at ms m is the state after m substeps: index m - 1 of the fit's prediction (offset
+    # 1); of two ticks on the same millisecond the later one is kept
+    measured[ms[seen] - 1] = y[seen]
+    mask[ms[seen] - 1] = True
+    if mask.sum() < MIN_SAMPLES:
+        raise ValueError(f"{path}: measured_tip_deflection: only {int(mask.sum())} samples seen")
+    return LogData(path, inputs, measured, mask, dt, 1, "hil", actuation="tension")
 
 
 def read_logs(paths: list[str]) -> list[LogData]:
