@@ -62,12 +62,21 @@ class BridgeState(eqx.Module):
 class EmulatedWrist(eqx.Module):
     """The JAX plant driven by tendon tension from the firmware's step positions (module
     docstring): `init() -> state`, `step(state, tension, uptime_ms) -> (state, outputs)`, the
-    tension (4,) N from the firmware's positions by [`tension_from_steps`][]."""
+    tension (4,) N from the firmware's positions by [`tension_from_steps`][].
+
+    `wrench`: an optional disturbance on the hand, `(N, 4)` `(F_y, F_z, M_0, M_1)` in N and N m
+    per 1 ms plant substep from plant time 0 (as `softwrist.pulse_wrench(N, PLANT_DT, ...)`
+    gives it; held at its last row after the end); default none."""
 
     plant: WristPlant
+    wrench: Float[Array, "N 4"]
 
-    def __init__(self, params: WristParams):
+    def __init__(self, params: WristParams, wrench=None):
         self.plant = WristPlant(params, dt=PLANT_DT)
+        w = jnp.zeros((1, 4)) if wrench is None else jnp.asarray(wrench, dtype=float)
+        if w.ndim != 2 or w.shape[1] != 4 or w.shape[0] < 1:
+            raise ValueError(f"wrench must have shape (N, 4), got {w.shape}")
+        self.wrench = w
 
     def init(self) -> BridgeState:
         return BridgeState(plant=self.plant.init(), tension=jnp.zeros(4), uptime_ms=-1, time=0.0)
@@ -86,7 +95,10 @@ class EmulatedWrist(eqx.Module):
         def sub(j, s):
             frac = (j + 1).astype(t_from.dtype) / jnp.maximum(n, 1).astype(t_from.dtype)
             t = t_from + frac * (t_to - t_from)
-            return self.plant.step_tension(s, t)  # the position-driven mode: no current lag
+            # the disturbance of the substep that starts at the plant's present time
+            k = jnp.clip(jnp.round(s.time / PLANT_DT).astype(jnp.int32), 0, self.wrench.shape[0] - 1)
+            # the position-driven mode: no current lag
+            return self.plant.step_tension(s, t, wrench=self.wrench[k])
 
         state = jax.lax.fori_loop(0, n, sub, state)
         return state, self.plant.observe(state)

@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -49,12 +50,15 @@ from softwrist_rig.runtime import SyntheticCamera, marker_pose_from_wrist
 from softwrist_rig.stepper import TendonStepperMap
 from softwrist_rig.tracking import WristPoseEstimator
 
-from .._conventions import direction_plane
+from .._conventions import OPPOSITE_DIRECTIONS, direction_plane
 from .._episode import episode_metrics
 from .._params import WristParams
 from .._simulate import (
     DIVERGED_ANGLE_RAD,
+    MOTIONS,
     make_scenario,
+    motion_reference,
+    pulse_wrench,
     reference_deflection,
     simulate,
     step_reference,
@@ -116,12 +120,19 @@ def run_hil(
     params: WristParams | None = None,
     seed: int = 0,
     compare: bool = True,
+    motion: str | None = None,
+    push_force: float = 0.0,
 ) -> dict[str, Any]:
-    """Closed-loop step in hardware-in-the-loop (module docstring), and the same controller and
-    reference in the pure JAX simulation (`softwrist._simulate.simulate`, 1 ms substeps).
+    """Closed-loop step (or one of the paper's motions) in hardware-in-the-loop (module
+    docstring), and the same controller and reference in the pure JAX simulation
+    (`softwrist._simulate.simulate`, 1 ms substeps).
 
     **Arguments:** `duration` s; `angle_deg` and `direction` (`radial`, `ulnar`, `extension`,
-    `flexion`): a step at t = 0; `spec` or `weights` (a softwrist-mlp file; default
+    `flexion`): a step at t = 0; `motion`: instead of the step, one of `softwrist.MOTIONS`
+    (`"Radial-1"` ... `"Extension-2"`, `softwrist.motion_reference` of `angle_deg`; its
+    direction replaces `direction`); `push_force` (N, >= 0): the paper's push by a hand,
+    `softwrist.pulse_wrench` (2 s, 0.3 s) against the motion, applied to the plant per 1 ms
+    substep (and to the pure simulation per control tick); `spec` or `weights` (a softwrist-mlp file; default
     [`tanh_pid_spec`][] for `rate_hz`); `rate_hz` (must equal 1 / the spec's dt); `calibration`
     JSON; `tracker` (see [`scene`][]); `log`: write a trajectory log (source "hil"); `params`:
     the plant; `seed`: camera noise; `compare`: also run the pure simulation.
@@ -139,9 +150,15 @@ def run_hil(
     from softwrist_rig.runtime import RigRuntime
 
     wall0 = time.perf_counter()
+    if motion is not None:
+        if motion not in MOTIONS:
+            raise ValueError(f"motion must be one of {', '.join(MOTIONS)}, got {motion!r}")
+        direction = motion.split("-")[0].lower()
     plane, _ = direction_plane(direction)
     if not (math.isfinite(duration) and 0 < duration <= 120):
         raise ValueError(f"duration must be in (0, 120] s, got {duration}")
+    if not (math.isfinite(push_force) and push_force >= 0):
+        raise ValueError(f"push_force must be a finite number >= 0 N, got {push_force}")
     params = WristParams() if params is None else params
     if spec is None:
         spec = (
@@ -153,24 +170,33 @@ def run_hil(
             f"the controller was made for dt = {spec.dt} s but the HIL runs at {rate_hz} Hz; "
             f"export it for this rate (softwrist export --dt {dt:g}) or pass --rate {1 / spec.dt:g}"
         )
-    ref_angles = step_reference(direction, angle_deg, duration=duration, dt=dt)  # (T, 2)
-    target = ref_angles[-1]
-    ref_defl_target = np.asarray(reference_deflection(params, jnp.asarray(target)))
-    zero_defl = np.asarray(reference_deflection(params, jnp.zeros(2)))
+    if motion is None:
+        ref_angles = step_reference(direction, angle_deg, duration=duration, dt=dt)  # (T, 2)
+    else:
+        ref_angles = motion_reference(motion, angle_deg, duration=duration, dt=dt)
+    # every reference row's tip deflection, computed before the clock runs (a lookup per tick)
+    # (+ 0.0 turns -0.0 into 0.0, so that equal angles have equal bytes)
+    rows = np.unique(np.concatenate([ref_angles, np.zeros((1, 2))]), axis=0) + 0.0
+    defl = np.asarray(jax.vmap(lambda a: reference_deflection(params, a))(jnp.asarray(rows)))
+    ref_defl_table = {r.tobytes(): d for r, d in zip(rows, defl)}
 
     def ref_fn(t: float) -> np.ndarray:
-        return target if t >= 0.0 else np.zeros(2)
+        # the reference of the control tick that t (s since the start) falls in
+        return ref_angles[min(int(t / dt), len(ref_angles) - 1)] if t >= 0.0 else np.zeros(2)
 
     def ref_defl_fn(angles: np.ndarray) -> np.ndarray:
-        # the step reference has two values; anything else is computed (and is not expected)
-        if np.array_equal(angles, target):
-            return ref_defl_target
-        if not np.any(angles):
-            return zero_defl
-        return np.asarray(reference_deflection(params, jnp.asarray(angles)))
+        hit = ref_defl_table.get((np.asarray(angles, np.float64) + 0.0).tobytes())
+        if hit is not None:
+            return hit
+        return np.asarray(reference_deflection(params, jnp.asarray(angles)))  # not expected
 
     k, d, truth, trk = scene(calibration, tracker)
-    wrist = EmulatedWrist(params)
+    push = OPPOSITE_DIRECTIONS[direction]
+    n_plant = math.ceil(duration / PLANT_DT) + 1000  # the plant may run ahead of the host's clock
+    plant_wrench = (
+        pulse_wrench(n_plant, PLANT_DT, force=push_force, direction=push) if push_force > 0 else None
+    )
+    wrist = EmulatedWrist(params, wrench=plant_wrench)
     wrist.warm_up()  # compile before the clock runs
     state0 = wrist.plant.init()
     straight = wrist.plant.observe(eqx.tree_at(lambda s_: s_.q, state0, jnp.zeros_like(state0.q)))
@@ -250,8 +276,13 @@ def run_hil(
     }
     units = {"plant_time": "s", "firmware_uptime_ms": "ms", "step_positions": "steps", "step_targets": "steps",
              "commanded_tensions": "N"}  # fmt: skip
+    if plant_wrench is not None:  # the disturbance at each tick's plant time
+        at = np.clip(np.rint(plant_truth["time"] / PLANT_DT).astype(np.int64), 0, n_plant - 1)
+        extras["disturbance_wrench"] = plant_wrench[at]
+        units["disturbance_wrench"] = "N, N m"
     report: dict[str, Any] = {
         "direction": direction, "angle_deg": angle_deg, "duration_s": duration, "rate_hz": rate_hz,
+        "motion": motion, "push_force_N": push_force,
         "controller_sha256": spec.sha256, "controller_metadata": spec.metadata, "tracker": tracker,
         "runtime": {k_: header[k_] for k_ in ("stop_reason", "error", "n_ticks", "dropped_frames",
                                                  "overruns", "tick_cost_median_s", "tick_cost_max_s", "stop_sent")},
@@ -262,7 +293,12 @@ def run_hil(
                                      extras=extras, units=units)  # fmt: skip
     report["hil"] = _metrics(record, plane)
     if compare:
-        report["simulation"] = _pure_simulation(params, spec, ref_angles, plane)
+        wrench = (
+            pulse_wrench(len(ref_angles), dt, force=push_force, direction=push)
+            if push_force > 0
+            else None
+        )
+        report["simulation"] = _pure_simulation(params, spec, ref_angles, plane, wrench)
     if log is not None:
         save_trajectory(log, record, allow_nonfinite=True)
         report["log"] = str(Path(log))
@@ -278,11 +314,12 @@ def _metrics(record, plane: int) -> dict[str, Any]:
 
 
 def _pure_simulation(
-    params: WristParams, spec: MLPSpec, ref_angles: np.ndarray, plane: int
+    params: WristParams, spec: MLPSpec, ref_angles: np.ndarray, plane: int, wrench=None
 ) -> dict:
-    """The same controller (as [`SpecController`][]) and reference in `simulate`, 1 ms plant
-    substeps, no delay or noise."""
+    """The same controller (as [`SpecController`][]), reference and disturbance `wrench` (T, 4)
+    per control tick, or none) in `simulate`, 1 ms plant substeps, no delay or noise."""
     ctrl = SpecController(spec)
     substeps = max(1, round(spec.dt / PLANT_DT))
-    r = simulate(params, ctrl, make_scenario(ref_angles), substeps=substeps, throw=False)
+    scenario = make_scenario(ref_angles) if wrench is None else make_scenario(ref_angles, wrench=wrench)
+    r = simulate(params, ctrl, scenario, substeps=substeps, throw=False)
     return _metrics(Trajectory.from_simulation(r), plane)

@@ -1,0 +1,197 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+# ---
+
+# %% [markdown]
+# # The rig in the loop: the paper's motions on emulated hardware
+#
+# `softwrist.hil.run_hil` (`softwrist rig sim`) runs the rig's own host software
+# (`softwrist_rig.runtime.RigRuntime`: tracker, pose estimator, the numpy controller, the
+# stepper map, the serial protocol) against the real Arduino firmware in the simavr emulator;
+# the firmware's stepper positions drive the JAX plant through the tendon model, and a rendered
+# camera image of the marker closes the loop. Like the paper's experimental figures, we show
+# each motion's response against its reference and its error, then the paper's push by a hand
+# (a disturbance run), then how well the loop kept its period.
+#
+# The plant advances on the emulated firmware's clock (its uptime), the host on the wall clock:
+# where simavr cannot keep real time, the plant sees fewer milliseconds per tick than the host
+# does (printed per run as the firmware's fraction of real time), the controller's timing
+# assumptions break, and the responses below show it.
+#
+# The controller is the 50 Hz tanh-PID made for this loop (`softwrist.hil.tanh_pid_spec`; the
+# 1 kHz networks are not stable at 50 Hz). The run is real time: simavr needs a free core, and
+# on a loaded host ticks overrun their period (counted below), which adds delay the controller
+# was not designed for.
+#
+# `SOFTWRIST_QUICK=1`: two 3 s runs (a radial step and an ulnar step with the push); otherwise
+# the eight motions (5 s each) and two push runs. Needs `simavr` and `avr-gcc`
+# (`rig/install-system-deps.sh`); without them the notebook stops with the reason.
+
+# %%
+OUTPUTS = ["hil_motions.png", "hil_motions.csv", "hil_disturbance.png", "hil_disturbance.csv",
+           "hil_timing.png", "hil_timing.csv"]  # fmt: skip
+
+# %%
+import os
+import tempfile
+import time
+
+import jax
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np
+
+import softwrist as sw
+import softwrist.figures as swf
+import softwrist.hil as hil
+
+jax.config.update("jax_enable_x64", True)
+out_dir = os.environ.get("SOFTWRIST_FIGS", "paper_figs")
+quick = os.environ.get("SOFTWRIST_QUICK") == "1"
+os.makedirs(out_dir, exist_ok=True)
+work = tempfile.mkdtemp(prefix="softwrist-07-")
+t_start = time.perf_counter()
+
+why = hil.hil_available()
+if why is not None:
+    raise RuntimeError(f"this notebook needs the firmware emulator (simavr and avr-gcc): {why}")
+
+ANGLE_DEG = 30.0  # the paper's motions
+PUSH_N = 2.0  # the paper's push (softwrist.pulse_wrench: 2 N for 0.3 s at 2 s, against the motion)
+if quick:
+    motions, disturbances, duration = ["Radial-1"], ["Ulnar-1"], 3.0
+else:
+    motions, disturbances, duration = list(sw.MOTIONS), ["Radial-1", "Extension-1"], 5.0
+
+# %% [markdown]
+# ## The runs
+# Each run logs its trajectory (`--log`): the plant's own angles (core columns), the camera's
+# (`measured_angles`), the firmware clock and the host's timing per tick. A run that bends past
+# 80 deg stops (`HILDiverged`) and is shown as diverged.
+
+# %%
+plane_of = {d: sw.DIRECTIONS[d][0] for d in sw.DIRECTIONS}
+
+
+def run(motion: str, push: float, seed: int) -> dict:
+    path = os.path.join(work, f"{motion}_{push:g}.npz")
+    label = motion + (f" + {push:g} N push" if push else "")
+    plane = plane_of[motion.split("-")[0].lower()]
+    try:
+        rep = hil.run_hil(duration=duration, angle_deg=ANGLE_DEG, motion=motion, push_force=push,
+                          seed=seed, log=path)  # fmt: skip
+    except hil.HILDiverged as e:
+        print(f"{label}: diverged ({e})")
+        return {"label": label, "note": f"diverged after {e.n_ticks} ticks", "status": "diverged"}
+    traj = sw.load_trajectory(path)
+    x = traj.extras
+    m, s = rep["hil"], rep["simulation"]
+    print(f"{label:24s} HIL: RMSE {m['rmse_m'] * 1e3:.2f} mm, final {m['final_angle_deg']:.1f} deg, "
+          f"overshoot {m['overshoot_pct']:.0f} %, e_ss {np.degrees(m['steady_state_error_rad']):.2f} deg; "
+          f"pure simulation: RMSE {s['rmse_m'] * 1e3:.2f} mm, final {s['final_angle_deg']:.1f} deg; "
+          f"{rep['runtime']['overruns']} of {rep['runtime']['n_ticks']} ticks overran")  # fmt: skip
+    push_on = (
+        np.any(x["disturbance_wrench"] != 0, axis=1)
+        if "disturbance_wrench" in x
+        else np.zeros(traj.num_samples, bool)
+    )
+    # the plant follows the firmware's clock; simavr on a loaded host runs slower than real time
+    plant_s = float(x["plant_time"][-1])
+    note = f"plant time {plant_s:.2f} s in {duration:g} s of wall time"
+    if push and not np.any(push_on):
+        note += "; the push (at 2 s plant time) was never reached"
+    print(f"{label:24s} the emulated firmware ran at {plant_s / duration:.0%} of real time")
+    return {
+        "note": note,
+        "label": label,
+        "status": m["status"],
+        "time": np.asarray(x["plant_time"]),
+        "reference": np.degrees(traj.reference[:, plane]),
+        "camera": np.degrees(x["measured_angles"][:, plane]),
+        "plant": np.degrees(traj.angles[:, plane]),
+        "push": push_on,
+        "control_dt": np.asarray(x["control_dt"]),
+        "firmware_dt": np.diff(np.asarray(x["firmware_uptime_ms"], float)) * 1e-3,
+        "tick_cost": np.asarray(x["tick_cost"]),
+        "rmse_m": m["rmse_m"],
+        "sim_rmse_m": s["rmse_m"],
+        "overruns": rep["runtime"]["overruns"],
+        "ticks": rep["runtime"]["n_ticks"],
+    }
+
+
+results = [run(mo, 0.0, i) for i, mo in enumerate(motions)]
+pushed = [run(mo, PUSH_N, 100 + i) for i, mo in enumerate(disturbances)]
+
+
+def long_table(runs: list[dict]) -> dict:
+    """The plotted series of all runs, one row per tick (CSV)."""
+    done = [r for r in runs if "time" in r]
+    cols = {"run": [r["label"] for r in done for _ in r["time"]]}
+    for k in ("time", "reference", "camera", "plant", "push"):
+        cols[{"time": "time_s", "push": "push"}.get(k, f"{k}_deg")] = (
+            np.concatenate([r[k] for r in done]) if done else []
+        )
+    return cols
+
+
+# %% [markdown]
+# ## Motions: response and error
+# Reference (dashed), the camera's angle (what the controller sees) and the plant's own angle,
+# in the motion's plane; below, reference minus camera.
+
+# %%
+fig = swf.hil_motions_figure(
+    results, title=f"hardware in the loop at {hil.HIL_RATE_HZ:g} Hz: motions of {ANGLE_DEG:g} deg"
+)
+swf.save_figure_with_data(fig, long_table(results), os.path.join(out_dir, "hil_motions"))
+
+# %% [markdown]
+# ## Disturbance: the push by a hand
+# A 2 N push for 0.3 s at 2 s against the motion (shaded), after the step has had time to
+# settle. The push is scheduled on the plant's clock (the firmware's), so where the emulator
+# runs slower than real time a short run may end before it (the panel says so).
+
+# %%
+fig = swf.hil_motions_figure(
+    pushed, columns=2, title=f"hardware in the loop: {PUSH_N:g} N push against the motion"
+)
+swf.save_figure_with_data(fig, long_table(pushed), os.path.join(out_dir, "hil_disturbance"))
+
+# %% [markdown]
+# ## Loop timing
+# Three clocks per tick: the controller's measured interval since its last update (host
+# clock), the firmware's clock between two status replies (the plant's time step), and the
+# host's work per tick. The period is 20 ms; a tick that starts a whole period late is an
+# overrun. The time axes of the response panels are the plant's (firmware) time.
+
+# %%
+done = [r for r in results + pushed if "time" in r]
+series = {
+    "controller tick interval (host)": np.concatenate([r["control_dt"] for r in done]),
+    "firmware clock between statuses": np.concatenate([r["firmware_dt"] for r in done]),
+    "host work per tick": np.concatenate([r["tick_cost"] for r in done]),
+}
+fig = swf.loop_timing_figure(
+    series, period_s=1.0 / hil.HIL_RATE_HZ, title=f"loop timing over {len(done)} HIL runs"
+)
+swf.save_figure_with_data(
+    fig, {k.replace(" ", "_") + "_s": v for k, v in series.items()}, os.path.join(out_dir, "hil_timing")
+)
+over = sum(r["overruns"] for r in done)
+ticks = sum(r["ticks"] for r in done)
+print(f"{over} of {ticks} ticks overran; host tick interval median "
+      f"{1e3 * np.nanmedian(series['controller tick interval (host)']):.1f} ms, p99 "
+      f"{1e3 * np.nanpercentile(series['controller tick interval (host)'], 99):.1f} ms")  # fmt: skip
+for r in results + pushed:
+    print(f"{r['label']:24s} {r['status']:10s}"
+          + (f" RMSE HIL {r['rmse_m'] * 1e3:.2f} mm vs simulation {r['sim_rmse_m'] * 1e3:.2f} mm" if "time" in r else ""))  # fmt: skip
+
+# %%
+print(f"notebook 07 ({'quick' if quick else 'full'}): {time.perf_counter() - t_start:.1f} s")
+for name in OUTPUTS:
+    path = os.path.join(out_dir, name)
+    assert os.path.getsize(path) > 0, path
