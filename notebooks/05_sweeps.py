@@ -30,10 +30,10 @@ import os
 import pathlib
 import tempfile
 import time
-import tomllib
 
 import jax
 import matplotlib
+import tomllib
 
 matplotlib.use("Agg")
 import numpy as np
@@ -97,9 +97,7 @@ fig = swf.sweep_metric_figure(
     title=f"{global_cfg.name}: 30 deg ulnar step against the global stiffness factor",
 )  # fmt: skip
 keep = ["member", "controller", "scenario", "stiffness_scale", *metrics, "status"]
-swf.save_figure_with_data(
-    fig, {k: table[k] for k in keep}, os.path.join(out_dir, "sweep_global")
-)
+swf.save_figure_with_data(fig, {k: table[k] for k in keep}, os.path.join(out_dir, "sweep_global"))
 
 # %% [markdown]
 # What the table says, per controller: the stiffness factors at which a member did not succeed,
@@ -127,7 +125,9 @@ for c in dict.fromkeys(table["controller"]):
             else f"{status[i[0]]}, e_ss {fmt(table['steady_state_error_rad'][i[0]])} rad, "
             f"t_s {fmt(table['settling_time_s'][i[0]])} s"
         )
-    print(f"{c:12s} not successful at scale {bad or 'none'}; at {lo:g}: {row[lo]}; at 1: {row[1.0]}")
+    print(
+        f"{c:12s} not successful at scale {bad or 'none'}; at {lo:g}: {row[lo]}; at 1: {row[1.0]}"
+    )
 
 # %% [markdown]
 # ## One spring at a time

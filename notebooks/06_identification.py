@@ -104,7 +104,9 @@ fig = swf.identified_vs_true_figure(
     xlabel="true global stiffness factor",
     title="global stiffness factor from simulated logs (95 % Gauss-Newton intervals)",
 )
-swf.save_figure_with_data(fig, {**g, "relative_error": rel}, os.path.join(out_dir, "identify_global"))
+swf.save_figure_with_data(
+    fig, {**g, "relative_error": rel}, os.path.join(out_dir, "identify_global")
+)
 
 # %% [markdown]
 # ## One factor per spring
@@ -140,7 +142,9 @@ fig = swf.identified_vs_true_figure(
 ax = fig.axes[0]
 ax.set_ylim(0, 2.5)
 fig.axes[1].set_ylim(-1.5, 1.5)
-swf.save_figure_with_data(fig, {"spring": np.arange(1, 6), **ps}, os.path.join(out_dir, "identify_per_spring"))
+swf.save_figure_with_data(
+    fig, {"spring": np.arange(1, 6), **ps}, os.path.join(out_dir, "identify_per_spring")
+)
 
 # %% [markdown]
 # ## A hardware-in-the-loop log
@@ -194,9 +198,13 @@ fig = swf.identified_vs_true_figure(
     {
         "simulated excitation logs": g,
         "HIL step, camera": {k: h[k] for k in ("true", "estimate", "low", "high")},
-        "HIL step, plant's own deflection": {"true": h["true"], "estimate": h["truth_estimate"],
-                                             "low": h["truth_estimate"], "high": h["truth_estimate"]},
-    },  # fmt: skip
+        "HIL step, plant's own deflection": {
+            "true": h["true"],
+            "estimate": h["truth_estimate"],
+            "low": h["truth_estimate"],
+            "high": h["truth_estimate"],
+        },
+    },
     xlabel="true global stiffness factor",
     title="global stiffness factor: simulated logs and hardware-in-the-loop logs",
 )
@@ -214,7 +222,9 @@ traj, cam, ident_cam = hil_last
 @jax.jit
 def tension_response(params, tension):
     plant = sw.WristPlant(params, dt=cam.dt)
-    step = lambda s, t: (lambda s1: (s1, plant.observe(s1).tip_deflection))(plant.step_tension(s, t))
+    step = lambda s, t: (lambda s1: (s1, plant.observe(s1).tip_deflection))(
+        plant.step_tension(s, t)
+    )
     return jax.lax.scan(step, plant.init(), tension)[1]
 
 

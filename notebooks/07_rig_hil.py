@@ -179,7 +179,9 @@ fig = swf.loop_timing_figure(
     series, period_s=1.0 / hil.HIL_RATE_HZ, title=f"loop timing over {len(done)} HIL runs"
 )
 swf.save_figure_with_data(
-    fig, {k.replace(" ", "_") + "_s": v for k, v in series.items()}, os.path.join(out_dir, "hil_timing")
+    fig,
+    {k.replace(" ", "_") + "_s": v for k, v in series.items()},
+    os.path.join(out_dir, "hil_timing"),
 )
 over = sum(r["overruns"] for r in done)
 ticks = sum(r["ticks"] for r in done)

@@ -65,7 +65,9 @@ def hil_motions_figure(runs: Sequence[Mapping], *, columns: int = 4, title: str 
             a.grid(alpha=0.3)
         ax.plot(t, ref, "k--", lw=1, label="reference")
         ax.plot(t, cam, "-", color="C0", lw=1.2, label="camera")
-        ax.plot(t, np.asarray(run["plant"], float), "-", color="C1", lw=0.8, alpha=0.8, label="plant")
+        ax.plot(
+            t, np.asarray(run["plant"], float), "-", color="C1", lw=0.8, alpha=0.8, label="plant"
+        )
         rms = float(np.sqrt(np.nanmean(err**2))) if np.any(np.isfinite(err)) else math.nan
         axe.plot(t, err, "-", color="C2", lw=1, label=f"error, RMS {rms:.2g} deg")
         axe.axhline(0, color="k", lw=0.5)
@@ -100,7 +102,9 @@ def loop_timing_figure(
     for ax, (label, v) in zip(axes[0], intervals.items()):
         v = np.asarray(v, float)
         v = v[np.isfinite(v)]
-        ax.axvline(1e3 * period_s, color="k", ls="--", lw=0.8, label=f"period {1e3 * period_s:g} ms")
+        ax.axvline(
+            1e3 * period_s, color="k", ls="--", lw=0.8, label=f"period {1e3 * period_s:g} ms"
+        )
         if v.size:
             ax.hist(1e3 * v, bins=40, color="C0", alpha=0.8)
             late = float(np.mean(v > period_s * (1 + 1e-9)))

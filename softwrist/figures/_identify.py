@@ -50,13 +50,20 @@ def identified_vs_true_figure(
         err = np.stack([e - lo, hi - e])
         kw = dict(fmt=markers[gi % len(markers)], ms=4, capsize=2, lw=1, color=f"C{gi % 10}")
         ax.errorbar(t + jitter, e, yerr=err, label=label, **kw)
-        ax2.errorbar(t + jitter, (e - t) / t, yerr=err / t, label=f"{label}: coverage {cover:.0%} of {t.size}", **kw)
+        ax2.errorbar(
+            t + jitter,
+            (e - t) / t,
+            yerr=err / t,
+            label=f"{label}: coverage {cover:.0%} of {t.size}",
+            **kw,
+        )
         lo_all.extend([t.min(), lo.min()] if t.size else [])
         hi_all.extend([t.max(), hi.max()] if t.size else [])
     if lo_all:
         span = np.array([min(lo_all), max(hi_all)])
         pad = 0.05 * (span[1] - span[0] + 1e-12)
-        ax.plot(span + [-pad, pad], span + [-pad, pad], "k-", lw=0.6, label="identified = true")
+        ends = span + np.array([-pad, pad])
+        ax.plot(ends, ends, "k-", lw=0.6, label="identified = true")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("identified factor (95 % interval)")
     ax.legend(fontsize=7)
@@ -128,7 +135,9 @@ def identification_fit_figure(
             r = y[:, plane] - p[:, plane]
             rms = np.sqrt(np.nanmean(r**2))
             ax.plot(t, 1e3 * p[:, plane], "-", lw=1, color=f"C{gi % 10}", label=label)
-            axr.plot(t, 1e3 * r, ".", ms=2, color=f"C{gi % 10}", label=f"{label}: RMS {1e3 * rms:.3g} mm")
+            axr.plot(
+                t, 1e3 * r, ".", ms=2, color=f"C{gi % 10}", label=f"{label}: RMS {1e3 * rms:.3g} mm"
+            )
         ax.set_ylabel(f"tip deflection, plane {plane} (mm)")
         axr.set_ylabel("measured - model (mm)")
         axr.set_xlabel("time (s)")

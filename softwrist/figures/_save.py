@@ -36,14 +36,12 @@ def _cell(value) -> str:
 def _columns(data: Mapping[str, Sequence | np.ndarray]) -> tuple[list[str], list[list[str]]]:
     names, cols = [], []
     for name, values in data.items():
-        a = np.asarray(values)
-        if a.ndim == 0:
-            a = a.reshape(1)
+        a = np.atleast_1d(np.asarray(values))
         if a.ndim == 1:
             names.append(name)
             cols.append([_cell(v) for v in a.tolist()])
         elif a.ndim == 2:  # a (T, k) array becomes columns name_0 ... name_{k-1}
-            for j in range(a.shape[1]):
+            for j in range(int(np.shape(a)[-1])):
                 names.append(f"{name}_{j}")
                 cols.append([_cell(v) for v in a[:, j].tolist()])
         else:

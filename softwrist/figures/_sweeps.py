@@ -79,7 +79,9 @@ def sweep_metric_figure(
             idx = np.flatnonzero(sel_s & (ctrl == c))
             idx = idx[np.argsort(xs[idx])]
             ok = status[idx] == "successful"
-            y = np.where(ok, y_all[idx], np.nan)  # not successful: a gap, explained in the status panel
+            y = np.where(
+                ok, y_all[idx], np.nan
+            )  # not successful: a gap, explained in the status panel
             ax.plot(xs[idx], y, "o-", ms=3, lw=1.2, color=colors[c], label=c)
             undefined = ok & np.isnan(y_all[idx])  # succeeded, but the metric does not exist
             if np.any(undefined):
@@ -125,7 +127,9 @@ def spring_sensitivity(
     scen = _column(columns, "scenario")
     status = _column(columns, "status")
     y_all = _floats(_column(columns, metric))
-    logk = np.stack([np.log(_floats(_column(columns, f"stiffness_factor_{i}"))) for i in range(1, 6)], 1)
+    logk = np.stack(
+        [np.log(_floats(_column(columns, f"stiffness_factor_{i}"))) for i in range(1, 6)], 1
+    )
     scenario = scen[0] if scenario is None else scenario
     controllers = list(dict.fromkeys(ctrl[scen == scenario].tolist()))
     coef = np.full((len(controllers), 5), np.nan)
@@ -169,7 +173,9 @@ def spring_sensitivity_figure(
     ax.grid(alpha=0.3, axis="y")
     bottom = np.zeros(len(names))
     for name in _STATUS_MARKERS:
-        counts = np.array([np.sum((scen == scenario) & (ctrl == c) & (status == name)) for c in names])
+        counts = np.array(
+            [np.sum((scen == scenario) & (ctrl == c) & (status == name)) for c in names]
+        )
         ax2.barh(np.arange(len(names)), counts, left=bottom, label=name,
                  color={"successful": "0.75", "diverged": "C3", "nonfinite": "k"}[name])  # fmt: skip
         bottom = bottom + counts

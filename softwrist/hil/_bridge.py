@@ -96,7 +96,9 @@ class EmulatedWrist(eqx.Module):
             frac = (j + 1).astype(t_from.dtype) / jnp.maximum(n, 1).astype(t_from.dtype)
             t = t_from + frac * (t_to - t_from)
             # the disturbance of the substep that starts at the plant's present time
-            k = jnp.clip(jnp.round(s.time / PLANT_DT).astype(jnp.int32), 0, self.wrench.shape[0] - 1)
+            k = jnp.clip(
+                jnp.round(s.time / PLANT_DT).astype(jnp.int32), 0, self.wrench.shape[0] - 1
+            )
             # the position-driven mode: no current lag
             return self.plant.step_tension(s, t, wrench=self.wrench[k])
 

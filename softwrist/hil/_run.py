@@ -194,7 +194,9 @@ def run_hil(
     push = OPPOSITE_DIRECTIONS[direction]
     n_plant = math.ceil(duration / PLANT_DT) + 1000  # the plant may run ahead of the host's clock
     plant_wrench = (
-        pulse_wrench(n_plant, PLANT_DT, force=push_force, direction=push) if push_force > 0 else None
+        pulse_wrench(n_plant, PLANT_DT, force=push_force, direction=push)
+        if push_force > 0
+        else None
     )
     wrist = EmulatedWrist(params, wrench=plant_wrench)
     wrist.warm_up()  # compile before the clock runs
@@ -320,6 +322,8 @@ def _pure_simulation(
     per control tick, or none) in `simulate`, 1 ms plant substeps, no delay or noise."""
     ctrl = SpecController(spec)
     substeps = max(1, round(spec.dt / PLANT_DT))
-    scenario = make_scenario(ref_angles) if wrench is None else make_scenario(ref_angles, wrench=wrench)
+    scenario = (
+        make_scenario(ref_angles) if wrench is None else make_scenario(ref_angles, wrench=wrench)
+    )
     r = simulate(params, ctrl, scenario, substeps=substeps, throw=False)
     return _metrics(Trajectory.from_simulation(r), plane)

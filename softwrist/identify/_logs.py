@@ -93,9 +93,7 @@ def log_data(traj: Trajectory, path: str = "log") -> LogData:
     )
 
 
-def hil_log_data(
-    traj: Trajectory, path: str = "hil log", *, signal: str = "measured"
-) -> LogData:
+def hil_log_data(traj: Trajectory, path: str = "hil log", *, signal: str = "measured") -> LogData:
     """A hardware-in-the-loop log (`softwrist rig sim --log`, source `"hil"`) as identification
     data (module docstring). **Arguments:** `signal`: `"measured"` fits the camera's tip
     deflection (extra `measured_tip_deflection`, NaN where the marker was lost); `"truth"` fits
