@@ -77,3 +77,56 @@ def test_notebook_executes_and_writes_its_outputs(name, tmp_path, monkeypatch):
         o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
     )
     assert f"notebook {name[:2]} (quick)" in printed  # it ran to its last cell
+
+
+def test_hil_log_data_reconstructs_the_bridge_input_exactly():
+    """What notebook 06 relies on: a HIL-like log (the bridge's plant advanced on an irregular
+    firmware clock, tension linear over each advance) identified through `hil_log_data` gives
+    back the hidden stiffness factor from the plant's own deflection to rounding, and the camera
+    signal is what `signal="measured"` fits."""
+    import jax
+    import numpy as np
+
+    import softwrist as sw
+    from softwrist.hil import EmulatedWrist
+
+    jax.config.update("jax_enable_x64", True)
+    base = sw.WristParams()
+    truth = 0.85
+    wrist = EmulatedWrist(base.replace(spring_stiffness=base.spring_stiffness * truth))
+    rng = np.random.default_rng(3)
+    uptime = np.concatenate([[5], 5 + np.cumsum(rng.integers(12, 29, size=130))])  # ms, irregular
+    uptime[40] = uptime[39]  # two statuses on the same millisecond (an advance of no substep)
+    state = wrist.init()
+    rec = {"time": [], "tip": [], "tension": []}
+    for k, ms in enumerate(uptime):
+        tension = np.array([4.0, 1.0, 3.0, 0.5]) + 2.0 * np.sin(0.3 * k + np.arange(4))
+        state, out = wrist.step(state, tension, int(ms))
+        rec["time"].append(state.time)
+        rec["tip"].append(np.asarray(out.tip_deflection))
+        rec["tension"].append(tension)
+    t = np.asarray(rec["time"])
+    tip = np.asarray(rec["tip"])
+    n = t.size
+    camera = tip + 2e-5 * rng.standard_normal(tip.shape)
+    camera[10] = np.nan  # a lost marker
+    traj = sw.Trajectory(
+        time=np.arange(n) * 0.02, reference=np.zeros((n, 2)), angles=np.zeros((n, 2)),
+        tip_deflection=tip, currents=np.zeros((n, 4)), tensions=np.asarray(rec["tension"]),
+        header={"source": "hil"},
+        extras={"plant_time": t, "measured_tip_deflection": camera},
+    )  # fmt: skip
+    d_truth = sw.identify.hil_log_data(traj, signal="truth")
+    d_cam = sw.identify.hil_log_data(traj, signal="measured")
+    assert d_truth.actuation == "tension" and d_truth.dt == 1e-3
+    assert d_truth.currents.shape == (round(t[-1] / 1e-3), 4)
+    assert int(d_truth.mask.sum()) == n - 2  # the first tick (plant time 0) and one duplicate
+    assert int(d_cam.mask.sum()) == n - 3  # and the lost marker
+    ident = sw.identify.identify([d_truth])
+    assert abs(ident.factors["stiffness_scale"] - truth) < 1e-8
+    assert ident.residual_rms_m < 1e-10
+    sim = sw.Trajectory(time=traj.time, reference=traj.reference, angles=traj.angles,
+                        tip_deflection=tip, currents=traj.currents, tensions=traj.tensions,
+                        header={"source": "simulation"}, extras=traj.extras)  # fmt: skip
+    with pytest.raises(ValueError, match="not 'hil'"):
+        sw.identify.hil_log_data(sim)
