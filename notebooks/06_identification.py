@@ -139,8 +139,7 @@ fig = swf.identified_vs_true_figure(
     title=f"per-spring factors (condition number {report_ps['condition_number']:.3g}; "
     "unbounded intervals are clipped by the axes)",
 )
-ax = fig.axes[0]
-ax.set_ylim(0, 2.5)
+fig.axes[0].set_ylim(0, 2.5)  # unbounded intervals would hide the estimates
 fig.axes[1].set_ylim(-1.5, 1.5)
 swf.save_figure_with_data(
     fig, {"spring": np.arange(1, 6), **ps}, os.path.join(out_dir, "identify_per_spring")
@@ -198,11 +197,9 @@ fig = swf.identified_vs_true_figure(
     {
         "simulated excitation logs": g,
         "HIL step, camera": {k: h[k] for k in ("true", "estimate", "low", "high")},
-        "HIL step, plant's own deflection": {
+        "HIL step, plant's own deflection (noise-free, no interval)": {
             "true": h["true"],
             "estimate": h["truth_estimate"],
-            "low": h["truth_estimate"],
-            "high": h["truth_estimate"],
         },
     },
     xlabel="true global stiffness factor",

@@ -27,8 +27,9 @@ def identified_vs_true_figure(
     **Arguments:**
 
     - `groups`: `{label: {"true": (n,), "estimate": (n,), "low": (n,), "high": (n,)}}`, factors
-      on the nominal parameters (dimensionless) and the bounds of their 95 % intervals; each
-      group is drawn with its own marker (e.g. simulated logs, HIL camera, HIL plant truth).
+      on the nominal parameters (dimensionless) and the bounds of their 95 % intervals (leave
+      out `low`/`high` for points without intervals); each group is drawn with its own marker
+      (e.g. simulated logs, HIL camera, HIL plant truth).
     - `xlabel`, `title`: labels.
 
     **Returns** a `Figure`: left, estimate against truth with interval bars and the identity
@@ -43,22 +44,24 @@ def identified_vs_true_figure(
     n_groups = max(len(groups), 1)
     for gi, (label, g) in enumerate(groups.items()):
         t, e = np.asarray(g["true"], float), np.asarray(g["estimate"], float)
-        lo, hi = np.asarray(g["low"], float), np.asarray(g["high"], float)
-        cover = np.mean((lo <= t) & (t <= hi)) if t.size else np.nan
+        has_ci = "low" in g and "high" in g
+        lo = np.asarray(g["low"], float) if has_ci else e
+        hi = np.asarray(g["high"], float) if has_ci else e
         # spread points of equal truth a little so that repeated draws stay visible
         jitter = (gi - (n_groups - 1) / 2) * 0.004 * max(float(np.ptp(t)) if t.size else 0, 0.25)
         err = np.stack([e - lo, hi - e])
         kw = dict(fmt=markers[gi % len(markers)], ms=4, capsize=2, lw=1, color=f"C{gi % 10}")
         ax.errorbar(t + jitter, e, yerr=err, label=label, **kw)
-        ax2.errorbar(
-            t + jitter,
-            (e - t) / t,
-            yerr=err / t,
-            label=f"{label}: coverage {cover:.0%} of {t.size}",
-            **kw,
-        )
-        lo_all.extend([t.min(), lo.min()] if t.size else [])
-        hi_all.extend([t.max(), hi.max()] if t.size else [])
+        if has_ci and t.size:
+            cover = np.mean((lo <= t) & (t <= hi))
+            label = f"{label}: coverage {cover:.0%} of {t.size}"
+        ax2.errorbar(t + jitter, (e - t) / t, yerr=err / t, label=label, **kw)
+        # the identity line spans the truths and estimates (an unbounded interval must not
+        # stretch the axes)
+        finite = np.concatenate([t, e[np.isfinite(e)]])
+        if finite.size:
+            lo_all.append(finite.min())
+            hi_all.append(finite.max())
     if lo_all:
         span = np.array([min(lo_all), max(hi_all)])
         pad = 0.05 * (span[1] - span[0] + 1e-12)
