@@ -267,6 +267,24 @@ swf.save_figure_with_data(fig, {k.replace(", ", "_").replace(" ", "_"): v for k,
 for k, v in spectra.items():
     print(f"{k}: singular values {np.array2string(np.asarray(v), precision=3)}")
 
+# %% [markdown]
+# ## What limits identification from a HIL log
+#
+# - **No model error.** The HIL plant is the identification model itself: from the plant's own
+#   deflection the fit returns the hidden factor to rounding, so the HIL part tests the data
+#   path (the irregular ~50 Hz firmware clock, the position-driven tension input, the camera),
+#   not the model. On the rig the input tension comes through the tendon model
+#   (`tendon_stiffness`, the tendon path shortening with the bend), which the HIL takes as exact.
+# - **The camera's error is not white.** The tracker's pose error has a pose-dependent mean
+#   (printed above per run); the Gauss-Newton intervals assume white noise, so with a bias they
+#   are too narrow: compare the HIL coverage with the simulated one.
+# - **Rate and excitation.** One closed-loop step in one plane, sampled at ~50 Hz: the fit sees
+#   the static gain and the first mode; the second bending mode (~16 Hz) is near the 25 Hz
+#   Nyquist frequency, so five springs are not separable from it (at full size the per-spring
+#   fit of the HIL log is shown in the spectrum).
+# - **A loaded host.** The emulated firmware may run slower than real time; the log carries the
+#   firmware's clock, so this shortens the record in plant time but does not bias the fit.
+
 # %%
 print(f"notebook 06 ({'quick' if quick else 'full'}): {time.perf_counter() - t_start:.1f} s")
 for name in OUTPUTS:

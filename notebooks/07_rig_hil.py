@@ -89,9 +89,13 @@ def run(motion: str, push: float, seed: int) -> dict:
     traj = sw.load_trajectory(path)
     x = traj.extras
     m, s = rep["hil"], rep["simulation"]
-    print(f"{label:24s} HIL: RMSE {m['rmse_m'] * 1e3:.2f} mm, final {m['final_angle_deg']:.1f} deg, "
-          f"overshoot {m['overshoot_pct']:.0f} %, e_ss {np.degrees(m['steady_state_error_rad']):.2f} deg; "
-          f"pure simulation: RMSE {s['rmse_m'] * 1e3:.2f} mm, final {s['final_angle_deg']:.1f} deg; "
+
+    def num(v, scale=1.0, unit=""):  # a metric may be undefined (null), e.g. no net step
+        return "null" if v is None else f"{v * scale:.2f}{unit}"
+
+    print(f"{label:24s} HIL: RMSE {num(m['rmse_m'], 1e3, ' mm')}, final {num(m['final_angle_deg'], 1, ' deg')}, "
+          f"overshoot {num(m['overshoot_pct'], 1, ' %')}, e_ss {num(m['steady_state_error_rad'], 57.29577951308232, ' deg')}; "
+          f"pure simulation: RMSE {num(s['rmse_m'], 1e3, ' mm')}, final {num(s['final_angle_deg'], 1, ' deg')}; "
           f"{rep['runtime']['overruns']} of {rep['runtime']['n_ticks']} ticks overran")  # fmt: skip
     push_on = (
         np.any(x["disturbance_wrench"] != 0, axis=1)
@@ -190,7 +194,8 @@ print(f"{over} of {ticks} ticks overran; host tick interval median "
       f"{1e3 * np.nanpercentile(series['controller tick interval (host)'], 99):.1f} ms")  # fmt: skip
 for r in results + pushed:
     print(f"{r['label']:24s} {r['status']:10s}"
-          + (f" RMSE HIL {r['rmse_m'] * 1e3:.2f} mm vs simulation {r['sim_rmse_m'] * 1e3:.2f} mm" if "time" in r else ""))  # fmt: skip
+          + (f" RMSE HIL {r['rmse_m'] * 1e3:.2f} mm vs simulation {r['sim_rmse_m'] * 1e3:.2f} mm"
+             if "time" in r and r["rmse_m"] is not None and r["sim_rmse_m"] is not None else ""))  # fmt: skip
 
 # %%
 print(f"notebook 07 ({'quick' if quick else 'full'}): {time.perf_counter() - t_start:.1f} s")
