@@ -102,6 +102,19 @@ def run(motion: str, push: float, seed: int) -> dict:
         if "disturbance_wrench" in x
         else np.zeros(traj.num_samples, bool)
     )
+    # the same controller, reference and push in the pure JAX simulation (ideal clock; the same
+    # call as run_hil's own comparison, so its compiled episode is reused)
+    dt = 1.0 / hil.HIL_RATE_HZ
+    ref = sw.motion_reference(motion, ANGLE_DEG, duration=duration, dt=dt)
+    direction = motion.split("-")[0].lower()
+    scen = (
+        sw.make_scenario(ref, wrench=sw.pulse_wrench(len(ref), dt, force=push,
+                                                     direction=sw.OPPOSITE_DIRECTIONS[direction]))
+        if push
+        else sw.make_scenario(ref)
+    )  # fmt: skip
+    sim = sw.simulate(sw.WristParams(), hil.SpecController(hil.tanh_pid_spec(sw.WristParams(), dt)),
+                      scen, substeps=round(dt / hil.PLANT_DT), throw=False)  # fmt: skip
     # the plant follows the firmware's clock; simavr on a loaded host runs slower than real time
     plant_s = float(x["plant_time"][-1])
     note = f"plant time {plant_s:.2f} s in {duration:g} s of wall time"
@@ -117,6 +130,8 @@ def run(motion: str, push: float, seed: int) -> dict:
         "camera": np.degrees(x["measured_angles"][:, plane]),
         "plant": np.degrees(traj.angles[:, plane]),
         "push": push_on,
+        "simulation_time": np.asarray(sim.time),
+        "simulation": np.degrees(np.asarray(sim.angles)[:, plane]),
         "control_dt": np.asarray(x["control_dt"]),
         "firmware_dt": np.diff(np.asarray(x["firmware_uptime_ms"], float)) * 1e-3,
         "tick_cost": np.asarray(x["tick_cost"]),
@@ -135,7 +150,7 @@ def long_table(runs: list[dict]) -> dict:
     """The plotted series of all runs, one row per tick (CSV)."""
     done = [r for r in runs if "time" in r]
     cols = {"run": [r["label"] for r in done for _ in r["time"]]}
-    for k in ("time", "reference", "camera", "plant", "push"):
+    for k in ("time", "reference", "camera", "plant", "push"):  # the simulation: in the figure
         cols[{"time": "time_s", "push": "push"}.get(k, f"{k}_deg")] = (
             np.concatenate([r[k] for r in done]) if done else []
         )
@@ -145,7 +160,8 @@ def long_table(runs: list[dict]) -> dict:
 # %% [markdown]
 # ## Motions: response and error
 # Reference (dashed), the camera's angle (what the controller sees) and the plant's own angle,
-# in the motion's plane; below, reference minus camera.
+# in the motion's plane, against the plant's (firmware) time; dotted, the same controller in the
+# pure simulation on an ideal clock. Below, reference minus camera.
 
 # %%
 fig = swf.hil_motions_figure(

@@ -22,8 +22,9 @@ def hil_motions_figure(runs: Sequence[Mapping], *, columns: int = 4, title: str 
 
     - `runs`: one mapping per run with `label` (str), `time` (T,) s, `reference` (T,) deg,
       `camera` (T,) deg (the tracked marker's angle, NaN where lost), `plant` (T,) deg (the
-      emulated wrist's own angle); optional `push` (T,) bool (a disturbance acts) and `note`
-      (str, e.g. why a run stopped). A run without samples (e.g. one that diverged and left no
+      emulated wrist's own angle); optional `push` (T,) bool (a disturbance acts), `note`
+      (str, e.g. why a run stopped) and `simulation_time` (S,) s with `simulation` (S,) deg (the
+      same controller in the pure simulation, drawn dotted). A run without samples (e.g. one that diverged and left no
       record) is drawn as an empty panel carrying its note.
     - `columns`: runs per figure row.
     - `title`: figure title.
@@ -68,6 +69,9 @@ def hil_motions_figure(runs: Sequence[Mapping], *, columns: int = 4, title: str 
         ax.plot(
             t, np.asarray(run["plant"], float), "-", color="C1", lw=0.8, alpha=0.8, label="plant"
         )
+        if "simulation" in run:
+            ax.plot(np.asarray(run["simulation_time"], float), np.asarray(run["simulation"], float),
+                    ":", color="0.3", lw=1.2, label="pure simulation")  # fmt: skip
         rms = float(np.sqrt(np.nanmean(err**2))) if np.any(np.isfinite(err)) else math.nan
         axe.plot(t, err, "-", color="C2", lw=1, label=f"error, RMS {rms:.2g} deg")
         axe.axhline(0, color="k", lw=0.5)
