@@ -97,7 +97,10 @@ fig = swf.sweep_metric_figure(
     title=f"{global_cfg.name}: 30 deg ulnar step against the global stiffness factor",
 )  # fmt: skip
 keep = ["member", "controller", "scenario", "stiffness_scale", *metrics, "status"]
-swf.save_figure_with_data(fig, {k: table[k] for k in keep}, os.path.join(out_dir, "sweep_global"))
+plotted = [i for i, sc in enumerate(table["scenario"]) if sc == "step"]  # the figure's rows
+swf.save_figure_with_data(
+    fig, {k: [table[k][i] for i in plotted] for k in keep}, os.path.join(out_dir, "sweep_global")
+)
 
 # %% [markdown]
 # What the table says, per controller: the stiffness factors at which a member did not succeed,
