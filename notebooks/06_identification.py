@@ -26,7 +26,7 @@
 # noise draws, one 3 s HIL run; otherwise five factors x ten draws and four HIL runs.
 # Almost all of the time is compilation (one per kind of fit).
 #
-# Measured (2026-12-15, full size, 2-core CPU shared with other jobs): 50 simulated fits of the
+# Measured (2026-12-15, full size, seed preset, 2-core CPU shared with other jobs): 50 simulated fits of the
 # global factor, relative error RMS 8e-5 (max 2e-4), 95 % intervals +-1.6e-4, coverage 96 %;
 # five springs from one log not identifiable (condition number ~1e5, two weak directions). HIL
 # camera fits of four steps: relative errors 2e-4 to 3e-4 for radial, flexion and ulnar steps,
