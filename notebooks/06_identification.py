@@ -26,13 +26,13 @@
 # noise draws, one 3 s HIL run; otherwise five factors x ten draws and four HIL runs.
 # Almost all of the time is compilation (one per kind of fit).
 #
-# Measured (2026-12-15, full size, seed preset, 2-core CPU shared with other jobs): 50
-# simulated fits of the global factor, relative error RMS 8e-5 (max 2e-4), 95 % intervals +-1.6e-4, coverage 96 %;
-# five springs from one log not identifiable (condition number ~1e5, two weak directions). HIL
-# camera fits of four steps: relative errors 2e-4 to 3e-4 for radial, flexion and ulnar steps,
-# 1 % for the extension step (the tracker's mean error in plane 1 was -0.13 mm there), coverage
-# 3 of 4; from the plant's own deflection the factor comes back to 1e-11. 22 min at full size,
-# ~7 min at the quick size.
+# Measured (2026-12-15, full size, seed preset, 2-core CPU shared with other jobs): 50 simulated
+# fits of the global factor, relative error RMS 8e-5 (max 2e-4), 95 % intervals +-1.6e-4, coverage
+# 96 %; five springs from one log not identifiable (condition number ~1e5, two weak directions).
+# HIL camera fits of four steps: relative errors 2e-4 to 3e-4 for radial, flexion and ulnar steps,
+# 1 % for the extension step (the tracker's mean error in plane 1 was -0.13 mm there), coverage 3
+# of 4; from the plant's own deflection the factor comes back to 1e-11. 22 min at full size, ~7
+# min at the quick size.
 
 # %%
 OUTPUTS = [

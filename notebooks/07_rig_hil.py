@@ -29,11 +29,11 @@
 # the eight motions (5 s each) and two push runs. Needs `simavr` and `avr-gcc`
 # (`rig/install-system-deps.sh`); without them the notebook stops with the reason.
 #
-# Measured (2026-12-15, full size, seed preset, 2-core CPU shared with other jobs): the
-# emulated firmware ran at 19 % to 78 % of real time, 435 of 2355 ticks overran; the HIL tip RMSE of the steps
-# (9.3-11 mm) and of the go-and-return motions (13-14 mm) was within ~15 % of the pure
-# simulation's (10.4 and 12.6 mm). In the pure simulation too the 50 Hz tanh-PID first bends
-# ~20 deg the wrong way. About 2 min at full size and at the quick size (compilation).
+# Measured (2026-12-15, full size, seed preset, 2-core CPU shared with other jobs): the emulated
+# firmware ran at 19 % to 78 % of real time, 435 of 2355 ticks overran; the HIL tip RMSE of the
+# steps (9.3-11 mm) and of the go-and-return motions (13-14 mm) was within ~15 % of the pure
+# simulation's (10.4 and 12.6 mm). In the pure simulation too the 50 Hz tanh-PID first bends ~20
+# deg the wrong way. About 2 min at full size and at the quick size (compilation).
 
 # %%
 OUTPUTS = ["hil_motions.png", "hil_motions.csv", "hil_disturbance.png", "hil_disturbance.csv",
