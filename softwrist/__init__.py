@@ -5,6 +5,7 @@ Public API; implementation lives in private modules.
 
 from . import beam as beam
 from . import controllers as controllers
+from . import figures as figures
 from . import identify as identify
 from . import metrics as metrics
 from . import sweep as sweep

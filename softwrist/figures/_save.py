@@ -1,0 +1,155 @@
+"""Writing figures and tables: PNG plus the plotted data as CSV, both atomically.
+
+A figure's CSV is read back from the figure itself ([`figure_data`][]), so it holds exactly
+what was drawn: one row per plotted point, in long form, with the panel (axes) it belongs to,
+the series (the artist's label) and its `x`, `y` in the axes' own units.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.collections import PathCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
+
+from .._atomic import atomic_open
+
+__all__ = ["figure_data", "new_figure", "save_figure", "save_table"]
+
+CSV_COLUMNS = ("panel", "series", "x", "y")
+
+
+def new_figure(figsize: tuple[float, float] = (7.0, 4.0)) -> Figure:
+    """A matplotlib `Figure` outside pyplot's global state (`figsize` in inches): nothing is
+    kept alive or shown behind the caller's back, and it works with any backend."""
+    return Figure(figsize=figsize, layout="constrained")
+
+
+def _panel_name(ax: Axes, index: int) -> str:
+    title = ax.get_title() or ax.get_title(loc="left") or ax.get_ylabel()
+    return f"{index}: {title}" if title else str(index)
+
+
+def _series_name(artist, k: int) -> str:
+    label = str(artist.get_label() or "")
+    return label if label and not label.startswith("_") else f"series {k}"
+
+
+def figure_data(fig: Figure) -> list[tuple[str, str, float, float]]:
+    """The plotted data of `fig` as rows `(panel, series, x, y)`: every line (`Line2D`), every
+    scatter (`PathCollection` offsets) and every bar (`Rectangle` patch: its centre `x` and
+    height `y`) of every axes, in drawing order. Straight guide lines drawn with
+    `axhline`/`axvline` are included (they are data too: a reference value)."""
+    rows: list[tuple[str, str, float, float]] = []
+    for i, ax in enumerate(fig.axes):
+        panel = _panel_name(ax, i)
+        k = 0
+        for line in ax.get_lines():
+            assert isinstance(line, Line2D)
+            x = np.asarray(line.get_xdata(), dtype=float).reshape(-1)
+            y = np.asarray(line.get_ydata(), dtype=float).reshape(-1)
+            name = _series_name(line, k)
+            rows += [(panel, name, float(a), float(b)) for a, b in zip(x, y)]
+            k += 1
+        for coll in ax.collections:
+            if isinstance(coll, PathCollection):
+                xy = np.asarray(coll.get_offsets(), dtype=float).reshape(-1, 2)
+                name = _series_name(coll, k)
+                rows += [(panel, name, float(a), float(b)) for a, b in xy]
+                k += 1
+        bars = [p for p in ax.patches if isinstance(p, Rectangle)]
+        for p in bars:
+            rows.append(
+                (panel, _series_name(p, k), p.get_x() + 0.5 * p.get_width(), p.get_height())
+            )
+    return rows
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "" if not math.isfinite(v) else repr(v)
+    return "" if v is None else str(v)
+
+
+def _csv_text(header: Sequence[str], rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow([_fmt(v) for v in r])
+    return buf.getvalue()
+
+
+def _stem(path: str | os.PathLike[str], suffix: str) -> str:
+    path = os.fspath(path)
+    root, ext = os.path.splitext(path)
+    if ext not in ("", suffix):
+        raise ValueError(f"{path!r}: expected a {suffix} file name (or no suffix)")
+    return root
+
+
+def save_figure(
+    fig: Figure, path: str | os.PathLike[str], *, dpi: int = 130
+) -> tuple[str, str]:
+    """Write `fig` as `<stem>.png` and its plotted data ([`figure_data`][]; NaN as an empty
+    cell) as `<stem>.csv`, each atomically (temporary file, fsync, `os.replace`). The folder must
+    exist. The figure stays open (a notebook may still show it).
+
+    **Arguments:** `fig`; `path` (`<stem>.png` or `<stem>`); `dpi` (dots per inch).
+
+    **Returns:** the two paths written, `(png, csv)`.
+    """
+    stem = _stem(path, ".png")
+    png, csv_path = stem + ".png", stem + ".csv"
+    with atomic_open(png) as f:
+        fig.savefig(f, format="png", dpi=dpi)
+    text = _csv_text(CSV_COLUMNS, figure_data(fig))
+    with atomic_open(csv_path, "w") as f:
+        f.write(text)
+    return png, csv_path
+
+
+def save_table(
+    header: Sequence[str],
+    rows: Sequence[Sequence[Any]],
+    path: str | os.PathLike[str],
+    *,
+    title: str = "",
+) -> tuple[str, str]:
+    """Write a table as `<stem>.md` (a Markdown table, under `title` if given) and `<stem>.csv`,
+    each atomically. Cells are written as given (`None` and non-finite floats as empty in the
+    CSV, `-` in the Markdown).
+
+    **Returns:** the two paths written, `(md, csv)`.
+    """
+    stem = _stem(path, ".md")
+    md, csv_path = stem + ".md", stem + ".csv"
+    with atomic_open(csv_path, "w") as f:
+        f.write(_csv_text(header, rows))
+    with atomic_open(md, "w") as f:
+        f.write(markdown_table(header, rows, title=title) + "\n")
+    return md, csv_path
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]], *, title: str = "") -> str:
+    """The Markdown text of a table (what [`save_table`][] writes as `.md`)."""
+
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return "-" if not math.isfinite(v) else f"{v:.4g}"
+        return "-" if v is None else str(v)
+
+    lines = [f"### {title}", ""] if title else []
+    lines.append("| " + " | ".join(map(str, header)) + " |")
+    lines.append("|" + "---|" * len(header))
+    lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in rows]
+    return "\n".join(lines)
