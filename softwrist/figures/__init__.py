@@ -9,6 +9,7 @@ each notebook promises to write. Implementation in private modules; this package
 
 from ._comparison import RATES as RATES
 from ._comparison import design_margin_rows as design_margin_rows
+from ._comparison import design_margins as design_margins
 from ._comparison import rate_comparison as rate_comparison
 from ._comparison import rates_figure as rates_figure
 from ._comparison import step_response_figure as step_response_figure

@@ -17,6 +17,7 @@ from ._save import new_figure
 __all__ = [
     "RATES",
     "design_margin_rows",
+    "design_margins",
     "rate_comparison",
     "rates_figure",
     "step_response_figure",
@@ -243,3 +244,35 @@ def stiffness_sweep_figure(scales: Sequence[float], results: Mapping[str, Sequen
     ax2.set_title("settling time")
     ax1.legend(fontsize=8)
     return fig
+
+
+def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
+    """The loop margins behind `softwrist design`, at 1 kHz and at the rig's loop.
+
+    **Arguments:** `params` (default `WristParams()`); `search`: `True` runs every design of
+    `softwrist design` (`softwrist._design.design_all`: PID on the marker and on disc 5, SMC,
+    LQG, each with a nonlinear 30 deg step; minutes); `False` only takes the margins of the
+    registry's PID (`make_controller("pid", params, dt)`, no search, no simulation; seconds).
+
+    **Returns:** one dict per loop with `dt` (s), `delay_ticks`, `noise_m` and one entry per
+    design (the `summary()` of its margins, plus `step` figures when searched), as
+    [`design_margin_rows`][] reads it.
+    """
+    from .._design import design_all, pid_margins
+    from .._params import WristParams
+    from ..controllers import make_controller
+
+    params = WristParams() if params is None else params
+    loops = []
+    for dt, delay, noise in RATES.values():
+        if search:
+            loops.append(design_all(params, dt, delay, noise))
+            continue
+        pid = make_controller("pid", params, dt=dt)
+        gains = [float(getattr(pid, k)) for k in ("kp", "ki", "kd", "tau_d")]
+        entry: dict[str, Any] = {"dt": dt, "delay_ticks": delay, "noise_m": noise}
+        for output in ("marker", "deflection"):
+            m = pid_margins(params, *gains, dt, delay, output)
+            entry[f"pid_default_{output}"] = m.summary()
+        loops.append(entry)
+    return loops
