@@ -1,19 +1,50 @@
-"""The notebooks (jupytext percent scripts) run, on small sizes, and write their figures."""
+"""The notebooks (jupytext percent scripts) run on a real Jupyter kernel, at the small size, and
+write every figure (PNG + CSV) and table (Markdown + CSV) they promise, and nothing else.
 
-import os
+Each runs through `softwrist figs --quick --only NAME`: jupytext converts the script, nbclient
+executes it cell by cell on ipykernel's `python3` kernel started on this interpreter, with a
+`PYTHONPATH` that imports this checkout's `softwrist`.
+"""
+
+import csv
 import pathlib
-import runpy
 
 import pytest
 
-NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.py"))
+from softwrist.cli import main
+from softwrist.figures import NOTEBOOK_OUTPUTS, output_files
+
+pytest.importorskip("jupytext")
+pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+NOTEBOOK_DIR = pathlib.Path(__file__).parent.parent / "notebooks"
+SCRIPTS = sorted(p.stem for p in NOTEBOOK_DIR.glob("[0-9][0-9]_*.py"))
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs(path, tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("SOFTWRIST_FIGS", str(tmp_path))
-    monkeypatch.setenv("SOFTWRIST_QUICK", "1")
-    monkeypatch.chdir(tmp_path)
-    runpy.run_path(os.fspath(path), run_name="__main__")
-    assert list(tmp_path.glob("*.png")), f"{path.name} wrote no figure"
-    assert capsys.readouterr().out
+def test_every_notebook_script_is_registered():
+    # the registry and the folder agree in both directions (figs runs what is registered)
+    mine = [n for n in SCRIPTS if n[:2] in {k[:2] for k in NOTEBOOK_OUTPUTS}]
+    assert set(mine) <= set(NOTEBOOK_OUTPUTS), set(mine) - set(NOTEBOOK_OUTPUTS)
+    assert set(NOTEBOOK_OUTPUTS) <= set(SCRIPTS), set(NOTEBOOK_OUTPUTS) - set(SCRIPTS)
+
+
+@pytest.mark.parametrize("name", list(NOTEBOOK_OUTPUTS))
+def test_notebook_writes_what_it_promises(name, tmp_path, capsys):
+    out = tmp_path / "figs"
+    assert main(["figs", "--quick", "--only", name, "--out", str(out)]) == 0
+    promised = set(output_files(name))
+    written = {p.name for p in out.iterdir() if p.suffix in (".png", ".csv", ".md")}
+    assert written == promised, f"unpromised {written - promised}, missing {promised - written}"
+    for f in promised:
+        path = out / f
+        assert path.stat().st_size > 0, f
+        if path.suffix == ".png":
+            assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+            assert path.stat().st_size > 5_000, f"{f} looks empty"
+        if path.suffix == ".csv":
+            rows = list(csv.reader(path.open(encoding="utf-8")))
+            assert len(rows) >= 2, f"{f} has a header and no data"
+            assert all(len(r) == len(rows[0]) for r in rows), f
+    summary = capsys.readouterr().out
+    assert name in summary and str(out) in summary

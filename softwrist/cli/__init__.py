@@ -11,13 +11,25 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, compare, design, export, identify, reproduce, rig, simulate, sweep, train
+from . import (
+    bench,
+    compare,
+    design,
+    export,
+    figs,
+    identify,
+    reproduce,
+    rig,
+    simulate,
+    sweep,
+    train,
+)
 from ._common import CLIError
 
 __all__ = ["build_parser", "main"]
 
 #: the command modules, in `softwrist --help` order.
-COMMANDS = (simulate, compare, design, sweep, identify, bench, reproduce, train, export, rig)
+COMMANDS = (simulate, compare, design, sweep, identify, bench, reproduce, figs, train, export, rig)
 
 
 def build_parser() -> argparse.ArgumentParser:
