@@ -71,6 +71,7 @@ print(f"max |FEM - analytic| tip deflection: {np.max(np.abs(tip_fem - tip_analyt
 # `expm(A(Ω))` — no elements involved. Made non-dimensional with `Ω² = ρA ω² L⁴/EI`,
 # `φ = EI/(kGA L²)`, `r² = I/(A L²)`.
 
+
 # %%
 def transfer_matrix_frequencies(n_modes, phi, r2):
     """Non-dimensional clamped-free Timoshenko frequencies by scanning the determinant."""
@@ -129,7 +130,7 @@ fig = sw.figures.beam_checks_figure(
     load_n=loads, large_deflection_rel=rel,
 )  # fmt: skip
 sw.figures.save_figure(fig, out["model_beam_checks"])
-fig
+fig  # noqa: B018  (a notebook shows the figure)
 
 # %% [markdown]
 # ## 2. The eight motions (Fig. 5)
@@ -147,28 +148,17 @@ res = sw.simulate_many(params, sw.make_controller("pid", params), batch)
 print("episode status:", dict(zip(sw.MOTIONS, sw.status_names(res.status))))
 
 
-@jax.jit
-def static_poses(angles):
-    return jax.vmap(lambda a: plant.disc_poses(plant.static_state(sw.currents_for(params, a))))(
-        angles
-    )
-
-
 times = np.array([0.3, 0.6, 1.0, duration - 0.05]) if quick else np.array(
     [0.2, 0.4, 0.7, 1.0, 2.0, 2.5, duration - 0.05]
 )  # fmt: skip
-shapes = {}
+shapes = sw.figures.motion_snapshots(params, res, times)
 for i, name in enumerate(sw.MOTIONS):
-    t = np.asarray(res.time[i])
-    ticks = np.searchsorted(t, times)
-    pos, rot = static_poses(jnp.asarray(np.asarray(res.angles[i])[ticks]))
-    shapes[name] = [(float(t[k]), pos[j], rot[j]) for j, k in enumerate(ticks)]
-    plane = 0 if name.split("-")[0] in ("Radial", "Ulnar") else 1
+    plane = sw.DIRECTIONS[name.split("-")[0].lower()][0]
     final = np.rad2deg(np.asarray(res.angles[i])[-1, plane])
     print(f"{name:12s} final angle {final:7.2f} deg")
 fig = sw.figures.motions_figure(shapes, disc_radius=float(params.disc_radius))
 sw.figures.save_figure(fig, out["model_motions"])
-fig
+fig  # noqa: B018  (a notebook shows the figure)
 
 # %% [markdown]
 # ## 3. The measured output's zeros and what they mean for control
@@ -202,4 +192,4 @@ for name in ("deflection_zeros", "rotation_zeros"):
     print(f"{name}: {z.size} zeros, largest real part {np.max(z.real):.3g} rad/s")
 fig = sw.figures.output_zeros_figure(zeros, marker_offset_m=marker_offset)
 sw.figures.save_figure(fig, out["model_output_zeros"])
-fig
+fig  # noqa: B018  (a notebook shows the figure)

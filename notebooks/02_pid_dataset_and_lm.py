@@ -26,7 +26,6 @@
 
 # %%
 import jax
-import numpy as np
 
 import softwrist as sw
 
@@ -73,7 +72,7 @@ for features in ("error", "pid"):
 # %%
 fig = sw.figures.regression_figure(histories)
 sw.figures.save_figure(fig, out["training_regression"])
-fig
+fig  # noqa: B018  (a notebook shows the figure)
 
 # %% [markdown]
 # ## Fig. 4b — gradient, μ and validation checks per epoch
@@ -81,41 +80,18 @@ fig
 # %%
 fig = sw.figures.training_state_figure(histories)
 sw.figures.save_figure(fig, out["training_state"])
-fig
+fig  # noqa: B018  (a notebook shows the figure)
 
 # %% [markdown]
 # ## Table 1 — training parameters and results
 # The paper's column as printed (on its own model and data); ours computed above. LM has no
 # learning rate (μ plays its part); "accuracy" is the regression R on all samples; the losses are
-# the MSE of the best-validation network in units of `(u / current_limit)²`.
+# the MSE of the best-validation network in units of `(u / current_limit)²`
+# (`sw.figures.table1_rows`).
 
 # %%
-paper = {"hidden layers": "3", "gradient": "2.68e-12", "mu": "1e-9", "learning rate": "0.0001",
-         "accuracy (R all)": "0.98", "training loss": "0.15", "validation loss": "0.13"}  # fmt: skip
-
-
-def ours(features):
-    h, c = histories[features], controllers[features]
-    best = h.best_epoch
-    return {
-        "hidden layers": str(len(c.mlp.layers) - 1),
-        "hidden sizes": "-".join(str(lin.out_features) for lin in c.mlp.layers[:-1]),
-        "gradient": f"{float(h.grad_norm[-1]):.3g}",
-        "mu": f"{float(h.mu[-1]):.3g}",
-        "learning rate": "n/a (LM)",
-        "accuracy (R all)": f"{h.r_all:.4f}",
-        "training loss": f"{float(h.train_mse[best]):.3g}",
-        "validation loss": f"{float(h.val_mse[best]):.3g}",
-        "epochs": str(h.n_epochs),
-        "stop": str(h.stop_reason),
-    }
-
-
-cols = {f: ours(f) for f in histories}
-keys = list(dict.fromkeys([*paper, *cols["pid"]]))
-header = ["parameter", "paper", "ours: error (paper's input)", "ours: (e, ∫e, ė)"]
-rows = [[k, paper.get(k, "-"), cols["error"].get(k, "-"), cols["pid"].get(k, "-")] for k in keys]
-md, _ = sw.figures.save_table(header, rows, out["table1"], title="Table 1: NN training")
-print(open(md, encoding="utf-8").read())
+header, rows = sw.figures.table1_rows(histories, controllers)
+sw.figures.save_table(header, rows, out["table1"], title="Table 1: NN training")
+print(sw.figures.markdown_table(header, rows))
 print("note: the (e, ∫e, ė) R is high by construction (targets are a clipped linear function "
       "of the inputs)")  # fmt: skip

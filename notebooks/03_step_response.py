@@ -44,6 +44,7 @@ for name in networks:
     results[name] = res
     metrics[name] = sw.episode_metrics(res, plane)
 for name, m in metrics.items():
+
     def show(v, unit):
         return "never" if v is None else f"{v:.3g} {unit}"
 
@@ -63,4 +64,4 @@ fig = sw.figures.step_response_figure(
 sw.figures.save_figure(fig, out["step_response"])
 peak = {n: float(np.max(np.abs(np.asarray(r.plane_current)[:, plane]))) for n, r in results.items()}
 print("peak plane current (A):", {n: round(v, 3) for n, v in peak.items()})
-fig
+fig  # noqa: B018  (a notebook shows the figure)

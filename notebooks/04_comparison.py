@@ -46,15 +46,15 @@ tables = {
     for rate in sw.figures.RATES
 }  # fmt: skip
 header, rows = sw.figures.table2_rows(tables)
-md, _ = sw.figures.save_table(header, rows, out["table2"],
-                              title="Table 2: 30 deg ulnar step, our plant, both rates")  # fmt: skip
-print(open(md, encoding="utf-8").read())
+sw.figures.save_table(header, rows, out["table2"],
+                      title="Table 2: 30 deg ulnar step, our plant, both rates")  # fmt: skip
+print(sw.figures.markdown_table(header, rows))
 
 # %%
 fig = sw.figures.rates_figure(tables, scenarios=[s for s in ("nominal", "disturbance")
                                                  if s in scenarios])  # fmt: skip
 sw.figures.save_figure(fig, out["table2_rates"])
-fig
+fig  # noqa: B018  (a notebook shows the figure)
 
 # %% [markdown]
 # ## Held-out robustness set
@@ -79,6 +79,6 @@ for name, m in robust_placeholder["nominal"].items():
 # %%
 loops = sw.figures.design_margins(params, search=not quick)
 header, rows = sw.figures.design_margin_rows(loops)
-md, _ = sw.figures.save_table(header, rows, out["design_margins"],
-                              title="Loop margins on the full modal model")  # fmt: skip
-print(open(md, encoding="utf-8").read())
+sw.figures.save_table(header, rows, out["design_margins"],
+                      title="Loop margins on the full modal model")  # fmt: skip
+print(sw.figures.markdown_table(header, rows))

@@ -1,14 +1,37 @@
-"""`softwrist reproduce`: the main job on the built-in simulated wrist.
+"""`softwrist reproduce`: the main job on the built-in simulated wrist, in stages.
 
-Runs the simulations behind the paper's figures and Table 2 and writes figures (PNG) and a
-results file (JSON, written atomically) into one folder. Each part says what it regenerates.
+    model -> dataset -> lm -> e2e -> compare -> sweep -> identify -> figures
+
+- **model**: the wrist itself: static shapes in the four directions, the open-loop response to
+  held currents, the paper's eight motions under the PID (Fig. 5), the zeros of the marker
+  output against its offset, the natural frequencies.
+- **dataset**: the closed-loop PID data set (`softwrist.training.make_pid_dataset`).
+- **lm**: the paper's supervised fit with trainlm-like Levenberg-Marquardt, for the paper's
+  error-only input and for (e, integral, derivative) (`fit_lm`; Fig. 4, Table 1).
+- **e2e**: the (e, integral, derivative) network trained on, end to end through the closed loop
+  (`train_e2e`); both networks of this run are then simulated on the nominal 30 deg ulnar step.
+- **compare**: Table 2, every controller at 1 kHz and at the rig's camera loop
+  (`softwrist.figures.rate_comparison`), and the loop margins of the compared PID on the full
+  modal model (`softwrist.figures.design_margins(search=False)`; the design searches of
+  `softwrist design` take minutes and are left to that command).
+- **sweep**: steady-state error and settling time against a common spring-stiffness scale.
+- **identify**: a simulated, noisy camera log of a PID step on a wrist with softer springs, and
+  the spring scale identified from it (`softwrist.identify`) with its 95 % interval.
+- **figures**: every figure and table, drawn by `softwrist.figures` (the functions the
+  notebooks use): PNG with the plotted data as CSV, tables as Markdown and CSV.
+
+Every stage shows a tqdm bar over its own steps; at the end a summary table (stage, time, key
+figures) and the list of files written are printed, and `results.json` (every stage's figures
+and times) is written atomically. `--stages` runs a subset; a stage's inputs are run first.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -17,245 +40,377 @@ from tqdm import tqdm
 from ._atomic import atomic_open
 from ._conventions import DIRECTIONS
 
+__all__ = ["STAGES", "reproduce"]
 
-def _atomic_json(path, obj):
-    with atomic_open(path, "w") as f:
-        json.dump(obj, f, indent=2, allow_nan=False)
-        f.write("\n")
+#: the stages in run order.
+STAGES = ("model", "dataset", "lm", "e2e", "compare", "sweep", "identify", "figures")
+#: what each stage needs run before it.
+NEEDS: dict[str, tuple[str, ...]] = {"lm": ("dataset",), "e2e": ("lm",)}
 
-
-def _savefig(fig, path):
-    with atomic_open(path) as f:
-        fig.savefig(f, format="png", dpi=130, bbox_inches="tight")
-
-
-def plant_figures(out: str, quick: bool = False) -> dict:
-    """The wrist model itself: bending shapes in the four directions (the paper's Fig. 1c) and
-    the open-loop response to held tendon currents; natural frequencies."""
-    import equinox as eqx
-    import jax
-    import jax.numpy as jnp
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ._params import WristParams
-    from ._plant import WristPlant, currents_for
-    from ._tendon import plane_to_motor
-
-    params = WristParams()
-    plant = WristPlant(params)
-    f_bend, f_ax = (np.asarray(f) for f in plant.natural_frequencies())
-
-    @eqx.filter_jit
-    def static_poses(params, angles):
-        plant = WristPlant(params)
-        return plant.disc_poses(plant.static_state(currents_for(params, angles)))
-
-    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
-    colours = dict(zip(DIRECTIONS, ["C0", "C1", "C2", "C3"]))
-    for name, (plane, sign) in DIRECTIONS.items():
-        for deg in (15.0, 30.0, 45.0):
-            angles = jnp.zeros(2).at[plane].set(sign * np.deg2rad(deg))
-            pos, _ = static_poses(params, angles)
-            pos = np.asarray(pos) * 1e3
-            ax = axes[plane]
-            ax.plot(
-                pos[:, 1 + plane],
-                pos[:, 0],
-                "o-",
-                ms=3,
-                color=colours[name],
-                alpha=0.3 + deg / 70,
-                label=f"{name} {deg:.0f} deg" if deg == 30.0 else None,
-            )
-    for plane, ax in enumerate(axes):
-        ax.set_xlabel(["y (radial +) [mm]", "z (dorsal +) [mm]"][plane])
-        ax.set_ylabel("x along the wrist [mm]")
-        ax.set_aspect("equal")
-        ax.set_title(["radial / ulnar deviation", "extension / flexion"][plane])
-        ax.legend(fontsize=8)
-    fig.suptitle("Static disc poses held by inverse-statics currents (15, 30, 45 deg)")
-    _savefig(fig, os.path.join(out, "wrist_shapes.png"))
-    plt.close(fig)
-
-    duration = 2.0 if quick else 5.0
-    n = int(duration / plant.dt)
-
-    @eqx.filter_jit
-    def open_loop(params, command):
-        plant = WristPlant(params)
-        currents = jnp.broadcast_to(plane_to_motor(command), (n, 4))
-        states = plant.rollout(plant.init(), currents)
-        return jax.vmap(plant.angles)(states)
-
-    t = np.arange(1, n + 1) * plant.dt
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    finals = {}
-    for name, (plane, sign) in DIRECTIONS.items():
-        command = jnp.zeros(2).at[plane].set(sign * 0.2)
-        angles = np.asarray(open_loop(params, command))
-        finals[name] = float(np.rad2deg(angles[-1, plane]))
-        ax.plot(t, np.rad2deg(angles[:, plane]), label=name)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("bending angle [deg]")
-    ax.set_title("Open loop: 0.2 A held on each motor of one tendon pair")
-    ax.legend()
-    _savefig(fig, os.path.join(out, "open_loop_step.png"))
-    plt.close(fig)
-    return {
-        "bending_frequencies_hz": f_bend.tolist(),
-        "axial_frequencies_hz": f_ax.tolist(),
-        "open_loop_final_angle_deg_at_0.2A": finals,
-        "wrist_length_m": float(params.length),
-    }
+DIRECTION, ANGLE_DEG = "ulnar", 30.0
+HIDDEN_SCALE = 0.8  # the identify stage's "true" spring scale (softer springs, as on the rig)
 
 
-def comparison(out: str, quick: bool = False) -> dict:
-    """Table 2 (the controller comparison on the 30 deg ulnar step: nominal, springs at -30 %,
-    a push on the hand) as Markdown and JSON, and the step responses and errors of all
-    controllers on the nominal plant (the paper's Fig. 6a, 6b)."""
-    import matplotlib
+def _size(quick: bool) -> dict[str, Any]:
+    from .controllers import CONTROLLER_NAMES
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    if quick:
+        return dict(episodes=8, lm_epochs=15, e2e=dict(steps=3, batch=2, duration=2.0),
+                    duration=3.0, controllers=("pid", "nn"),
+                    scenarios=("nominal", "disturbance"), scales=3,
+                    sweep_controllers=("pid",), identify_duration=2.0)  # fmt: skip
+    return dict(episodes=48, lm_epochs=300, e2e=dict(steps=40, batch=4, duration=3.0),
+                duration=5.0, controllers=CONTROLLER_NAMES,
+                scenarios=("nominal", "stiffness_minus_30pct", "disturbance"), scales=9,
+                sweep_controllers=("pid", "nn_lm", "nn_e2e", "nn_adaptive", "smc", "mrac",
+                                   "model"), identify_duration=5.0)  # fmt: skip
 
-    from ._compare import comparison_scenarios, format_table, run_comparison
-    from ._params import WristParams
+
+def _bar(stage: str, total: int):
+    return tqdm(total=total, desc=f"{stage:9s}", unit="step", leave=True)
+
+
+# ----------------------------------------------------------------------------------- stages
+def _dataset(ctx: dict, size: dict) -> dict:
+    from .training import make_pid_dataset
+
+    with _bar("dataset", 1) as bar:
+        ds = make_pid_dataset(seed=0, n_episodes=size["episodes"], params=ctx["params"])
+        bar.update(1)
+    ctx["dataset"] = ds
+    return {"samples": ds.n_samples, "episodes": size["episodes"]}
+
+
+def _lm(ctx: dict, size: dict) -> dict:
+    from .training import fit_lm
+
+    out, hists, nets = {}, {}, {}
+    features = ("error", "pid")
+    with _bar("lm", len(features) * size["lm_epochs"]) as bar:
+        for f in features:
+            done = [0]
+
+            def tick(_, done=done):
+                done[0] += 1
+                bar.update(1)
+
+            net, h = fit_lm(ctx["dataset"], features=f, seed=0, params=ctx["params"],
+                            max_epochs=size["lm_epochs"], progress=tick)  # fmt: skip
+            bar.update(size["lm_epochs"] - done[0])  # an early stop skips the rest
+            hists[f], nets[f] = h, net
+            out[f] = {"R_train": h.r_train, "R_val": h.r_val, "R_test": h.r_test,
+                      "R_all": h.r_all, "epochs": h.n_epochs, "stop": str(h.stop_reason),
+                      "gradient": float(h.grad_norm[-1]), "mu": float(h.mu[-1])}  # fmt: skip
+    ctx["histories"], ctx["networks"] = hists, nets
+    return out
+
+
+def _step_scenario(duration: float):
+    from ._simulate import make_scenario, step_reference
+
+    return make_scenario(step_reference(DIRECTION, ANGLE_DEG, duration=duration))
+
+
+def _e2e(ctx: dict, size: dict) -> dict:
+    from ._episode import episode_metrics
     from ._simulate import simulate
-    from .controllers import CONTROLLER_NAMES, make_controller
+    from .training import E2EConfig, train_e2e
 
-    duration = 3.0 if quick else 5.0
-    table = run_comparison("ulnar", 30.0, duration=duration, progress=True)
-    md = format_table(table, title="Controller comparison, 30 deg ulnar step (our plant)")
-    with atomic_open(os.path.join(out, "table2.md"), "w") as f:
-        f.write(md + "\n")
-    _atomic_json(os.path.join(out, "table2.json"), table)
-
-    params = WristParams()
-    nominal = comparison_scenarios("ulnar", 30.0, duration=duration)
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    import jax
-
-    first = jax.tree_util.tree_map(
-        lambda x: x[0] if hasattr(x, "shape") and x.ndim > 0 else x, nominal
-    )
-    for k, name in enumerate(CONTROLLER_NAMES):
-        res = simulate(params, make_controller(name, params), first)
-        t = np.asarray(res.time)
-        y = np.asarray(res.tip_deflection)[:, 0] * 1e3
-        yd = np.asarray(res.reference_deflection)[:, 0] * 1e3
-        if k == 0:
-            ax1.plot(t, yd, "k--", lw=1, label="reference")
-        ax1.plot(t, y, label=name)
-        ax2.plot(t, yd - y, label=name)
-    ax1.set_ylabel("tip deflection y [mm]")
-    ax1.legend(fontsize=8, ncol=3)
-    ax1.set_title("30 deg ulnar step, nominal plant")
-    ax2.set_ylabel("error y_d - y [mm]")
-    ax2.set_xlabel("time [s]")
-    _savefig(fig, os.path.join(out, "step_response.png"))
-    plt.close(fig)
-    return {"table": table}
+    cfg = E2EConfig(**size["e2e"])
+    with _bar("e2e", cfg.steps + 2) as bar:
+        net, hist = train_e2e(ctx["networks"]["pid"], ctx["params"], config=cfg,
+                              progress=lambda _: bar.update(1))  # fmt: skip
+        plane = DIRECTIONS[DIRECTION][0]
+        scen = _step_scenario(size["duration"])
+        runs, metrics = {}, {}
+        for label, ctrl in (("nn_lm (this run)", ctx["networks"]["pid"]),
+                            ("nn_e2e (this run)", net)):  # fmt: skip
+            res = simulate(ctx["params"], ctrl, scen, throw=False)
+            runs[label], metrics[label] = res, episode_metrics(res, plane)
+            bar.update(1)
+    ctx["e2e_network"], ctx["own_runs"] = net, runs
+    return {"steps": cfg.steps, "batch": cfg.batch, "loss_first": float(hist.loss[0]),
+            "loss_last": float(hist.loss[-1]), "step_metrics": metrics}  # fmt: skip
 
 
-def motions(out: str, quick: bool = False) -> dict:
-    """The paper's eight motions (Fig. 5: Radial-1/2, Ulnar-1/2, Flexion-1/2, Extension-1/2)
-    under the PID controller, as bending-angle trajectories."""
-    import jax
-    import matplotlib
+def _compare(ctx: dict, size: dict) -> dict:
+    from .figures import RATES, design_margins, rate_comparison
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ._params import WristParams
-    from ._simulate import MOTIONS, make_scenario, motion_reference, simulate_many, stack_scenarios
-    from .controllers import make_controller
-
-    duration = 3.0 if quick else 5.0
-    params = WristParams()
-    batch = stack_scenarios(
-        [make_scenario(motion_reference(m, duration=duration)) for m in MOTIONS]
-    )
-    res = simulate_many(params, make_controller("pid", params), batch)
-    fig, axes = plt.subplots(2, 4, figsize=(12, 5), sharex=True, sharey=True)
-    final = {}
-    for i, name in enumerate(MOTIONS):
-        ax = axes[i % 2, i // 2]
-        plane = 0 if name.split("-")[0] in ("Radial", "Ulnar") else 1
-        t = np.asarray(res.time[i])
-        ax.plot(t, np.rad2deg(np.asarray(res.reference[i])[:, plane]), "k--", lw=1)
-        ax.plot(t, np.rad2deg(np.asarray(res.angles[i])[:, plane]))
-        ax.set_title(name, fontsize=9)
-        final[name] = float(np.rad2deg(np.asarray(res.angles[i])[-1, plane]))
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("angle [deg]")
-    fig.suptitle("The eight motions under PID (dashed: reference)")
-    _savefig(fig, os.path.join(out, "motions.png"))
-    plt.close(fig)
-    del jax
-    return {"final_angle_deg": final}
+    tables, records = {}, {}
+    with _bar("compare", len(RATES) + 1) as bar:
+        for rate in RATES:
+            keep: dict[str, Any] | None = records if rate == next(iter(RATES)) else None
+            tables[rate] = rate_comparison(rate, direction=DIRECTION, angle_deg=ANGLE_DEG,
+                                           duration=size["duration"],
+                                           controllers=size["controllers"],
+                                           scenarios=size["scenarios"], params=ctx["params"],
+                                           records=keep)  # fmt: skip
+            bar.update(1)
+        margins = design_margins(ctx["params"], search=False)
+        bar.update(1)
+    ctx["tables"], ctx["records"], ctx["margins"] = tables, records, margins
+    return {"tables": tables, "margins": margins}
 
 
-def training(out: str, quick: bool = False) -> dict:
-    """The neuro-controller's supervised training (the paper's Fig. 4 and Table 1): PID
-    closed-loop data set, Levenberg-Marquardt with trainlm's schedule, regression plots and the
-    per-epoch gradient, mu and validation checks; for the paper's error-only input and for the
-    (error, integral, derivative) input of the shipped network."""
-    from .training import fit_lm, make_pid_dataset, plot_training
+def _sweep(ctx: dict, size: dict) -> dict:
+    from ._sweep import sweep
 
-    ds = make_pid_dataset(seed=0, n_episodes=16 if quick else 48)
-    results = {"samples": int(ds.y.shape[0])}
-    for features in ("error", "pid"):
-        _, hist = fit_lm(ds, features=features, seed=0, max_epochs=50 if quick else 300)
-        plot_training(hist, os.path.join(out, f"training_lm_{features}.png"))
-        results[features] = {
-            "R_train": hist.r_train,
-            "R_val": hist.r_val,
-            "R_test": hist.r_test,
-            "R_all": hist.r_all,
-            "epochs": len(hist.train_mse),
-            "stop": str(hist.stop_reason),
-        }
-    return results
-
-
-def stiffness_sweep(out: str, quick: bool = False) -> dict:
-    """Steady-state error and settling time of every controller against a common spring
-    stiffness scale (the paper's explanation of its rig errors: weak springs)."""
-    from ._sweep import DEFAULT_CONTROLLERS, plot, sweep
-
-    scales = np.linspace(0.6, 1.4, 3 if quick else 9)
-    names = ("pid", "nn_adaptive") if quick else DEFAULT_CONTROLLERS
-    results = sweep(scales, names, duration=3.0 if quick else 5.0)
-    plot(scales, results, os.path.join(out, "stiffness_sweep.png"))
+    scales = np.linspace(0.6, 1.4, size["scales"])
+    names = size["sweep_controllers"]
+    results: dict[str, Any] = {}
+    with _bar("sweep", len(names)) as bar:
+        for name in names:
+            results.update(sweep(scales, (name,), duration=size["duration"],
+                                 direction=DIRECTION, angle_deg=ANGLE_DEG))  # fmt: skip
+            bar.update(1)
+    ctx["sweep"] = (scales, results)
     return {"scales": scales.tolist(), "results": results}
 
 
-PARTS = {
-    "plant": plant_figures,
-    "training": training,
-    "comparison": comparison,
-    "motions": motions,
-    "stiffness_sweep": stiffness_sweep,
-}
+def _identify(ctx: dict, size: dict) -> dict:
+    from ._simulate import make_scenario, simulate, step_reference
+    from .controllers import make_controller
+    from .identify import identify, log_data, measured_log
+
+    params = ctx["params"]
+    noise = 5e-4
+    with _bar("identify", 2) as bar:
+        ref = step_reference(DIRECTION, ANGLE_DEG, duration=size["identify_duration"])
+        episode = simulate(params, make_controller("pid", params),
+                           make_scenario(ref, stiffness_scale=HIDDEN_SCALE))  # fmt: skip
+        log = log_data(measured_log(episode, noise, 0, params=params))
+        bar.update(1)
+        ident = identify([log])
+        bar.update(1)
+    scale = ident.factors["stiffness_scale"]
+    lo, hi = ident.ci95["stiffness_scale"]
+    return {"true_stiffness_scale": HIDDEN_SCALE, "identified": scale, "ci95": [lo, hi],
+            "noise_std_m": noise, "converged": ident.converged,
+            "residual_rms_m": ident.residual_rms_m}  # fmt: skip
 
 
-def reproduce(out: str = "paper_figs", quick: bool = False, parts=None) -> dict:
-    """Run every part, write figures and `results.json` into `out`; returns the results."""
-    os.makedirs(out, exist_ok=True)
-    names = list(PARTS) if parts is None else list(parts)
-    unknown = set(names) - set(PARTS)
+def _model(ctx: dict, size: dict) -> dict:
+    import jax
+    import jax.numpy as jnp
+
+    from . import figures as F
+    from ._plant import WristPlant
+    from ._simulate import MOTIONS, make_scenario, motion_reference, simulate_many, stack_scenarios
+    from ._tendon import plane_to_motor
+    from .controllers import make_controller
+
+    params = ctx["params"]
+    with _bar("model", 4) as bar:
+        shapes = {}
+        for name, (plane, sign) in DIRECTIONS.items():
+            degs = (15.0, 30.0, 45.0)
+            angles = np.zeros((3, 2))
+            angles[:, plane] = sign * np.deg2rad(degs)
+            pos, _ = F.static_shapes(params, angles)
+            shapes[name] = list(zip(degs, pos))
+        bar.update(1)
+        plant = WristPlant(params)
+        n = round(size["duration"] / plant.dt)
+
+        @jax.jit
+        def open_loop(p, commands):
+            pl = WristPlant(p)
+
+            def one(c):
+                states = pl.rollout(pl.init(), jnp.broadcast_to(plane_to_motor(c), (n, 4)))
+                return jax.vmap(pl.angles)(states)
+
+            return jax.vmap(one)(commands)
+
+        cmds = np.zeros((4, 2))
+        for i, (plane, sign) in enumerate(DIRECTIONS.values()):
+            cmds[i, plane] = sign * 0.2
+        ang = np.asarray(open_loop(params, jnp.asarray(cmds)))
+        curves = {name: np.rad2deg(ang[i, :, plane])
+                  for i, (name, (plane, _)) in enumerate(DIRECTIONS.items())}  # fmt: skip
+        bar.update(1)
+        batch = stack_scenarios(
+            [make_scenario(motion_reference(m, duration=size["duration"])) for m in MOTIONS]
+        )
+        res = simulate_many(params, make_controller("pid", params), batch)
+        d = size["duration"]
+        snaps = F.motion_snapshots(params, res, [0.3, 0.6, 1.0, 2.0, d - 0.05])
+        bar.update(1)
+        zeros = F.marker_zeros(params, np.linspace(0.0, 3 * float(params.marker_offset), 16))
+        bar.update(1)
+    f_bend, f_ax = (np.asarray(f) for f in plant.natural_frequencies())
+    ctx["model"] = {"shapes": shapes, "open_loop": (np.arange(1, n + 1) * plant.dt, curves),
+                    "motions": snaps, "zeros": zeros}  # fmt: skip
+    final = {m: float(np.rad2deg(np.max(np.abs(np.asarray(res.angles[i]))))) for i, m in
+             enumerate(MOTIONS)}  # fmt: skip
+    return {"bending_frequencies_hz": f_bend.tolist(), "axial_frequencies_hz": f_ax.tolist(),
+            "open_loop_final_angle_deg_at_0.2A": {k: float(v[-1]) for k, v in curves.items()},
+            "motion_peak_angle_deg": final,
+            "critical_marker_offset_m": zeros["critical_offset_m"],
+            "wrist_length_m": float(params.length)}  # fmt: skip
+
+
+def _figures(ctx: dict, size: dict) -> dict:
+    from . import figures as F
+
+    out, params = ctx["out"], ctx["params"]
+    written: list[str] = []
+    counts = {"model": 4, "histories": 3, "records": 1, "tables": 2, "margins": 1, "sweep": 1}
+    bar = _bar("figures", sum(v for k, v in counts.items() if k in ctx))
+
+    def save(fig, stem):
+        written.extend(F.save_figure(fig, os.path.join(out, stem)))
+        bar.update(1)
+
+    def table(header_rows, stem, title):
+        written.extend(F.save_table(*header_rows, os.path.join(out, stem), title=title))
+        bar.update(1)
+
+    with bar:
+        if "model" in ctx:
+            m = ctx["model"]
+            save(F.wrist_shapes_figure(m["shapes"]), "wrist_shapes")
+            save(F.open_loop_figure(*m["open_loop"], title="Open loop: 0.2 A held on one "
+                                    "tendon pair"), "open_loop_step")  # fmt: skip
+            save(F.motions_figure(m["motions"], disc_radius=float(params.disc_radius)),
+                 "model_motions")  # fmt: skip
+            save(F.output_zeros_figure(m["zeros"], marker_offset_m=float(params.marker_offset)),
+                 "model_output_zeros")  # fmt: skip
+        if "histories" in ctx:
+            save(F.regression_figure(ctx["histories"]), "training_regression")
+            save(F.training_state_figure(ctx["histories"]), "training_state")
+            table(F.table1_rows(ctx["histories"], ctx["networks"]), "table1",
+                  "Table 1: NN training")  # fmt: skip
+        if "records" in ctx:
+            runs = {**ctx["records"], **ctx.get("own_runs", {})}
+            save(F.step_response_figure(runs, plane=DIRECTIONS[DIRECTION][0],
+                                        title=f"{ANGLE_DEG:g} deg {DIRECTION} step"),
+                 "step_response")  # fmt: skip
+        if "tables" in ctx:
+            table(F.table2_rows(ctx["tables"]), "table2", "Table 2: 30 deg ulnar step, both rates")
+            save(F.rates_figure(ctx["tables"], scenarios=("nominal", "disturbance")),
+                 "table2_rates")  # fmt: skip
+        if "margins" in ctx:
+            table(F.design_margin_rows(ctx["margins"]), "design_margins",
+                  "Loop margins of the compared PID on the full modal model")  # fmt: skip
+        if "sweep" in ctx:
+            save(F.stiffness_sweep_figure(*ctx["sweep"]), "stiffness_sweep")
+    ctx["written"].extend(written)
+    return {"files": [os.path.basename(p) for p in written]}
+
+
+_RUN: dict[str, Callable[[dict, dict], dict]] = {
+    "model": _model, "dataset": _dataset, "lm": _lm, "e2e": _e2e, "compare": _compare, "sweep": _sweep,
+    "identify": _identify, "figures": _figures,
+}  # fmt: skip
+
+
+# ------------------------------------------------------------------------------- the summary
+def _g(v: Any, unit: str = "") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "never"
+    return f"{v:.3g}{unit}"
+
+
+def _key_figures(stage: str, r: dict) -> str:
+    if stage == "model":
+        f = r["bending_frequencies_hz"]
+        return (f"first bending modes {f[0]:.3g}, {f[1]:.3g} Hz; critical marker offset "
+                f"{r['critical_marker_offset_m'] * 1e3:.1f} mm")  # fmt: skip
+    if stage == "dataset":
+        return f"{r['samples']} samples, {r['episodes']} episodes"
+    if stage == "lm":
+        return ", ".join(f"R_all {f} {r[f]['R_all']:.4f} ({r[f]['epochs']} ep)"
+                         for f in ("error", "pid") if f in r)  # fmt: skip
+    if stage == "e2e":
+        m = r["step_metrics"].get("nn_e2e (this run)", {})
+        return (f"loss {r['loss_first']:.3g} -> {r['loss_last']:.3g}; step settling "
+                f"{_g(m.get('settling_time_s'), ' s')}")  # fmt: skip
+    if stage == "compare":
+        nominal = next(iter(r["tables"].values()))["nominal"]
+        best = min((m["settling_time_s"], n) for n, m in nominal.items()
+                   if m.get("settling_time_s") is not None) if nominal else None  # fmt: skip
+        return (f"{len(nominal)} controllers x {len(r['tables'])} rates; fastest at 1 kHz: "
+                + (f"{best[1]} {best[0]:.2f} s" if best else "none settled"))  # fmt: skip
+    if stage == "sweep":
+        return f"{len(r['results'])} controllers x {len(r['scales'])} scales"
+    if stage == "identify":
+        lo, hi = r["ci95"]
+        return (f"stiffness scale {r['identified']:.4f} [{lo:.4f}, {hi:.4f}] "
+                f"(true {r['true_stiffness_scale']:g})")  # fmt: skip
+    if stage == "figures":
+        return f"{len(r['files'])} files"
+    return ""
+
+
+def summary_table(results: dict) -> str:
+    """The printed summary: one row per stage that ran (stage, time s, key figures)."""
+    rows = [(s, results[s]["seconds"], _key_figures(s, results[s])) for s in STAGES if s in results]
+    lines = [f"{'stage':10s} {'time (s)':>9s}  key figures", "-" * 72]
+    lines += [f"{s:10s} {t:9.1f}  {k}" for s, t, k in rows]
+    lines.append(f"{'total':10s} {sum(t for _, t, _ in rows):9.1f}")
+    return "\n".join(lines)
+
+
+def _with_needs(stages: Sequence[str]) -> list[str]:
+    want = set(stages)
+    for s in list(want):
+        stack = [s]
+        while stack:
+            for need in NEEDS.get(stack.pop(), ()):
+                if need not in want:
+                    want.add(need)
+                    stack.append(need)
+    return [s for s in STAGES if s in want]
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, (np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    return obj
+
+
+def reproduce(
+    out: str = "paper_figs", quick: bool = False, stages: Sequence[str] | None = None
+) -> dict:
+    """Run the stages (module docstring; `stages` a subset of `STAGES`, default all, with their
+    inputs), write the figures, tables and `results.json` into `out`, print the summary.
+
+    **Returns** the results (as written to `results.json`: per stage its key figures and
+    `seconds`, plus `files`, the names written). **Raises** `ValueError` for an unknown stage.
+    """
+    from ._params import WristParams
+
+    names = list(STAGES) if stages is None else list(stages)
+    unknown = [s for s in names if s not in STAGES]
     if unknown:
-        raise ValueError(f"unknown part(s) {sorted(unknown)}; known: {sorted(PARTS)}")
-    results: dict[str, Any] = {"quick": quick}
-    for name in tqdm(names, desc="softwrist reproduce", unit="part"):
+        raise ValueError(f"unknown stage(s) {', '.join(unknown)}; known: {', '.join(STAGES)}")
+    names = _with_needs(names)
+    os.makedirs(out, exist_ok=True)
+    size = _size(quick)
+    ctx: dict[str, Any] = {"out": out, "params": WristParams(), "written": []}
+    results: dict[str, Any] = {"quick": quick, "stages": names}
+    for stage in names:
         t0 = time.perf_counter()
-        results[name] = PARTS[name](out, quick=quick)
-        results[name]["seconds"] = time.perf_counter() - t0
-    _atomic_json(os.path.join(out, "results.json"), results)
-    print(f"figures and results.json written to {out}/")
+        r = _RUN[stage](ctx, size)
+        r["seconds"] = time.perf_counter() - t0
+        results[stage] = _jsonable(r)
+    path = os.path.join(out, "results.json")
+    with atomic_open(path, "w") as f:
+        json.dump(results, f, indent=2, allow_nan=False)
+        f.write("\n")
+    files = sorted({os.path.basename(p) for p in ctx["written"]} | {"results.json"})
+    results["files"] = files
+    print(summary_table(results))
+    print(f"files written to {out}/:")
+    for name in files:
+        print(f"  {name}")
     return results

@@ -62,7 +62,9 @@ def _selected(only: str | None) -> list[str]:
     names = [n.strip() for n in only.split(",") if n.strip()]
     bad = [n for n in names if n not in known]
     if bad or not names:
-        raise CLIError(f"--only: unknown notebook {', '.join(bad) or repr(only)}; known: {', '.join(known)}")
+        raise CLIError(
+            f"--only: unknown notebook {', '.join(bad) or repr(only)}; known: {', '.join(known)}"
+        )
     return list(dict.fromkeys(names))
 
 

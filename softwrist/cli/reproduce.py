@@ -1,16 +1,19 @@
-"""`softwrist reproduce`: the main job on the built-in simulated wrist, regenerating the paper's
-figures and tables into `--out` (default `paper_figs/`)."""
+"""`softwrist reproduce`: the main job on the built-in simulated wrist, in stages (PID data set,
+LM, end to end, compare, sweep, identify, figures; `softwrist._reproduce`), regenerating the
+paper's figures and tables into `--out` (default `paper_figs/`)."""
 
 from __future__ import annotations
 
 import argparse
 
-from ._common import writable_folder
+from ._common import CLIError, writable_folder
 
 __all__ = ["register", "run"]
 
 
 def register(sub) -> argparse.ArgumentParser:
+    from .._reproduce import STAGES
+
     p = sub.add_parser(
         "reproduce",
         help="the main job: simulate the built-in wrist and regenerate the paper's figures",
@@ -18,20 +21,28 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument(
         "--out", default="paper_figs", help="folder for figures and results (default paper_figs)"
     )
-    p.add_argument("--quick", action="store_true", help="shorter runs (for smoke tests)")
+    p.add_argument("--quick", action="store_true", help="small data, few epochs, short runs")
     p.add_argument(
-        "--parts",
-        nargs="+",
-        metavar="PART",
-        help="only these parts (plant, comparison, motions, ...; default: all)",
+        "--stages",
+        metavar="STAGE[,STAGE...]",
+        help=f"only these stages and their inputs ({', '.join(STAGES)}; default all)",
     )
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    from .._reproduce import reproduce
+    from .._reproduce import STAGES, reproduce
 
+    stages = None
+    if args.stages is not None:
+        stages = [s.strip() for s in args.stages.split(",") if s.strip()]
+        bad = [s for s in stages if s not in STAGES]
+        if bad or not stages:
+            raise CLIError(
+                f"--stages: unknown stage {', '.join(bad) or repr(args.stages)}; "
+                f"known: {', '.join(STAGES)}"
+            )
     writable_folder(args.out, "--out")
-    reproduce(args.out, quick=args.quick, parts=args.parts)
+    reproduce(args.out, quick=args.quick, stages=stages)
     return 0

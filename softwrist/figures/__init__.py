@@ -17,9 +17,11 @@ from ._comparison import stiffness_sweep_figure as stiffness_sweep_figure
 from ._comparison import table2_rows as table2_rows
 from ._model import beam_checks_figure as beam_checks_figure
 from ._model import marker_zeros as marker_zeros
+from ._model import motion_snapshots as motion_snapshots
 from ._model import motions_figure as motions_figure
 from ._model import open_loop_figure as open_loop_figure
 from ._model import output_zeros_figure as output_zeros_figure
+from ._model import static_shapes as static_shapes
 from ._model import wrist_shapes_figure as wrist_shapes_figure
 from ._registry import NOTEBOOK_OUTPUTS as NOTEBOOK_OUTPUTS
 from ._registry import figures_folder as figures_folder
@@ -31,6 +33,8 @@ from ._save import markdown_table as markdown_table
 from ._save import new_figure as new_figure
 from ._save import save_figure as save_figure
 from ._save import save_table as save_table
+from ._training import PAPER_TABLE1 as PAPER_TABLE1
 from ._training import regression_figure as regression_figure
+from ._training import table1_rows as table1_rows
 from ._training import training_figure as training_figure
 from ._training import training_state_figure as training_state_figure

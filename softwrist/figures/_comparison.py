@@ -33,9 +33,7 @@ RATES: dict[str, tuple[float, int, float]] = {
 }
 
 
-def step_response_figure(
-    results: Mapping[str, Any], *, plane: int, title: str = ""
-) -> Figure:
+def step_response_figure(results: Mapping[str, Any], *, plane: int, title: str = "") -> Figure:
     """Fig. 6: (a) the tip deflection (mm) of each controller against the reference, (b) the
     error `y_d - y` (mm), against time (s).
 
@@ -72,10 +70,13 @@ def rate_comparison(
     controllers: Sequence[str] | None = None,
     params=None,
     scenarios: Sequence[str] = SCENARIO_NAMES,
+    records: dict[str, Any] | None = None,
 ) -> dict[str, dict[str, dict[str, Any]]]:
     """Table 2 at one loop of [`RATES`][]: every controller on the scenarios of
     `softwrist.comparison_scenarios` sampled at that loop's period, with its measurement delay
-    and noise (`"1 kHz"` is exactly `softwrist.run_comparison`).
+    and noise (`"1 kHz"` is exactly `softwrist.run_comparison`). If `records` is a dict it
+    receives, per controller that ran, the unbatched `SimulationResult` of the first scenario
+    (`scenarios[0]`), e.g. for [`step_response_figure`][].
 
     **Returns** `{scenario: {controller: metrics}}` as `run_comparison`; a controller that cannot
     run at the loop (a shipped network made for another period) gets
@@ -118,6 +119,8 @@ def rate_comparison(
         res = simulate_many(params, ctrl, batch)
         for s, i in zip(scenarios, keep):
             out[s][name] = episode_metrics(res.member(i), plane)
+        if records is not None:
+            records[name] = res.member(keep[0])
     return out
 
 
@@ -206,9 +209,7 @@ def design_margin_rows(loops: Sequence[Mapping[str, Any]]) -> tuple[list[str], l
               "slowest pole (rad/s)", "settling (s)", "ss error (m)"]  # fmt: skip
     rows: list[list[Any]] = []
     for loop in loops:
-        label = (
-            f"{1 / loop['dt']:g} Hz, {loop['delay_ticks']} ticks, {loop['noise_m'] * 1e3:g} mm"
-        )
+        label = f"{1 / loop['dt']:g} Hz, {loop['delay_ticks']} ticks, {loop['noise_m'] * 1e3:g} mm"
         for key, d in loop.items():
             if not isinstance(d, dict):
                 continue
@@ -229,13 +230,13 @@ def stiffness_sweep_figure(scales: Sequence[float], results: Mapping[str, Sequen
     fig = new_figure((10.0, 4.0))
     ax1, ax2 = fig.subplots(1, 2)
     s = np.asarray(scales, float)
+
+    def col(rows: Sequence[Any], key: str) -> np.ndarray:
+        return np.array([np.nan if (r is None or r.get(key) is None) else r[key] for r in rows])
+
     for name, rows in results.items():
-
-        def col(key: str) -> np.ndarray:
-            return np.array([np.nan if (r is None or r.get(key) is None) else r[key] for r in rows])
-
-        ax1.semilogy(s, col("steady_state_error_rad"), "o-", ms=3, label=name)
-        ax2.plot(s, col("settling_time_s"), "o-", ms=3, label=name)
+        ax1.semilogy(s, col(rows, "steady_state_error_rad"), "o-", ms=3, label=name)
+        ax2.plot(s, col(rows, "settling_time_s"), "o-", ms=3, label=name)
     ax1.set_xlabel("spring stiffness scale s")
     ax1.set_ylabel("steady-state error [rad]")
     ax1.set_title("steady-state error")

@@ -15,9 +15,11 @@ from ._save import new_figure
 __all__ = [
     "beam_checks_figure",
     "marker_zeros",
+    "motion_snapshots",
     "motions_figure",
     "open_loop_figure",
     "output_zeros_figure",
+    "static_shapes",
     "wrist_shapes_figure",
 ]
 
@@ -218,7 +220,9 @@ def wrist_shapes_figure(
     return fig
 
 
-def open_loop_figure(time_s: ArrayLike, angles_deg: Mapping[str, ArrayLike], *, title: str) -> Figure:
+def open_loop_figure(
+    time_s: ArrayLike, angles_deg: Mapping[str, ArrayLike], *, title: str
+) -> Figure:
     """Open-loop bending angle (deg) against time (s), one line per direction."""
     fig = new_figure((7.0, 3.5))
     ax = fig.subplots()
@@ -230,3 +234,43 @@ def open_loop_figure(time_s: ArrayLike, angles_deg: Mapping[str, ArrayLike], *, 
     ax.set_title(title)
     ax.legend(fontsize=8)
     return fig
+
+
+def static_shapes(params, angles_rad: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Disc poses the springs hold at bending angles `angles_rad` (K, 2) (rad), held by the
+    inverse-statics currents of `softwrist.currents_for` (gravity included): positions
+    (K, 6, 3) m and rotations (K, 6, 3, 3) of the platform and discs 1-5. One jitted, vmapped
+    call."""
+    import jax
+    import jax.numpy as jnp
+
+    from .._plant import WristPlant, currents_for
+
+    @jax.jit
+    def poses(p, angles):
+        plant = WristPlant(p)
+        return jax.vmap(lambda a: plant.disc_poses(plant.static_state(currents_for(p, a))))(angles)
+
+    pos, rot = poses(params, jnp.asarray(np.asarray(angles_rad, float).reshape(-1, 2)))
+    return np.asarray(pos), np.asarray(rot)
+
+
+def motion_snapshots(
+    params, result, times_s: ArrayLike, names: Sequence[str] | None = None
+) -> dict[str, list[tuple[float, np.ndarray, np.ndarray]]]:
+    """Snapshots for [`motions_figure`][]: for each episode of a batched closed-loop `result`
+    (`softwrist.simulate_many`, one member per motion of `names`, default `softwrist.MOTIONS`),
+    the shape the springs hold ([`static_shapes`][]) at the closed-loop bending angle of each
+    time in `times_s` (s)."""
+    from .._simulate import MOTIONS
+
+    names = list(MOTIONS if names is None else names)
+    out: dict[str, list[tuple[float, np.ndarray, np.ndarray]]] = {}
+    t_all = np.asarray(result.time)
+    angles = np.asarray(result.angles)
+    for i, name in enumerate(names):
+        t = t_all[i]
+        ticks = np.minimum(np.searchsorted(t, np.asarray(times_s, float)), t.size - 1)
+        pos, rot = static_shapes(params, angles[i][ticks])
+        out[name] = [(float(t[k]), pos[j], rot[j]) for j, k in enumerate(ticks)]
+    return out

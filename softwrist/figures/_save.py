@@ -97,9 +97,7 @@ def _stem(path: str | os.PathLike[str], suffix: str) -> str:
     return root
 
 
-def save_figure(
-    fig: Figure, path: str | os.PathLike[str], *, dpi: int = 130
-) -> tuple[str, str]:
+def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 130) -> tuple[str, str]:
     """Write `fig` as `<stem>.png` and its plotted data ([`figure_data`][]; NaN as an empty
     cell) as `<stem>.csv`, each atomically (temporary file, fsync, `os.replace`). The folder must
     exist. The figure stays open (a notebook may still show it).

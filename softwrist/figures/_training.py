@@ -4,6 +4,7 @@ targets (4a) and the per-epoch training state, gradient, μ and validation check
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -12,7 +13,19 @@ from matplotlib.figure import Figure
 from ..training._history import AdamHistory, LMHistory
 from ._save import new_figure
 
-__all__ = ["regression_figure", "training_figure", "training_state_figure"]
+__all__ = [
+    "PAPER_TABLE1",
+    "regression_figure",
+    "table1_rows",
+    "training_figure",
+    "training_state_figure",
+]
+
+#: the seed paper's Table 1 (on its own model and data), as printed.
+PAPER_TABLE1 = {
+    "hidden layers": "3", "gradient": "2.68e-12", "mu": "1e-9", "learning rate": "0.0001",
+    "accuracy (R all)": "0.98", "training loss": "0.15", "validation loss": "0.13",
+}  # fmt: skip
 
 History = LMHistory | AdamHistory
 SUBSETS = ("Training", "Validation", "Test", "All")
@@ -110,3 +123,39 @@ def training_figure(history: History) -> Figure:
     kind = "Levenberg–Marquardt" if isinstance(history, LMHistory) else "Adam"
     fig.suptitle(f"{kind}: stop = {history.stop_reason}")
     return fig
+
+
+def table1_rows(
+    histories: Mapping[str, History], networks: Mapping[str, Any]
+) -> tuple[list[str], list[list[str]]]:
+    """Table 1: the paper's column beside ours, one column per history.
+
+    **Arguments:** `histories`: feature set -> its LM history; `networks`: feature set -> the
+    fitted `NeuroController` (for its layer sizes).
+
+    Ours: the final gradient norm and μ, R on all samples as "accuracy", the losses as the MSE
+    of the best-validation network (units `(u / current_limit)²`); LM has no learning rate.
+    **Returns** `(header, rows)` for `save_table`.
+    """
+
+    def ours(h: History, c: Any) -> dict[str, str]:
+        best = h.best_epoch
+        mu = f"{float(h.mu[-1]):.3g}" if isinstance(h, LMHistory) else "n/a (Adam)"
+        return {
+            "hidden layers": str(len(c.mlp.layers) - 1),
+            "hidden sizes": "-".join(str(lin.out_features) for lin in c.mlp.layers[:-1]),
+            "gradient": f"{float(h.grad_norm[-1]):.3g}",
+            "mu": mu,
+            "learning rate": "n/a (LM)" if isinstance(h, LMHistory) else "see Adam",
+            "accuracy (R all)": f"{h.r_all:.4f}",
+            "training loss": f"{float(h.train_mse[best]):.3g}",
+            "validation loss": f"{float(h.val_mse[best]):.3g}",
+            "epochs": str(h.n_epochs),
+            "stop": str(h.stop_reason),
+        }
+
+    cols = {f: ours(h, networks[f]) for f, h in histories.items()}
+    keys = list(dict.fromkeys([*PAPER_TABLE1, *(k for c in cols.values() for k in c)]))
+    header = ["parameter", "paper", *(f"ours: {f}" for f in cols)]
+    rows = [[k, PAPER_TABLE1.get(k, "-"), *(c.get(k, "-") for c in cols.values())] for k in keys]
+    return header, rows
