@@ -30,7 +30,7 @@ quick = sw.figures.quick_mode()
 out = sw.figures.notebook_outputs("04_comparison")
 params = sw.WristParams()
 duration = 3.0 if quick else 5.0
-controllers = ("pid", "nn", "smc") if quick else sw.CONTROLLER_NAMES
+controllers = ("pid", "nn") if quick else sw.CONTROLLER_NAMES
 scenarios = ("nominal", "disturbance") if quick else sw.SCENARIO_NAMES
 print("rates:", list(sw.figures.RATES), "| controllers:", controllers)
 

@@ -1,4 +1,4 @@
-"""The command line: help, open-loop simulate, bench, reproduce."""
+"""The command line: help, open-loop simulate, bench, reproduce, figs."""
 
 import json
 
@@ -50,17 +50,78 @@ def test_bench_json(capsys):
     assert main(["bench", "no_such_benchmark"]) == 2
 
 
-def test_reproduce_quick(tmp_path):
-    # the plant part only: the comparison and motions are covered by their own tests
-    assert main(["reproduce", "--quick", "--parts", "plant", "--out", str(tmp_path)]) == 0
+def test_reproduce_stages_summary_and_results(tmp_path, capsys):
+    # a short chain of the real stages (the data set and LM run first, as lm needs them): the
+    # printed summary, results.json and the figures of those stages, drawn by softwrist.figures
+    out = tmp_path / "figs"
+    assert main(["reproduce", "--quick", "--stages", "lm,figures", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    results = json.loads((out / "results.json").read_text())
+    assert results["stages"] == ["dataset", "lm", "figures"] and results["quick"] is True
+    lines = printed.splitlines()
+    header = next(i for i, ln in enumerate(lines) if ln.split()[:1] == ["stage"])
+    rows = {ln.split()[0]: ln.split() for ln in lines[header + 2 : header + 6]}
+    assert list(rows) == ["dataset", "lm", "figures", "total"]
+    for stage in ("dataset", "lm", "figures"):
+        assert float(rows[stage][1]) == pytest.approx(results[stage]["seconds"], abs=0.06)
+    assert f"R_all pid {results['lm']['pid']['R_all']:.4f}" in printed
+    assert results["dataset"]["samples"] > 0 and results["lm"]["pid"]["epochs"] >= 1
+    files = results["figures"]["files"]
+    assert set(files) == {"training_regression.png", "training_regression.csv",
+                          "training_state.png", "training_state.csv", "table1.md", "table1.csv"}  # fmt: skip
+    for f in [*files, "results.json"]:
+        assert (out / f).stat().st_size > 0 and f"  {f}" in printed
+
+
+@pytest.mark.slow
+def test_reproduce_quick_every_stage(tmp_path, capsys):
+    # every stage at the quick size (several minutes on 2 cores: slow)
+    assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
     results = json.loads((tmp_path / "results.json").read_text())
-    assert results["plant"]["bending_frequencies_hz"][0] > 0
-    assert (tmp_path / "wrist_shapes.png").stat().st_size > 1000
+    from softwrist._reproduce import STAGES
+
+    assert results["stages"] == list(STAGES)
+    assert results["model"]["bending_frequencies_hz"][0] > 0
+    lo, hi = results["identify"]["ci95"]
+    assert lo <= results["identify"]["identified"] <= hi
+    assert (
+        abs(results["identify"]["identified"] / results["identify"]["true_stiffness_scale"] - 1)
+        < 0.05
+    )
+    nominal = results["compare"]["tables"]["1 kHz"]["nominal"]
+    assert nominal["pid"]["status"] == "successful"
+    for f in results["figures"]["files"]:
+        assert (tmp_path / f).stat().st_size > 0
+    assert "total" in capsys.readouterr().out
 
 
-def test_reproduce_unknown_part(tmp_path, capsys):
-    assert main(["reproduce", "--parts", "tabel2", "--out", str(tmp_path)]) == 2
-    assert "tabel2" in capsys.readouterr().err
+def test_reproduce_unknown_stage(tmp_path, capsys):
+    assert main(["reproduce", "--stages", "dataset,tabel2", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "tabel2" in err and "dataset, lm" in err
+    assert not (tmp_path / "results.json").exists()
+
+
+def test_figs_unknown_notebook_is_one_line_listing_the_known(tmp_path, capsys):
+    from softwrist.figures import NOTEBOOK_OUTPUTS
+
+    assert main(["figs", "--only", "01_model,99_nope", "--out", str(tmp_path / "f")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "99_nope" in err
+    assert all(name in err for name in NOTEBOOK_OUTPUTS)
+    assert not (tmp_path / "f").exists()
+
+
+def test_figs_outside_a_checkout_says_so(tmp_path, monkeypatch, capsys):
+    # an installed softwrist without its sources: no notebooks/ beside the package
+    import softwrist
+
+    fake = tmp_path / "site-packages" / "softwrist"
+    fake.mkdir(parents=True)
+    monkeypatch.setattr(softwrist, "__file__", str(fake / "__init__.py"))
+    assert main(["figs", "--quick", "--only", "01_model", "--out", str(tmp_path / "f")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "notebooks/" in err and "checkout" in err
 
 
 def test_output_paths_are_checked_before_the_work(tmp_path, capsys):

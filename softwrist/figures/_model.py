@@ -5,11 +5,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+import equinox as eqx
+import jax
+import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 from matplotlib.figure import Figure
 
 from .._conventions import DIRECTIONS
+from .._plant import WristPlant, currents_for
 from ._save import new_figure
 
 __all__ = [
@@ -138,7 +142,7 @@ def marker_zeros(params, offsets_m: ArrayLike) -> dict[str, np.ndarray | float]:
     table = np.full((offsets.size, width), np.nan + 0j)
     for i, z in enumerate(zs):
         table[i, : z.size] = z
-    right = np.array([float(np.max(z.real)) if z.size else np.nan for z in zs])
+    right = np.array([float(np.max(np.real(z))) if z.size else np.nan for z in zs])
     return {
         "offsets_m": offsets,
         "rightmost_real": right,
@@ -183,7 +187,7 @@ def output_zeros_figure(zeros: Mapping, *, marker_offset_m: float) -> Figure:
         (np.asarray(zeros["rotation_zeros"]), "s", "disc-5 rotation"),
         (marker, "x", f"marker at {offsets[i] * 1e3:.0f} mm"),
     ):
-        ax[1].plot(z.real, z.imag, style, mfc="none", label=label)
+        ax[1].plot(np.real(z), np.imag(z), style, mfc="none", label=label)
     ax[1].axvline(0.0, color="k", lw=0.8, label="imaginary axis")
     ax[1].set_xscale("symlog", linthresh=1.0)
     ax[1].set_xlabel("Re [rad/s]")
@@ -236,22 +240,18 @@ def open_loop_figure(
     return fig
 
 
+@eqx.filter_jit
+def _static_poses(params, angles):
+    plant = WristPlant(params)
+    return jax.vmap(lambda a: plant.disc_poses(plant.static_state(currents_for(params, a))))(angles)
+
+
 def static_shapes(params, angles_rad: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Disc poses the springs hold at bending angles `angles_rad` (K, 2) (rad), held by the
     inverse-statics currents of `softwrist.currents_for` (gravity included): positions
     (K, 6, 3) m and rotations (K, 6, 3, 3) of the platform and discs 1-5. One jitted, vmapped
-    call."""
-    import jax
-    import jax.numpy as jnp
-
-    from .._plant import WristPlant, currents_for
-
-    @jax.jit
-    def poses(p, angles):
-        plant = WristPlant(p)
-        return jax.vmap(lambda a: plant.disc_poses(plant.static_state(currents_for(p, a))))(angles)
-
-    pos, rot = poses(params, jnp.asarray(np.asarray(angles_rad, float).reshape(-1, 2)))
+    call (compiled once per `K`)."""
+    pos, rot = _static_poses(params, jnp.asarray(np.asarray(angles_rad, float).reshape(-1, 2)))
     return np.asarray(pos), np.asarray(rot)
 
 
