@@ -189,8 +189,7 @@ def rates_figure(
                     for n in names
                 ])  # fmt: skip
                 ax = axes[r, c]
-                ax.bar(x + (j - (len(rates) - 1) / 2) * width, np.nan_to_num(vals, nan=0.0),
-                       width, label=rate)  # fmt: skip
+                ax.bar(x + (j - (len(rates) - 1) / 2) * width, vals, width, label=rate)  # fmt: skip
                 ax.set_xticks(x, names, rotation=30, fontsize=8)
                 ax.set_ylabel(label)
                 if log:

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.collections import PathCollection
+from matplotlib.container import BarContainer
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from .._atomic import atomic_open
@@ -44,17 +44,25 @@ def _series_name(artist, k: int) -> str:
     return label if label and not label.startswith("_") else f"series {k}"
 
 
-def figure_data(fig: Figure) -> list[tuple[str, str, float, float]]:
+def _tick_names(ax: Axes) -> dict[float, str]:
+    return {
+        round(float(t), 9): lab.get_text()
+        for t, lab in zip(ax.get_xticks(), ax.get_xticklabels())
+        if lab.get_text()
+    }
+
+
+def figure_data(fig: Figure) -> list[tuple[str, str, Any, float]]:
     """The plotted data of `fig` as rows `(panel, series, x, y)`: every line (`Line2D`), every
-    scatter (`PathCollection` offsets) and every bar (`Rectangle` patch: its centre `x` and
-    height `y`) of every axes, in drawing order. Straight guide lines drawn with
-    `axhline`/`axvline` are included (they are data too: a reference value)."""
-    rows: list[tuple[str, str, float, float]] = []
+    scatter (`PathCollection` offsets) and every bar (of a `BarContainer`: `x` is its category's
+    tick label, or its centre, `y` its height; a NaN bar is a missing value) of every axes, in
+    drawing order. Guide lines drawn with `axhline`/`axvline` are included (a reference value is
+    data too)."""
+    rows: list[tuple[str, str, Any, float]] = []
     for i, ax in enumerate(fig.axes):
         panel = _panel_name(ax, i)
         k = 0
         for line in ax.get_lines():
-            assert isinstance(line, Line2D)
             x = np.asarray(line.get_xdata(), dtype=float).reshape(-1)
             y = np.asarray(line.get_ydata(), dtype=float).reshape(-1)
             name = _series_name(line, k)
@@ -66,11 +74,20 @@ def figure_data(fig: Figure) -> list[tuple[str, str, float, float]]:
                 name = _series_name(coll, k)
                 rows += [(panel, name, float(a), float(b)) for a, b in xy]
                 k += 1
-        bars = [p for p in ax.patches if isinstance(p, Rectangle)]
-        for p in bars:
-            rows.append(
-                (panel, _series_name(p, k), p.get_x() + 0.5 * p.get_width(), p.get_height())
-            )
+        ticks = _tick_names(ax)
+        keys = sorted(ticks)
+        half = 0.5 * min(np.diff(keys), default=np.inf)  # a bar belongs to the nearest category
+        for cont in ax.containers:
+            if not isinstance(cont, BarContainer):
+                continue
+            name = _series_name(cont, k)
+            for p in cont.patches:
+                assert isinstance(p, Rectangle)
+                centre = p.get_x() + 0.5 * p.get_width()
+                tick = min(ticks, key=lambda t: abs(t - centre), default=None)
+                close = tick is not None and abs(tick - centre) < half
+                rows.append((panel, name, ticks[tick] if close else centre, float(p.get_height())))
+            k += 1
     return rows
 
 
