@@ -62,7 +62,8 @@ def test_save_figure_refuses_another_suffix_and_keeps_the_old_files(tmp_path):
 def test_save_table_markdown_and_csv(tmp_path):
     md, csv_path = save_table(["name", "value"], [["a", 1.5], ["b", None], ["c", float("nan")]],
                               tmp_path / "t", title="demo")  # fmt: skip
-    text = open(md, encoding="utf-8").read()
+    with open(md, encoding="utf-8") as f:
+        text = f.read()
     assert text.startswith("### demo") and "| a | 1.5 |" in text and "| b | - |" in text
     assert _read(csv_path) == [["name", "value"], ["a", "1.5"], ["b", ""], ["c", ""]]
 
