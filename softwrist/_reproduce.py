@@ -59,7 +59,7 @@ def _size(quick: bool) -> dict[str, Any]:
                     duration=3.0, controllers=("pid", "nn"),
                     scenarios=("nominal", "disturbance"), scales=3,
                     sweep_controllers=("pid",), identify_duration=2.0)  # fmt: skip
-    return dict(episodes=48, lm_epochs=300, e2e=dict(steps=40, batch=4, duration=3.0),
+    return dict(episodes=48, lm_epochs=300, e2e=dict(steps=100, batch=4, duration=3.0),
                 duration=5.0, controllers=CONTROLLER_NAMES,
                 scenarios=("nominal", "stiffness_minus_30pct", "disturbance"), scales=9,
                 sweep_controllers=("pid", "nn_lm", "nn_e2e", "nn_adaptive", "smc", "mrac",

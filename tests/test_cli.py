@@ -51,24 +51,33 @@ def test_bench_json(capsys):
 
 
 def test_reproduce_stages_summary_and_results(tmp_path, capsys):
-    # a short chain of the real stages (the data set and LM run first, as lm needs them): the
-    # printed summary, results.json and the figures of those stages, drawn by softwrist.figures
+    # a short chain of the real stages (the data set runs first, as lm needs it), and the
+    # comparison at both rates (what notebook 04 draws): the printed summary, results.json and
+    # the figures and tables of those stages, drawn by softwrist.figures
     out = tmp_path / "figs"
-    assert main(["reproduce", "--quick", "--stages", "lm,figures", "--out", str(out)]) == 0
+    argv = ["reproduce", "--quick", "--stages", "lm,compare,figures", "--out", str(out)]
+    assert main(argv) == 0
     printed = capsys.readouterr().out
     results = json.loads((out / "results.json").read_text())
-    assert results["stages"] == ["dataset", "lm", "figures"] and results["quick"] is True
+    stages = ["dataset", "lm", "compare", "figures"]
+    assert results["stages"] == stages and results["quick"] is True
     lines = printed.splitlines()
     header = next(i for i, ln in enumerate(lines) if ln.split()[:1] == ["stage"])
-    rows = {ln.split()[0]: ln.split() for ln in lines[header + 2 : header + 6]}
-    assert list(rows) == ["dataset", "lm", "figures", "total"]
-    for stage in ("dataset", "lm", "figures"):
+    rows = {ln.split()[0]: ln.split() for ln in lines[header + 2 : header + 7]}
+    assert list(rows) == [*stages, "total"]
+    for stage in stages:
         assert float(rows[stage][1]) == pytest.approx(results[stage]["seconds"], abs=0.06)
     assert f"R_all pid {results['lm']['pid']['R_all']:.4f}" in printed
     assert results["dataset"]["samples"] > 0 and results["lm"]["pid"]["epochs"] >= 1
+    tables = results["compare"]["tables"]
+    assert len(tables) == 2 and all(set(t) == {"nominal", "disturbance"} for t in tables.values())
+    assert tables["1 kHz"]["nominal"]["pid"]["status"] == "successful"
+    assert results["compare"]["margins"][0]["dt"] == pytest.approx(1e-3)
     files = results["figures"]["files"]
-    assert set(files) == {"training_regression.png", "training_regression.csv",
-                          "training_state.png", "training_state.csv", "table1.md", "table1.csv"}  # fmt: skip
+    stems = {"training_regression", "training_state", "step_response", "table2_rates"}
+    want = {f"{s}.{x}" for s in stems for x in ("png", "csv")}
+    want |= {f"{s}.{x}" for s in ("table1", "table2", "design_margins") for x in ("md", "csv")}
+    assert set(files) == want
     for f in [*files, "results.json"]:
         assert (out / f).stat().st_size > 0 and f"  {f}" in printed
 

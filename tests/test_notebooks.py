@@ -29,7 +29,14 @@ def test_every_notebook_script_is_registered():
     assert set(NOTEBOOK_OUTPUTS) <= set(SCRIPTS), set(NOTEBOOK_OUTPUTS) - set(SCRIPTS)
 
 
-@pytest.mark.parametrize("name", list(NOTEBOOK_OUTPUTS))
+# 04_comparison is the longest at the small size (~1.5-2 min of CPU: a closed-loop compile per
+# controller and loop rate); its functions run in the fast suite through
+# tests/test_cli.py::test_reproduce_stages_summary_and_results, so the notebook is slow only
+SLOW = {"04_comparison"}
+CASES = [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in NOTEBOOK_OUTPUTS]
+
+
+@pytest.mark.parametrize("name", CASES)
 def test_notebook_writes_what_it_promises(name, tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["figs", "--quick", "--only", name, "--out", str(out)]) == 0
