@@ -38,6 +38,8 @@ print("controllers:", networks)
 
 # %%
 scenario = sw.make_scenario(sw.step_reference(direction, angle, duration=duration))
+angles = sw.step_reference(direction, angle, duration=duration)[-1]
+scenario_ref_tip = sw.reference_deflection(params, angles)[plane]
 results, metrics = {}, {}
 for name in networks:
     res = sw.simulate(params, sw.make_controller(name, params), scenario, throw=False)
@@ -54,14 +56,16 @@ for name, m in metrics.items():
 
 # %% [markdown]
 # The paper reports RMSE 0.05 m, settling 1 s and a steady-state error of 0.019 m for its
-# neuro-controller on its own (unpublished) model — a reference, not a target: on a ~60 mm
-# wrist an RMSE of 5 cm is larger than the wrist.
+# neuro-controller on its own (unpublished) model — a reference, not a target: compare the
+# 5 cm RMSE with the length of our wrist, printed below.
 
 # %%
 fig = sw.figures.step_response_figure(
     results, plane=plane, title=f"{angle:g} deg {direction} step, nominal plant"
 )
 sw.figures.save_figure(fig, out["step_response"])
+print(f"wrist length {float(params.length) * 1e3:.1f} mm; reference tip deflection "
+      f"{abs(float(scenario_ref_tip)) * 1e3:.1f} mm")  # fmt: skip
 peak = {n: float(np.max(np.abs(np.asarray(r.plane_current)[:, plane]))) for n, r in results.items()}
 print("peak plane current (A):", {n: round(v, 3) for n, v in peak.items()})
 fig  # noqa: B018  (a notebook shows the figure)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -125,7 +126,9 @@ def execute_notebook(
     t0 = time.perf_counter()
     bar = tqdm(total=len(cells), desc=name, unit="cell", disable=not progress, file=sys.stderr)
     try:
-        with client.setup_kernel(env=_kernel_env(out, quick), cwd=out):
+        # the kernel's own stderr (its start-up notes) is dropped: cell output, errors
+        # included, comes back through the messages
+        with client.setup_kernel(env=_kernel_env(out, quick), cwd=out, stderr=subprocess.DEVNULL):
             for i, cell in cells:
                 try:
                     client.execute_cell(cell, i)
