@@ -23,6 +23,10 @@
 Every stage shows a tqdm bar over its own steps; at the end a summary table (stage, time, key
 figures) and the list of files written are printed, and `results.json` (every stage's figures
 and times) is written atomically. `--stages` runs a subset; a stage's inputs are run first.
+
+Measured 2026-12-15 on a 2-core CPU shared with three other jobs (load ~9): the full run 7.9 min
+with 40 end-to-end steps (now 100: about 1.5 min more), `--quick` 4.2 min; most of either is XLA
+compiling one closed loop per controller, rate and batch shape.
 """
 
 from __future__ import annotations
