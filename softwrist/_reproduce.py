@@ -48,6 +48,11 @@ __all__ = ["STAGES", "reproduce"]
 
 #: the stages in run order.
 STAGES = ("model", "dataset", "lm", "e2e", "compare", "sweep", "identify", "figures")
+#: the parts of the former `--parts` option -> the stages that now make their files.
+PARTS: dict[str, tuple[str, ...]] = {
+    "plant": ("model",), "motions": ("model",), "training": ("lm",), "comparison": ("compare",),
+    "stiffness_sweep": ("sweep",),
+}  # fmt: skip
 #: what each stage needs run before it.
 NEEDS: dict[str, tuple[str, ...]] = {"lm": ("dataset",), "e2e": ("lm",)}
 
@@ -259,7 +264,7 @@ def _figures(ctx: dict, size: dict) -> dict:
 
     out, params = ctx["out"], ctx["params"]
     written: list[str] = []
-    counts = {"model": 4, "histories": 3, "records": 1, "tables": 2, "margins": 1, "sweep": 1}
+    counts = {"model": 4, "histories": 5, "records": 1, "tables": 2, "margins": 1, "sweep": 1}
     bar = _bar("figures", sum(v for k, v in counts.items() if k in ctx))
 
     def save(fig, stem):
@@ -281,6 +286,8 @@ def _figures(ctx: dict, size: dict) -> dict:
             save(F.output_zeros_figure(m["zeros"], marker_offset_m=float(params.marker_offset)),
                  "model_output_zeros")  # fmt: skip
         if "histories" in ctx:
+            for f, h in ctx["histories"].items():  # one history's Fig. 4 (the former file names)
+                save(F.training_figure(h), f"training_lm_{f}")
             save(F.regression_figure(ctx["histories"]), "training_regression")
             save(F.training_state_figure(ctx["histories"]), "training_state")
             table(F.table1_rows(ctx["histories"], ctx["networks"]), "table1",
@@ -292,6 +299,11 @@ def _figures(ctx: dict, size: dict) -> dict:
                  "step_response")  # fmt: skip
         if "tables" in ctx:
             table(F.table2_rows(ctx["tables"]), "table2", "Table 2: 30 deg ulnar step, both rates")
+            path = os.path.join(out, "table2.json")  # {rate: {scenario: {controller: metrics}}}
+            with atomic_open(path, "w") as f:
+                json.dump(_jsonable(ctx["tables"]), f, indent=2, allow_nan=False)
+                f.write("\n")
+            written.append(path)
             save(F.rates_figure(ctx["tables"], scenarios=("nominal", "disturbance")),
                  "table2_rates")  # fmt: skip
         if "margins" in ctx:
@@ -383,17 +395,29 @@ def _jsonable(obj: Any) -> Any:
 
 
 def reproduce(
-    out: str = "paper_figs", quick: bool = False, stages: Sequence[str] | None = None
+    out: str = "paper_figs",
+    quick: bool = False,
+    stages: Sequence[str] | None = None,
+    parts: Sequence[str] | None = None,
 ) -> dict:
     """Run the stages (module docstring; `stages` a subset of `STAGES`, default all, with their
     inputs), write the figures, tables and `results.json` into `out`, print the summary.
 
+    `parts` (deprecated, the former option): names of `PARTS`, run as their stages plus
+    `figures`.
+
     **Returns** the results (as written to `results.json`: per stage its key figures and
-    `seconds`, plus `files`, the names written). **Raises** `ValueError` for an unknown stage.
+    `seconds`, plus `files`, the names written). **Raises** `ValueError` for an unknown stage
+    or part.
     """
     from ._params import WristParams
 
-    names = list(STAGES) if stages is None else list(stages)
+    if parts is not None:
+        bad = [p for p in parts if p not in PARTS]
+        if bad:
+            raise ValueError(f"unknown part(s) {', '.join(bad)}; known: {', '.join(PARTS)}")
+        stages = [*(s for p in parts for s in PARTS[p]), *(stages or ()), "figures"]
+    names = list(STAGES) if stages is None else list(dict.fromkeys(stages))
     unknown = [s for s in names if s not in STAGES]
     if unknown:
         raise ValueError(f"unknown stage(s) {', '.join(unknown)}; known: {', '.join(STAGES)}")

@@ -77,7 +77,10 @@ def test_reproduce_stages_summary_and_results(tmp_path, capsys):
     stems = {"training_regression", "training_state", "step_response", "table2_rates"}
     want = {f"{s}.{x}" for s in stems for x in ("png", "csv")}
     want |= {f"{s}.{x}" for s in ("table1", "table2", "design_margins") for x in ("md", "csv")}
+    want |= {f"training_lm_{f}.{x}" for f in ("error", "pid") for x in ("png", "csv")}
+    want.add("table2.json")  # the former names stay (docs/_gen reads them)
     assert set(files) == want
+    assert json.loads((out / "table2.json").read_text()) == tables
     for f in [*files, "results.json"]:
         assert (out / f).stat().st_size > 0 and f"  {f}" in printed
 
@@ -109,6 +112,12 @@ def test_reproduce_unknown_stage(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "tabel2" in err and "dataset, lm" in err
     assert not (tmp_path / "results.json").exists()
+
+
+def test_reproduce_former_parts_still_parse(tmp_path, capsys):
+    assert main(["reproduce", "--parts", "tabel2", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "tabel2" in err and "plant" in err
 
 
 def test_figs_unknown_notebook_is_one_line_listing_the_known(tmp_path, capsys):

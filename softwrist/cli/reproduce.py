@@ -27,6 +27,13 @@ def register(sub) -> argparse.ArgumentParser:
         metavar="STAGE[,STAGE...]",
         help=f"only these stages and their inputs ({', '.join(STAGES)}; default all)",
     )
+    p.add_argument(
+        "--parts",
+        nargs="+",
+        metavar="PART",
+        help="deprecated: the former parts (plant, training, comparison, motions, "
+        "stiffness_sweep), run as their stages plus figures",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -43,6 +50,13 @@ def run(args: argparse.Namespace) -> int:
                 f"--stages: unknown stage {', '.join(bad) or repr(args.stages)}; "
                 f"known: {', '.join(STAGES)}"
             )
+    parts = getattr(args, "parts", None)
+    if parts is not None:
+        from .._reproduce import PARTS
+
+        bad = [x for x in parts if x not in PARTS]
+        if bad:
+            raise CLIError(f"--parts: unknown part {', '.join(bad)}; known: {', '.join(PARTS)}")
     writable_folder(args.out, "--out")
-    reproduce(args.out, quick=args.quick, stages=stages)
+    reproduce(args.out, quick=args.quick, stages=stages, parts=parts)
     return 0
