@@ -57,17 +57,28 @@ sw.figures.save_figure(fig, out["table2_rates"])
 fig  # noqa: B018  (a notebook shows the figure)
 
 # %% [markdown]
-# ## Held-out robustness set
-# **Placeholder.** `softwrist compare --robust` (a held-out set of plants) is being added on
-# `main`; until its public function exists this cell repeats the nominal comparison at 1 kHz
-# for the controllers above, so that the notebook's structure is in place. Replace it by the
-# robust comparison when it lands.
+# ## Held-out robustness set (`softwrist compare --robust`)
+# Cases the training never saw (`sw.HELD_OUT_CASES`: every spring at 0.5 or 1.5, per-spring
+# +-30 % patterns whose stiffest-to-weakest ratio no training draw reaches, a 0.3 kg payload, a
+# 3 N push for 0.5 s during the step), on a 30 deg ulnar and a 30 deg extension step, at both
+# loops. Criteria (`sw.ROBUST_CRITERIA`): never diverge, settle within 3 s, steady-state error
+# <= 1e-3 rad. The steady-state error is given in rad (the bending angle) and in m (the disc-5
+# deflection the controllers regulate): off the nominal springs the deflection that the
+# nominal model maps to 30 deg is another angle, so a loop with zero deflection error can
+# still miss the angle. Quick mode: two controllers, two cases, one direction.
 
 # %%
-robust_placeholder = sw.run_comparison("ulnar", 30.0, duration=duration,
-                                       controllers=tuple(controllers), params=params)  # fmt: skip
-for name, m in robust_placeholder["nominal"].items():
-    print(f"{name:12s} nominal settling {m['settling_time_s']} s, status {m['status']}")
+if quick:
+    robust = sw.run_robust(("pid", "lqg"), cases=sw.HELD_OUT_CASES[:2],
+                           directions=sw.ROBUST_DIRECTIONS[:1], duration=duration,
+                           params=params)  # fmt: skip
+else:
+    robust = sw.run_robust(params=params, duration=duration)
+summary = sw.robust_summary(robust)
+header, rows = sw.robust_rows(summary)
+sw.figures.save_table(header, rows, out["table2_robust"],
+                      title="Held-out robustness set, both loops")  # fmt: skip
+print(sw.format_robust(summary))
 
 # %% [markdown]
 # ## Design margins (`softwrist design`)

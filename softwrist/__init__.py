@@ -39,6 +39,16 @@ from ._plant import currents_for as currents_for
 from ._plant import gravity_sag as gravity_sag
 from ._plant import holding_currents as holding_currents
 from ._plant import rotations_from_angles as rotations_from_angles
+from ._robust import HELD_OUT_CASES as HELD_OUT_CASES
+from ._robust import ROBUST_CRITERIA as ROBUST_CRITERIA
+from ._robust import ROBUST_DIRECTIONS as ROBUST_DIRECTIONS
+from ._robust import ROBUST_LOOPS as ROBUST_LOOPS
+from ._robust import HeldOutCase as HeldOutCase
+from ._robust import format_robust as format_robust
+from ._robust import robust_rows as robust_rows
+from ._robust import robust_scenarios as robust_scenarios
+from ._robust import robust_summary as robust_summary
+from ._robust import run_robust as run_robust
 from ._simulate import DIVERGED_ANGLE_RAD as DIVERGED_ANGLE_RAD
 from ._simulate import MOTIONS as MOTIONS
 from ._simulate import RESULTS as RESULTS

@@ -66,6 +66,8 @@ __all__ = [
     "ROBUST_DIRECTIONS",
     "ROBUST_LOOPS",
     "HeldOutCase",
+    "format_robust",
+    "robust_rows",
     "robust_scenarios",
     "robust_summary",
     "run_robust",
@@ -295,3 +297,22 @@ def format_robust(summary: dict[str, dict[str, Any]]) -> str:
             )
         lines.append("")
     return "\n".join(lines)
+
+
+def robust_rows(summary: dict[str, dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
+    """[`robust_summary`][] as `(header, rows)` for a table (one row per loop and controller;
+    `None` = never settled / diverged / unavailable)."""
+    header = ["loop", "controller", "diverged", "settling worst (s)", "settling median (s)",
+              "ss error worst (rad)", "ss error median (rad)", "ss error worst (m)",
+              "ss error median (m)", "meets all"]  # fmt: skip
+    rows: list[list[Any]] = []
+    for loop, per in summary.items():
+        for name, s in per.items():
+            if not s["available"]:
+                rows.append([loop, name, "n/a", None, None, None, None, None, None, "n/a"])
+                continue
+            t, e, m = s["settling_time_s"], s["steady_state_error_rad"], s["steady_state_error_m"]
+            rows.append([loop, name, f"{s['diverged']}/{s['episodes']}", t["worst"], t["median"],
+                         e["worst"], e["median"], m["worst"], m["median"],
+                         "yes" if s["meets_all"] else "no"])  # fmt: skip
+    return header, rows

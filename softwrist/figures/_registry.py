@@ -41,6 +41,7 @@ NOTEBOOK_OUTPUTS: MappingProxyType[str, MappingProxyType[str, str]] = MappingPro
                 "table2": "table",
                 "table2_rates": "figure",
                 "design_margins": "table",
+                "table2_robust": "table",
             },
             "05_sweeps": {"sweep_global": "figure", "sweep_per_spring": "figure"},
             "06_identification": {
