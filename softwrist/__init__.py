@@ -50,6 +50,7 @@ from ._robust import robust_scenarios as robust_scenarios
 from ._robust import robust_summary as robust_summary
 from ._robust import run_robust as run_robust
 from ._simulate import DIVERGED_ANGLE_RAD as DIVERGED_ANGLE_RAD
+from ._simulate import HOLD_S as HOLD_S
 from ._simulate import MOTIONS as MOTIONS
 from ._simulate import RESULTS as RESULTS
 from ._simulate import Scenario as Scenario
