@@ -25,7 +25,9 @@ from softwrist._simulate import (
 )
 from softwrist.controllers import PID
 
-P = sw.WristParams()
+# the simulator's mechanics, on the credible wrist without gravity (the default's gravity and
+# pre-roll: test_gravity_pre_roll_holds_the_wrist and tests/test_credible.py)
+P = sw.WristParams.preset("credible", forearm="none")
 DUR = 0.3  # one episode length for all tests: one compilation per configuration
 
 
@@ -91,7 +93,7 @@ def test_noise_deterministic_for_seed_and_delay():
     c = simulate(P, PID(P), make_scenario(ref, noise_std=1e-4, seed=2))
     np.testing.assert_array_equal(a.tip_deflection, b.tip_deflection)
     assert not np.array_equal(a.measurement, c.measurement)
-    d = simulate(P, PID(P), make_scenario(ref, delay=5))
+    d = simulate(P, PID(P), make_scenario(ref, delay=5, hold=0.0))
     # the controller sees the deflection of 5 ticks before (the initial value before that)
     np.testing.assert_allclose(d.measurement[5:], d.tip_deflection[:-5], atol=0)
     np.testing.assert_allclose(d.measurement[:5], 0.0, atol=0)
@@ -141,3 +143,17 @@ def test_vmap_shapes_and_rig_mode():
     assert np.all(np.isfinite(res.angles))
     with pytest.raises(ValueError):
         stack_scenarios([rig_scenario(ref), make_scenario(ref)])
+
+
+def test_gravity_pre_roll_holds_the_wrist():
+    """With gravity (the default credible wrist) every registered baseline holds the wrist
+    straight after the 2 s pre-roll: at t = 0 both planes are within 0.5 deg of straight."""
+    params = sw.WristParams()
+    assert np.any(np.asarray(params.gravity) != 0)
+    ref = np.zeros((200, 2))
+    for name in ("pid", "lqg", "nn_lm"):
+        res = simulate(params, sw.make_controller(name, params), make_scenario(ref))
+        assert np.max(np.abs(np.asarray(res.angles)[0])) < math.radians(0.5), name
+    # without the pre-roll the hand drops: the wrist sags before the loop catches it
+    res = simulate(params, sw.make_controller("pid", params), make_scenario(ref, hold=0.0))
+    assert np.max(np.abs(np.asarray(res.angles))) > math.radians(2.0)

@@ -60,9 +60,12 @@ def test_closed_loop_equals_a_plain_loop():
     ref = sw.step_reference("radial", 20.0, duration=0.3)
     n = ref.shape[0]
     wrench = sw.pulse_wrench(n, 1e-3, force=1.0, start=0.1, length=0.05)
-    scen = sw.make_scenario(ref, wrench=wrench, stiffness_scale=0.9)
+    # no pre-roll: the episode starts where the tendons hold the wrist straight against gravity
+    scen = sw.make_scenario(ref, wrench=wrench, stiffness_scale=0.9, hold=0.0)
     res = sw.simulate(params, ctrl, scen)
-    plant = sw.WristPlant(params.replace(spring_stiffness=params.spring_stiffness * 0.9))
+    true_params = params.replace(spring_stiffness=params.spring_stiffness * 0.9)
+    plant = sw.WristPlant(true_params)
+    start = plant.static_state(sw.currents_for(true_params, jnp.zeros(2)))
     r = np.asarray(res.reference_deflection)
     obs_rate = np.diff(r, axis=0, prepend=r[:1]) / 1e-3
     obs_acc = np.diff(obs_rate, axis=0, prepend=obs_rate[:1]) / 1e-3
@@ -81,7 +84,9 @@ def test_closed_loop_equals_a_plain_loop():
         )
 
     xs = tuple(jnp.asarray(a) for a in (r, obs_rate, obs_acc, ref, wrench))
-    _, (angles, tip, u) = jax.lax.scan(tick, (plant.init(), ctrl.init()), xs)
-    np.testing.assert_allclose(res.tip_deflection, tip, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(res.angles, angles, rtol=0, atol=1e-12)
+    _, (angles, tip, u) = jax.lax.scan(tick, (start, ctrl.init()), xs)
+    # 1.2e-11 m measured with gravity (the tick's linear tip map against the exact kinematics of
+    # `observe`, with the wrist held by ~50 N of tension); 1e-12 without
+    np.testing.assert_allclose(res.tip_deflection, tip, rtol=0, atol=5e-11)
+    np.testing.assert_allclose(res.angles, angles, rtol=0, atol=5e-11)
     np.testing.assert_allclose(res.plane_current, u, rtol=0, atol=1e-10)

@@ -104,7 +104,7 @@ def rate_comparison(
             stiffness_scale=batch.stiffness_scale, payload=batch.payload,
             noise_std=jnp.full((b,), noise), prefilter=batch.prefilter,
             prefilter_omega=batch.prefilter_omega, prefilter_zeta=batch.prefilter_zeta,
-            key=batch.key, delay=delay,
+            key=batch.key, delay=delay, hold=batch.hold,
         )  # fmt: skip
     keep = [SCENARIO_NAMES.index(s) for s in scenarios]
     plane = DIRECTIONS[direction][0]
