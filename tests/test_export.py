@@ -28,13 +28,13 @@ FLOAT32_TOL_A = 1e-5
 
 
 def error_sequence(n=600, seed=0):
-    """Errors (n, 2) m: a 0.5 Hz 20 mm sine per plane + 2 mm noise, then a 200 mm step held for
+    """Errors (n, 2) m: a 0.5 Hz 20 mm sine per plane + 2 mm noise, then a 400 mm step held for
     150 ticks (saturates the clamped integral) and a jump back (derivative kick)."""
     rng = np.random.default_rng(seed)
     t = np.arange(n) * 1e-3
     e = 0.02 * np.sin(2 * np.pi * 0.5 * t[:, None] * np.array([1.0, 1.3]) + np.array([0.0, 1.0]))
     e = e + 0.002 * rng.normal(size=(n, 2))
-    e[300:450] = np.array([0.2, -0.2])
+    e[300:450] = np.array([0.4, -0.4])
     return e
 
 

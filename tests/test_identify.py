@@ -32,9 +32,15 @@ NOISE = 5e-4  # m, the target's marker noise
 HIDDEN = 0.85
 
 
+# the identification's forward model starts each log at rest with slack tendons; a closed-loop
+# log under gravity starts held (after the pre-roll), which it does not model yet, so these
+# checks run on the credible wrist without gravity
+P0 = sw.WristParams.preset("credible", forearm="none")
+
+
 @pytest.fixture(scope="module")
 def episode():
-    params = sw.WristParams()
+    params = P0
     ref = sw.step_reference("ulnar", 30.0, duration=1.0)
     return sw.simulate(
         params, make_controller("pid", params), sw.make_scenario(ref, stiffness_scale=HIDDEN)
@@ -42,7 +48,7 @@ def episode():
 
 
 def _fit(episode, seed, noise=NOISE):
-    return identify([log_data(measured_log(episode, noise, seed))])
+    return identify([log_data(measured_log(episode, noise, seed))], base=P0)
 
 
 def test_recovers_hidden_scale(episode):
@@ -154,7 +160,10 @@ def test_noise_writer_and_identify_command(tmp_path, episode, capsys):
     parser = argparse.ArgumentParser()
     _command.add_arguments(parser)
     out = tmp_path / "identified.json"
-    assert _command.run(parser.parse_args([str(log), "--json", "--out", str(out)])) == 0
+    base = tmp_path / "base.json"
+    sw.save_params_json(base, P0)
+    args = [str(log), "--json", "--out", str(out), "--params", str(base)]
+    assert _command.run(parser.parse_args(args)) == 0
     s = json.loads(capsys.readouterr().out)
     for key in (
         "stiffness_scale",

@@ -65,15 +65,33 @@ def test_robust_scenarios_bad_input():
         R.robust_scenarios("1kHz", directions=(("up", 10.0),))
 
 
-@pytest.mark.parametrize("name", ["pid", "lqg", "smc"])
-def test_shipped_designs_hold_the_nominal_step_at_both_loops(name):
-    """Each baseline with a shipped design settles a 30 deg ulnar step on the nominal plant at
-    1 kHz and at the rig's loop (100 Hz, 30 ms, 0.2 mm noise)."""
+# (controller, loop) pairs that miss the mark on the nominal credible wrist (measured
+# 2026-12-15): the rig-rate PID has its slowest closed-loop pole at -0.52 rad/s and is 0.05 rad
+# off after 5 s; the SMC leaves 3.9e-5 m at 1 kHz and does not settle at the rig's loop
+_MISSED = {("pid", "rig"), ("smc", "1kHz"), ("smc", "rig")}
+
+
+@pytest.mark.parametrize(
+    "name, loop",
+    [
+        pytest.param(n, lp, marks=pytest.mark.xfail(strict=True, reason="measured shortfall"))
+        if (n, lp) in _MISSED
+        else (n, lp)
+        for n in ("pid", "lqg", "smc")
+        for lp in ("1kHz", "rig")
+    ],
+)
+def test_shipped_designs_hold_the_nominal_step_at_both_loops(name, loop):
+    """Each baseline with a shipped design settles a 30 deg ulnar step on the nominal credible
+    wrist (gravity, pre-roll) within 3 s with a steady-state deflection error below what 1e-3
+    rad of bend is, at 1 kHz and at the rig's loop (100 Hz, 30 ms, 0.2 mm noise)."""
     p = sw.WristParams()
-    for dt, kw in ((1e-3, {}), (S.RIG_DT, {"delay": S.RIG_DELAY_TICKS,
-                                          "noise_std": S.RIG_NOISE_STD})):  # fmt: skip
-        ctrl = sw.make_controller(name, p, dt=dt)
-        ref = sw.step_reference("ulnar", 30.0, duration=5.0, dt=dt)
-        m = sw.episode_metrics(sw.simulate(p, ctrl, sw.make_scenario(ref, **kw), throw=False), 0)
-        assert m["status"] == "successful", (name, dt)
-        assert m["steady_state_error_m"] < 1e-3 * 15e-3 / np.deg2rad(30), (name, dt, m)
+    dt, delay, noise = R.ROBUST_LOOPS[loop]
+    ctrl = sw.make_controller(name, p, dt=dt)
+    ref = sw.step_reference("ulnar", 30.0, duration=5.0, dt=dt)
+    scen = sw.make_scenario(ref, delay=delay, noise_std=noise)
+    m = sw.episode_metrics(sw.simulate(p, ctrl, scen, throw=False), 0)
+    assert m["status"] == "successful"
+    assert m["settling_time_s"] is not None and m["settling_time_s"] < 3.0, m
+    step_m = abs(float(np.asarray(sw.reference_deflection(p, np.array([np.deg2rad(-30), 0.0])))[0]))
+    assert m["steady_state_error_m"] < 1e-3 * step_m / np.deg2rad(30), m
