@@ -22,7 +22,9 @@ def test_simulate_open_loop_json_and_save(capsys, tmp_path):
     args = ["simulate", "--direction", "ulnar", "--current", "0.187", "--duration", "0.5"]
     assert main([*args, "--json", "--save", str(path)]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["final_angles_rad"][0] < 0 and abs(out["final_angles_rad"][1]) < 1e-12
+    # ulnar bend in plane 0; in plane 1 the default wrist's hand sags towards flexion under the
+    # palm-down forearm's gravity (no current holds it)
+    assert out["final_angles_rad"][0] < 0 and out["final_angles_rad"][1] < -0.1
     traj = sw.load_trajectory(path)
     assert traj.angles.shape == (500, 2)
     np.testing.assert_allclose(traj.angles[-1], out["final_angles_rad"])
