@@ -67,8 +67,9 @@ def test_robust_scenarios_bad_input():
 
 # (controller, loop) pairs that miss the mark on the nominal credible wrist (measured
 # 2026-12-15): the rig-rate PID has its slowest closed-loop pole at -0.52 rad/s and is 0.05 rad
-# off after 5 s; the SMC leaves 3.9e-5 m at 1 kHz and does not settle at the rig's loop
-_MISSED = {("pid", "rig"), ("smc", "1kHz"), ("smc", "rig")}
+# off after 5 s; the SMC does not settle at the rig's loop (at 1 kHz it leaves 3.9e-5 m, inside
+# the 4.3e-5 m that 1e-3 rad of bend is)
+_MISSED = {("pid", "rig"), ("smc", "rig")}
 
 
 @pytest.mark.parametrize(
