@@ -71,6 +71,10 @@ def test_rig_run_dry_run_synthetic_writes_a_log(tmp_path, capsys, weights_100hz)
         meta["runtime"]["stop_sent"]
         and meta["controller_sha256"] == load_weights(weights_100hz).sha256
     )
+    # the tip is taken at the rig's marker mount unless told otherwise, and the log says which
+    from softwrist_rig.scene import MARKER_OFFSET_M
+
+    assert meta["marker_offset_m"] == list(MARKER_OFFSET_M)
 
 
 @pytest.mark.parametrize(
@@ -121,6 +125,14 @@ def test_rig_run_argument_errors(capsys, weights_100hz, extra, message):
         (
             ["rig", "run", "--weights", "w.json", "--marker-id", "-1"],
             "--marker-id must lie in [0, 249]",
+        ),
+        (
+            ["rig", "run", "--weights", "w.json", "--marker-offset", "0.03,0"],
+            "--marker-offset takes three comma-separated numbers",
+        ),
+        (
+            ["rig", "run", "--weights", "w.json", "--marker-offset", "0.03,0,nan"],
+            "--marker-offset must lie in [-0.2, 0.2], got 'nan'",
         ),
         (["train", "--seed", "-1"], "--seed must lie in [0, 2147483647]"),
         (["simulate", "--duration", "1e308"], "--duration must lie in (0, 600]"),

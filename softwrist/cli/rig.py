@@ -47,6 +47,17 @@ def _camera(text):
     return n
 
 
+def _marker_offset(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(
+            f"--marker-offset takes three comma-separated numbers DX,DY,DZ (m), got {text!r}"
+        )
+    each = bounded("--marker-offset", -0.2, 0.2)
+    x, y, z = (each(v.strip()) for v in parts)
+    return (x, y, z)
+
+
 def parse_reference(text: str) -> dict[str, Any]:
     """`zero`, `step:DIRECTION:DEG` or `sine:DIRECTION:DEG:HZ` (amplitude DEG, frequency HZ)."""
     parts = text.split(":")
@@ -179,6 +190,15 @@ def register(sub) -> argparse.ArgumentParser:
         type=integer("--marker-id", 0, 249),
         default=0,
         help="ArUco id, 0-249 (default 0)",
+    )
+    p.add_argument(
+        "--marker-offset",
+        type=_marker_offset,
+        default=None,
+        metavar="DX,DY,DZ",
+        help="marker centre relative to the disc-5 centre, wrist frame (distal, radial, dorsal), "
+        "m, each in [-0.2, 0.2] (default the rig's mount, softwrist_rig.scene.MARKER_OFFSET_M: "
+        "30 mm distal, 18 mm dorsal; rig/TRACKING.md: a wrong offset biases the tip)",
     )
     p.add_argument("--tracker", choices=("default", "subpix", "roi", "roi-subpix"), default="roi",
                    help="roi = window round the last detection, same poses (default)")  # fmt: skip
@@ -323,7 +343,10 @@ def run_rig_run(args) -> int:
                 f"no marker (id {args.marker_id}) in {args.zero_frames} frames for the straight pose",
                 1,
             )
-        offset = MARKER_OFFSET_M if args.camera == "synthetic" else (0.0, 0.0, 0.0)
+        # the synthetic scene's marker sits at the rig's mount; a real marker where the user says
+        if args.marker_offset is None:
+            args.marker_offset = tuple(MARKER_OFFSET_M)  # recorded in the log's metadata
+        offset = args.marker_offset
         estimator = WristPoseEstimator.from_zero_poses(zero, marker_offset_m=offset)
         if args.dry_run:
             link = NullLink()
@@ -370,7 +393,7 @@ def _run_meta(args, spec) -> dict:
     return {
         "command": "softwrist rig run", "weights": args.weights, "controller_sha256": spec.sha256,
         "camera": str(args.camera), "calibration": args.calibration, "reference": args.reference,
-        "port": args.port, "tracker": args.tracker,
+        "port": args.port, "tracker": args.tracker, "marker_offset_m": args.marker_offset,
     }  # fmt: skip
 
 
