@@ -65,11 +65,13 @@ fig  # noqa: B018  (a notebook shows the figure)
 # <= 1e-3 rad. The steady-state error is given in rad (the bending angle) and in m (the disc-5
 # deflection the controllers regulate): off the nominal springs the deflection that the
 # nominal model maps to 30 deg is another angle, so a loop with zero deflection error can
-# still miss the angle. Quick mode: two controllers, two cases, one direction.
+# still miss the angle. Quick mode: Table 2's two controllers, three cases, one direction: a
+# batch of three episodes of the same length as Table 2's, so the closed loops compiled above
+# are reused (a new compile per controller and loop would double the notebook's time).
 
 # %%
 if quick:
-    robust = sw.run_robust(("pid", "lqg"), cases=sw.HELD_OUT_CASES[:2],
+    robust = sw.run_robust(controllers, cases=sw.HELD_OUT_CASES[:3],
                            directions=sw.ROBUST_DIRECTIONS[:1], duration=duration,
                            params=params)  # fmt: skip
 else:

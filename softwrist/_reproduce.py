@@ -67,7 +67,7 @@ def _size(quick: bool) -> dict[str, Any]:
         return dict(episodes=8, lm_epochs=15, e2e=dict(steps=3, batch=2, duration=2.0),
                     duration=3.0, controllers=("pid", "nn"),
                     scenarios=("nominal", "disturbance"), scales=3,
-                    sweep_controllers=("pid",), identify_duration=2.0)  # fmt: skip
+                    sweep_controllers=("pid",), identify_duration=3.0)  # fmt: skip
     return dict(episodes=48, lm_epochs=300, e2e=dict(steps=100, batch=4, duration=3.0),
                 duration=5.0, controllers=CONTROLLER_NAMES,
                 scenarios=("nominal", "stiffness_minus_30pct", "disturbance"), scales=9,
@@ -114,15 +114,19 @@ def _lm(ctx: dict, size: dict) -> dict:
     return out
 
 
-def _step_scenario(duration: float):
-    from ._simulate import make_scenario, step_reference
+def _step_batch(duration: float, stiffness_scale: float = 1.0):
+    # the nominal step as member 0 of compare's batch (`comparison_scenarios`: the same shapes
+    # and static fields), so that the stages share one compiled closed loop per controller
+    # class instead of compiling a single-episode one each (compiles dominate the quick run)
+    from ._compare import comparison_scenarios
 
-    return make_scenario(step_reference(DIRECTION, ANGLE_DEG, duration=duration))
+    return comparison_scenarios(DIRECTION, ANGLE_DEG, stiffness_scale=stiffness_scale,
+                                duration=duration)  # fmt: skip
 
 
 def _e2e(ctx: dict, size: dict) -> dict:
     from ._episode import episode_metrics
-    from ._simulate import simulate
+    from ._simulate import simulate_many
     from .training import E2EConfig, train_e2e
 
     cfg = E2EConfig(**size["e2e"])
@@ -130,11 +134,11 @@ def _e2e(ctx: dict, size: dict) -> dict:
         net, hist = train_e2e(ctx["networks"]["pid"], ctx["params"], config=cfg,
                               progress=lambda _: bar.update(1))  # fmt: skip
         plane = DIRECTIONS[DIRECTION][0]
-        scen = _step_scenario(size["duration"])
+        batch = _step_batch(size["duration"])
         runs, metrics = {}, {}
         for label, ctrl in (("nn_lm (this run)", ctx["networks"]["pid"]),
                             ("nn_e2e (this run)", net)):  # fmt: skip
-            res = simulate(ctx["params"], ctrl, scen, throw=False)
+            res = simulate_many(ctx["params"], ctrl, batch, throw=False).member(0)
             runs[label], metrics[label] = res, episode_metrics(res, plane)
             bar.update(1)
     ctx["e2e_network"], ctx["own_runs"] = net, runs
@@ -177,16 +181,18 @@ def _sweep(ctx: dict, size: dict) -> dict:
 
 
 def _identify(ctx: dict, size: dict) -> dict:
-    from ._simulate import make_scenario, simulate, step_reference
+    from ._simulate import SimulationFailed, simulate_many, status_names
     from .controllers import make_controller
     from .identify import identify, log_data, measured_log
 
     params = ctx["params"]
     noise = 5e-4
     with _bar("identify", 2) as bar:
-        ref = step_reference(DIRECTION, ANGLE_DEG, duration=size["identify_duration"])
-        episode = simulate(params, make_controller("pid", params),
-                           make_scenario(ref, stiffness_scale=HIDDEN_SCALE))  # fmt: skip
+        batch = _step_batch(size["identify_duration"], stiffness_scale=HIDDEN_SCALE)
+        episode = simulate_many(params, make_controller("pid", params), batch).member(0)
+        if status_names(episode.status) != "successful":
+            raise SimulationFailed(f"identify: the PID step on the softer wrist ended "
+                                   f"{status_names(episode.status)}")  # fmt: skip
         log = log_data(measured_log(episode, noise, 0, params=params))
         bar.update(1)
         ident = identify([log])

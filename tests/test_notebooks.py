@@ -29,13 +29,11 @@ def test_every_notebook_script_is_registered():
     assert set(NOTEBOOK_OUTPUTS) <= set(SCRIPTS), set(NOTEBOOK_OUTPUTS) - set(SCRIPTS)
 
 
-# 04_comparison is the longest at the small size (~1.5-2 min of CPU: a closed-loop compile per
-# controller and loop rate); its functions run in the fast suite through
-# tests/test_cli.py::test_reproduce_stages_summary_and_results, so the notebook is slow only
-# 06 and 07 take minutes at the small size (identification compiles; the firmware in simavr);
-# 06/07's pieces run in the fast suite through tests/test_identify.py, tests/test_hil.py and
-# tests/test_notebooks_05_07.py
-SLOW = {"04_comparison", "06_identification", "07_rig_hil"}
+# 04_comparison at the small size: ~45 s on 2 shared cores (its held-out set reuses Table 2's
+# compiled closed loops). 06 and 07 take minutes at the small size (identification compiles;
+# the firmware in simavr); 06/07's pieces run in the fast suite through tests/test_identify.py,
+# tests/test_hil.py and tests/test_notebooks_05_07.py
+SLOW = {"06_identification", "07_rig_hil"}
 CASES = [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in NOTEBOOK_OUTPUTS]
 
 
