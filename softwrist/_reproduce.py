@@ -26,7 +26,11 @@ and times) is written atomically. `--stages` runs a subset; a stage's inputs are
 
 Measured 2026-12-15 on a 2-core CPU shared with three other jobs (load ~9): the full run 7.9 min
 with 40 end-to-end steps (now 100: about 1.5 min more), `--quick` 4.2 min; most of either is XLA
-compiling one closed loop per controller, rate and batch shape.
+compiling one closed loop per controller, rate and batch shape. So every closed-loop episode
+goes through batches of compare's three scenarios (`_simulate_in_batches`), which the stages
+share: `--quick` then 1.8 min on 2 cores shared with one other job (load ~2.5; before, 2.6 min
+there), of which ~70 s are compiles (the identification's least squares ~13-19 s, the end-to-end
+step ~10 s, four closed loops ~5-9 s each).
 """
 
 from __future__ import annotations
@@ -114,14 +118,36 @@ def _lm(ctx: dict, size: dict) -> dict:
     return out
 
 
+# XLA compiles one closed loop per controller class, loop rate and batch shape, and compiling
+# is most of a quick run. So every closed-loop episode of the run goes through batches of
+# compare's width (the three scenarios of `comparison_scenarios`, at the same length and static
+# fields): the stages share one compiled loop per controller and rate, instead of compiling a
+# single-episode loop here and an 8-episode one there.
+_WIDTH = 3
+
+
 def _step_batch(duration: float, stiffness_scale: float = 1.0):
-    # the nominal step as member 0 of compare's batch (`comparison_scenarios`: the same shapes
-    # and static fields), so that the stages share one compiled closed loop per controller
-    # class instead of compiling a single-episode one each (compiles dominate the quick run)
+    """Compare's batch (`comparison_scenarios`): member 0 is the nominal step."""
     from ._compare import comparison_scenarios
 
     return comparison_scenarios(DIRECTION, ANGLE_DEG, stiffness_scale=stiffness_scale,
                                 duration=duration)  # fmt: skip
+
+
+def _simulate_in_batches(params, controller, scenarios: Sequence[Any]):
+    """`simulate_many` of the (unbatched) `scenarios` in batches of `_WIDTH`, the last padded
+    with copies of its final member; **returns** one batched result of `len(scenarios)`."""
+    import jax
+
+    from ._simulate import simulate_many, stack_scenarios
+
+    parts = []
+    for i in range(0, len(scenarios), _WIDTH):
+        chunk = list(scenarios[i : i + _WIDTH])
+        chunk += [chunk[-1]] * (_WIDTH - len(chunk))
+        parts.append(simulate_many(params, controller, stack_scenarios(chunk)))
+    n = len(scenarios)
+    return jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:n], *parts)
 
 
 def _e2e(ctx: dict, size: dict) -> dict:
@@ -166,15 +192,21 @@ def _compare(ctx: dict, size: dict) -> dict:
 
 
 def _sweep(ctx: dict, size: dict) -> dict:
-    from ._sweep import sweep
+    from ._episode import episode_metrics
+    from ._simulate import make_scenario, step_reference
+    from .controllers import make_controller
 
+    # the step of compare with every spring scaled; the controllers keep their nominal design
     scales = np.linspace(0.6, 1.4, size["scales"])
     names = size["sweep_controllers"]
+    params, plane = ctx["params"], DIRECTIONS[DIRECTION][0]
+    ref = step_reference(DIRECTION, ANGLE_DEG, duration=size["duration"])
+    scenarios = [make_scenario(ref, stiffness_scale=float(s)) for s in scales]
     results: dict[str, Any] = {}
     with _bar("sweep", len(names)) as bar:
         for name in names:
-            results.update(sweep(scales, (name,), duration=size["duration"],
-                                 direction=DIRECTION, angle_deg=ANGLE_DEG))  # fmt: skip
+            res = _simulate_in_batches(params, make_controller(name, params), scenarios)
+            results[name] = [episode_metrics(res.member(i), plane) for i in range(len(scales))]
             bar.update(1)
     ctx["sweep"] = (scales, results)
     return {"scales": scales.tolist(), "results": results}
@@ -210,7 +242,7 @@ def _model(ctx: dict, size: dict) -> dict:
 
     from . import figures as F
     from ._plant import WristPlant
-    from ._simulate import MOTIONS, make_scenario, motion_reference, simulate_many, stack_scenarios
+    from ._simulate import MOTIONS, make_scenario, motion_reference
     from ._tendon import plane_to_motor
     from .controllers import make_controller
 
@@ -244,10 +276,8 @@ def _model(ctx: dict, size: dict) -> dict:
         curves = {name: np.rad2deg(ang[i, :, plane])
                   for i, (name, (plane, _)) in enumerate(DIRECTIONS.items())}  # fmt: skip
         bar.update(1)
-        batch = stack_scenarios(
-            [make_scenario(motion_reference(m, duration=size["duration"])) for m in MOTIONS]
-        )
-        res = simulate_many(params, make_controller("pid", params), batch)
+        scenarios = [make_scenario(motion_reference(m, duration=size["duration"])) for m in MOTIONS]
+        res = _simulate_in_batches(params, make_controller("pid", params), scenarios)
         d = size["duration"]
         snaps = F.motion_snapshots(params, res, [0.3, 0.6, 1.0, 2.0, d - 0.05])
         bar.update(1)

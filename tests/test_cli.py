@@ -87,9 +87,9 @@ def test_reproduce_stages_summary_and_results(tmp_path, capsys):
         assert (out / f).stat().st_size > 0 and f"  {f}" in printed
 
 
-@pytest.mark.slow
 def test_reproduce_quick_every_stage(tmp_path, capsys):
-    # every stage at the quick size (several minutes on 2 cores: slow)
+    # every stage at the quick size (~1.8 min on 2 shared cores, most of it compiling), and
+    # the printed summary parses: one row per stage whose time is the one in results.json
     assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
     results = json.loads((tmp_path / "results.json").read_text())
     from softwrist._reproduce import STAGES
@@ -106,7 +106,17 @@ def test_reproduce_quick_every_stage(tmp_path, capsys):
     assert nominal["pid"]["status"] == "successful"
     for f in results["figures"]["files"]:
         assert (tmp_path / f).stat().st_size > 0
-    assert "total" in capsys.readouterr().out
+    sweep = results["sweep"]["results"]["pid"]
+    assert len(sweep) == len(results["sweep"]["scales"])
+    assert all(m["status"] == "successful" for m in sweep)
+    lines = capsys.readouterr().out.splitlines()
+    header = next(i for i, ln in enumerate(lines) if ln.split()[:1] == ["stage"])
+    rows = {ln.split()[0]: ln.split() for ln in lines[header + 2 : header + 3 + len(STAGES)]}
+    assert list(rows) == [*STAGES, "total"]
+    for stage in STAGES:
+        assert float(rows[stage][1]) == pytest.approx(results[stage]["seconds"], abs=0.06)
+    total = sum(results[s]["seconds"] for s in STAGES)
+    assert float(rows["total"][1]) == pytest.approx(total, abs=0.06)
 
 
 def test_reproduce_unknown_stage(tmp_path, capsys):
