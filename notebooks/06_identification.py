@@ -31,8 +31,8 @@
 # 96 %; five springs from one log not identifiable (condition number ~1e5, two weak directions).
 # HIL camera fits of four steps: relative errors 2e-4 to 3e-4 for radial, flexion and ulnar steps,
 # 1 % for the extension step (the tracker's mean error in plane 1 was -0.13 mm there), coverage 3
-# of 4; from the plant's own deflection the factor comes back to 1e-11. 22 min at full size, ~7
-# min at the quick size.
+# of 4; from the plant's own deflection the factor comes back to 1e-11. 22 min at full size; the
+# quick size 93 s (2-core CPU shared with one other job, the HIL runs on the seed wrist).
 
 # %%
 OUTPUTS = [
@@ -77,9 +77,9 @@ print(f"excitation plan: {plan['time'].size} samples of {plan['header']['dt']} s
       + ", ".join(s["name"] for s in plan["header"]["segments"]))  # fmt: skip
 
 
-def with_springs(factors):
-    """The nominal wrist with its five spring stiffnesses multiplied by `factors` (scalar or (5,))."""
-    return base.replace(spring_stiffness=base.spring_stiffness * jnp.asarray(factors, float))
+def with_springs(factors, nominal=base):
+    """`nominal` with its five spring stiffnesses multiplied by `factors` (scalar or (5,))."""
+    return nominal.replace(spring_stiffness=nominal.spring_stiffness * jnp.asarray(factors, float))
 
 
 # %% [markdown]
@@ -159,7 +159,10 @@ swf.save_figure_with_data(
 # a hidden factor; the run's log holds the camera's tip deflection (extra
 # `measured_tip_deflection`), the plant's own (the core column) and the tension the stepper
 # positions gave. We identify the global factor from the camera, and, to separate the camera's
-# error from the rest, from the plant's own deflection.
+# error from the rest, from the plant's own deflection. The HIL runs are on the seed wrist (no
+# gravity), where the measured numbers above come from: the HIL path has no gravity pre-roll
+# yet, so on the default (credible) wrist the hand drops as the run starts and the loop
+# diverges within a few ticks. The fits take the seed wrist as their nominal.
 
 # %%
 import softwrist.hil as hil
@@ -173,17 +176,19 @@ if quick:
 else:
     hil_runs = [(0.75, "radial", 0), (0.9, "flexion", 1), (1.15, "ulnar", 2), (1.3, "extension", 3)]
     hil_duration = 5.0
+hil_base = sw.WristParams.preset("seed")
 hil_rows = {k: [] for k in ("true", "estimate", "low", "high", "truth_estimate", "residual_rms_m",
                              "noise_std_m", "overruns", "ticks")}  # fmt: skip
 hil_last = None
 for truth, direction, seed in hil_runs:
     path = os.path.join(work, f"hil_{truth}.npz")
-    rep = hil.run_hil(duration=hil_duration, direction=direction, params=with_springs(truth),
+    rep = hil.run_hil(duration=hil_duration, direction=direction, params=with_springs(truth, hil_base),
                       seed=seed, log=path, compare=False)  # fmt: skip
     traj = sw.load_trajectory(path)
     cam = sw.identify.hil_log_data(traj, path, signal="measured")
-    ident_cam = sw.identify.identify([cam])
-    ident_truth = sw.identify.identify([sw.identify.hil_log_data(traj, path, signal="truth")])
+    ident_cam = sw.identify.identify([cam], base=hil_base)
+    ident_truth = sw.identify.identify([sw.identify.hil_log_data(traj, path, signal="truth")],
+                                       base=hil_base)  # fmt: skip
     lo, hi = ident_cam.ci95["stiffness_scale"]
     vals = (truth, ident_cam.factors["stiffness_scale"], lo, hi, ident_truth.factors["stiffness_scale"],
             ident_cam.residual_rms_m, ident_cam.noise_std_m, rep["runtime"]["overruns"], rep["runtime"]["n_ticks"])  # fmt: skip
@@ -236,7 +241,7 @@ def tension_response(params, tension):
 at = np.flatnonzero(cam.mask)
 t_fit = (at + 1) * cam.dt
 preds = {
-    "nominal wrist": np.asarray(tension_response(base, cam.currents))[at],
+    "nominal wrist": np.asarray(tension_response(hil_base, cam.currents))[at],
     f"identified (factor {ident_cam.factors['stiffness_scale']:.3f})": np.asarray(
         tension_response(ident_cam.params, cam.currents)
     )[at],
@@ -265,7 +270,7 @@ spectra = {
     "global, HIL camera": ident_cam.singular_values,
 }
 if not quick:  # five springs from one closed-loop step: shown for what it resolves
-    ident_hil_ps = sw.identify.identify([cam], per_spring=True)
+    ident_hil_ps = sw.identify.identify([cam], per_spring=True, base=hil_base)
     spectra["per spring, HIL camera"] = ident_hil_ps.singular_values
     print("per-spring from the HIL step:", {n: round(v, 3) for n, v in ident_hil_ps.factors.items()},
           "identifiable:", ident_hil_ps.identifiable)  # fmt: skip

@@ -33,7 +33,8 @@
 # firmware ran at 19 % to 78 % of real time, 435 of 2355 ticks overran; the HIL tip RMSE of the
 # steps (9.3-11 mm) and of the go-and-return motions (13-14 mm) was within ~15 % of the pure
 # simulation's (10.4 and 12.6 mm). In the pure simulation too the 50 Hz tanh-PID first bends ~20
-# deg the wrong way. About 2 min at full size and at the quick size (compilation).
+# deg the wrong way. About 2 min at full size; the quick size 33 s (2-core CPU shared with one
+# other job).
 
 # %%
 OUTPUTS = ["hil_motions.png", "hil_motions.csv", "hil_disturbance.png", "hil_disturbance.csv",
@@ -65,6 +66,10 @@ why = hil.hil_available()
 if why is not None:
     raise RuntimeError(f"this notebook needs the firmware emulator (simavr and avr-gcc): {why}")
 
+# the seed wrist (no gravity), where the measured numbers above come from: the HIL path has no
+# gravity pre-roll yet, so on the default (credible) wrist the hand drops as the run starts and
+# the loop diverges within a few ticks
+params = sw.WristParams.preset("seed")
 ANGLE_DEG = 30.0  # the paper's motions
 PUSH_N = 2.0  # the paper's push (softwrist.pulse_wrench: 2 N for 0.3 s at 2 s, against the motion)
 if quick:
@@ -88,7 +93,7 @@ def run(motion: str, push: float, seed: int) -> dict:
     plane = plane_of[motion.split("-")[0].lower()]
     try:
         rep = hil.run_hil(duration=duration, angle_deg=ANGLE_DEG, motion=motion, push_force=push,
-                          seed=seed, log=path)  # fmt: skip
+                          seed=seed, log=path, params=params)  # fmt: skip
     except hil.HILDiverged as e:
         print(f"{label}: diverged ({e})")
         return {"label": label, "note": f"diverged after {e.n_ticks} ticks", "status": "diverged"}
@@ -119,7 +124,7 @@ def run(motion: str, push: float, seed: int) -> dict:
         if push
         else sw.make_scenario(ref)
     )  # fmt: skip
-    sim = sw.simulate(sw.WristParams(), hil.SpecController(hil.tanh_pid_spec(sw.WristParams(), dt)),
+    sim = sw.simulate(params, hil.SpecController(hil.tanh_pid_spec(params, dt)),
                       scen, substeps=round(dt / hil.PLANT_DT), throw=False)  # fmt: skip
     # the plant follows the firmware's clock; simavr on a loaded host runs slower than real time
     plant_s = float(x["plant_time"][-1])

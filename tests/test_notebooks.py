@@ -29,16 +29,26 @@ def test_every_notebook_script_is_registered():
     assert set(NOTEBOOK_OUTPUTS) <= set(SCRIPTS), set(NOTEBOOK_OUTPUTS) - set(SCRIPTS)
 
 
-# 04_comparison at the small size: ~45 s on 2 shared cores (its held-out set reuses Table 2's
-# compiled closed loops). 06 and 07 take minutes at the small size (identification compiles;
-# the firmware in simavr); 06/07's pieces run in the fast suite through tests/test_identify.py,
-# tests/test_hil.py and tests/test_notebooks_05_07.py
-SLOW = {"06_identification", "07_rig_hil"}
+# the small size on 2 shared cores (2026-12-15): 04_comparison ~45 s (its held-out set reuses
+# Table 2's compiled closed loops), 07_rig_hil ~35 s (two 3 s runs of the firmware in simavr).
+# 06_identification stays slow at ~95 s: three least-squares fits of different shapes (one
+# global factor, five springs, a HIL log) compile ~15-25 s each; its pieces run in the fast
+# suite through tests/test_identify.py, tests/test_hil.py and tests/test_notebooks_05_07.py
+SLOW = {"06_identification"}
+# the notebooks that run the firmware in simavr (skipped where it is absent, as the other
+# firmware tests are)
+NEEDS_HIL = {"06_identification", "07_rig_hil"}
 CASES = [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in NOTEBOOK_OUTPUTS]
 
 
 @pytest.mark.parametrize("name", CASES)
 def test_notebook_writes_what_it_promises(name, tmp_path, capsys):
+    if name in NEEDS_HIL:
+        from softwrist.hil import hil_available
+
+        why = hil_available()
+        if why is not None:
+            pytest.skip(f"{name} needs the firmware emulator: {why}")
     out = tmp_path / "figs"
     assert main(["figs", "--quick", "--only", name, "--out", str(out)]) == 0
     promised = set(output_files(name))

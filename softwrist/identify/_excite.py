@@ -23,6 +23,7 @@ The currents are `softwrist.plane_to_motor` of the plane commands (each tendon o
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -129,21 +130,22 @@ def load_plan(path: str | os.PathLike) -> dict:
     return data
 
 
+# one jit for every call (a jit defined inside `simulate_plan` compiled again on each call)
+@functools.partial(jax.jit, static_argnames="dt")
+def _run_plan(params: WristParams, currents, dt: float):
+    plant = WristPlant(params, dt=dt)
+    s0 = plant.init()
+    states = plant.rollout(s0, currents[:-1], method="parallel")
+    states = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), s0, states)
+    return jax.vmap(plant.observe)(states)
+
+
 def simulate_plan(params: WristParams, plan: dict) -> Trajectory:
     """The noise-free trajectory log of running `plan` open loop on a plant with `params`
     (sample `k` at `t_k = k dt` before `currents[k]` is applied, as a closed-loop log)."""
     dt = float(plan["header"]["dt"])
     currents = jnp.asarray(plan["currents"])
-
-    @jax.jit
-    def run(params, currents):
-        plant = WristPlant(params, dt=dt)
-        s0 = plant.init()
-        states = plant.rollout(s0, currents[:-1], method="parallel")
-        states = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), s0, states)
-        return jax.vmap(plant.observe)(states)
-
-    out = run(params, currents)
+    out = _run_plan(params, currents, dt)
     n = currents.shape[0]
     return Trajectory(
         time=dt * np.arange(n), reference=np.zeros((n, 2)), angles=np.asarray(out.angles),
