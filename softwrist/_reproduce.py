@@ -28,9 +28,10 @@ Measured 2026-12-15 on a 2-core CPU shared with three other jobs (load ~9): the 
 with 40 end-to-end steps (now 100: about 1.5 min more), `--quick` 4.2 min; most of either is XLA
 compiling one closed loop per controller, rate and batch shape. So every closed-loop episode
 goes through batches of compare's three scenarios (`_simulate_in_batches`), which the stages
-share: `--quick` then 1.8 min on 2 cores shared with one other job (load ~2.5; before, 2.6 min
-there), of which ~70 s are compiles (the identification's least squares ~13-19 s, the end-to-end
-step ~10 s, four closed loops ~5-9 s each).
+share: `--quick` then 1.8 min on 2 cores shared with one busy job (load ~2.5; before, 2.6 min
+there) and 1.3 min with that job idle (load ~1.2; before, 1.7 min), most of it compiles (the
+identification's least squares ~13-19 s, the end-to-end step ~10 s, four closed loops ~5-9 s
+each).
 """
 
 from __future__ import annotations
