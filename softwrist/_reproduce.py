@@ -26,7 +26,12 @@ and times) is written atomically. `--stages` runs a subset; a stage's inputs are
 
 Measured 2026-12-15 on a 2-core CPU shared with three other jobs (load ~9): the full run 7.9 min
 with 40 end-to-end steps (now 100: about 1.5 min more), `--quick` 4.2 min; most of either is XLA
-compiling one closed loop per controller, rate and batch shape.
+compiling one closed loop per controller, rate and batch shape. So every closed-loop episode
+goes through batches of compare's three scenarios (`_simulate_in_batches`), which the stages
+share: `--quick` then 1.8 min on 2 cores shared with one busy job (load ~2.5; before, 2.6 min
+there) and 1.3 min with that job idle (load ~1.2; before, 1.7 min), most of it compiles (the
+identification's least squares ~13-19 s, the end-to-end step ~10 s, four closed loops ~5-9 s
+each).
 """
 
 from __future__ import annotations
@@ -67,7 +72,7 @@ def _size(quick: bool) -> dict[str, Any]:
         return dict(episodes=8, lm_epochs=15, e2e=dict(steps=3, batch=2, duration=2.0),
                     duration=3.0, controllers=("pid", "nn"),
                     scenarios=("nominal", "disturbance"), scales=3,
-                    sweep_controllers=("pid",), identify_duration=2.0)  # fmt: skip
+                    sweep_controllers=("pid",), identify_duration=3.0)  # fmt: skip
     return dict(episodes=48, lm_epochs=300, e2e=dict(steps=100, batch=4, duration=3.0),
                 duration=5.0, controllers=CONTROLLER_NAMES,
                 scenarios=("nominal", "stiffness_minus_30pct", "disturbance"), scales=9,
@@ -114,15 +119,41 @@ def _lm(ctx: dict, size: dict) -> dict:
     return out
 
 
-def _step_scenario(duration: float):
-    from ._simulate import make_scenario, step_reference
+# XLA compiles one closed loop per controller class, loop rate and batch shape, and compiling
+# is most of a quick run. So every closed-loop episode of the run goes through batches of
+# compare's width (the three scenarios of `comparison_scenarios`, at the same length and static
+# fields): the stages share one compiled loop per controller and rate, instead of compiling a
+# single-episode loop here and an 8-episode one there.
+_WIDTH = 3
 
-    return make_scenario(step_reference(DIRECTION, ANGLE_DEG, duration=duration))
+
+def _step_batch(duration: float, stiffness_scale: float = 1.0):
+    """Compare's batch (`comparison_scenarios`): member 0 is the nominal step."""
+    from ._compare import comparison_scenarios
+
+    return comparison_scenarios(DIRECTION, ANGLE_DEG, stiffness_scale=stiffness_scale,
+                                duration=duration)  # fmt: skip
+
+
+def _simulate_in_batches(params, controller, scenarios: Sequence[Any]):
+    """`simulate_many` of the (unbatched) `scenarios` in batches of `_WIDTH`, the last padded
+    with copies of its final member; **returns** one batched result of `len(scenarios)`."""
+    import jax
+
+    from ._simulate import simulate_many, stack_scenarios
+
+    parts = []
+    for i in range(0, len(scenarios), _WIDTH):
+        chunk = list(scenarios[i : i + _WIDTH])
+        chunk += [chunk[-1]] * (_WIDTH - len(chunk))
+        parts.append(simulate_many(params, controller, stack_scenarios(chunk)))
+    n = len(scenarios)
+    return jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:n], *parts)
 
 
 def _e2e(ctx: dict, size: dict) -> dict:
     from ._episode import episode_metrics
-    from ._simulate import simulate
+    from ._simulate import simulate_many
     from .training import E2EConfig, train_e2e
 
     cfg = E2EConfig(**size["e2e"])
@@ -130,11 +161,11 @@ def _e2e(ctx: dict, size: dict) -> dict:
         net, hist = train_e2e(ctx["networks"]["pid"], ctx["params"], config=cfg,
                               progress=lambda _: bar.update(1))  # fmt: skip
         plane = DIRECTIONS[DIRECTION][0]
-        scen = _step_scenario(size["duration"])
+        batch = _step_batch(size["duration"])
         runs, metrics = {}, {}
         for label, ctrl in (("nn_lm (this run)", ctx["networks"]["pid"]),
                             ("nn_e2e (this run)", net)):  # fmt: skip
-            res = simulate(ctx["params"], ctrl, scen, throw=False)
+            res = simulate_many(ctx["params"], ctrl, batch, throw=False).member(0)
             runs[label], metrics[label] = res, episode_metrics(res, plane)
             bar.update(1)
     ctx["e2e_network"], ctx["own_runs"] = net, runs
@@ -162,31 +193,39 @@ def _compare(ctx: dict, size: dict) -> dict:
 
 
 def _sweep(ctx: dict, size: dict) -> dict:
-    from ._sweep import sweep
+    from ._episode import episode_metrics
+    from ._simulate import make_scenario, step_reference
+    from .controllers import make_controller
 
+    # the step of compare with every spring scaled; the controllers keep their nominal design
     scales = np.linspace(0.6, 1.4, size["scales"])
     names = size["sweep_controllers"]
+    params, plane = ctx["params"], DIRECTIONS[DIRECTION][0]
+    ref = step_reference(DIRECTION, ANGLE_DEG, duration=size["duration"])
+    scenarios = [make_scenario(ref, stiffness_scale=float(s)) for s in scales]
     results: dict[str, Any] = {}
     with _bar("sweep", len(names)) as bar:
         for name in names:
-            results.update(sweep(scales, (name,), duration=size["duration"],
-                                 direction=DIRECTION, angle_deg=ANGLE_DEG))  # fmt: skip
+            res = _simulate_in_batches(params, make_controller(name, params), scenarios)
+            results[name] = [episode_metrics(res.member(i), plane) for i in range(len(scales))]
             bar.update(1)
     ctx["sweep"] = (scales, results)
     return {"scales": scales.tolist(), "results": results}
 
 
 def _identify(ctx: dict, size: dict) -> dict:
-    from ._simulate import make_scenario, simulate, step_reference
+    from ._simulate import SimulationFailed, simulate_many, status_names
     from .controllers import make_controller
     from .identify import identify, log_data, measured_log
 
     params = ctx["params"]
     noise = 5e-4
     with _bar("identify", 2) as bar:
-        ref = step_reference(DIRECTION, ANGLE_DEG, duration=size["identify_duration"])
-        episode = simulate(params, make_controller("pid", params),
-                           make_scenario(ref, stiffness_scale=HIDDEN_SCALE))  # fmt: skip
+        batch = _step_batch(size["identify_duration"], stiffness_scale=HIDDEN_SCALE)
+        episode = simulate_many(params, make_controller("pid", params), batch).member(0)
+        if status_names(episode.status) != "successful":
+            raise SimulationFailed(f"identify: the PID step on the softer wrist ended "
+                                   f"{status_names(episode.status)}")  # fmt: skip
         log = log_data(measured_log(episode, noise, 0, params=params))
         bar.update(1)
         ident = identify([log])
@@ -204,7 +243,7 @@ def _model(ctx: dict, size: dict) -> dict:
 
     from . import figures as F
     from ._plant import WristPlant
-    from ._simulate import MOTIONS, make_scenario, motion_reference, simulate_many, stack_scenarios
+    from ._simulate import MOTIONS, make_scenario, motion_reference
     from ._tendon import plane_to_motor
     from .controllers import make_controller
 
@@ -238,10 +277,8 @@ def _model(ctx: dict, size: dict) -> dict:
         curves = {name: np.rad2deg(ang[i, :, plane])
                   for i, (name, (plane, _)) in enumerate(DIRECTIONS.items())}  # fmt: skip
         bar.update(1)
-        batch = stack_scenarios(
-            [make_scenario(motion_reference(m, duration=size["duration"])) for m in MOTIONS]
-        )
-        res = simulate_many(params, make_controller("pid", params), batch)
+        scenarios = [make_scenario(motion_reference(m, duration=size["duration"])) for m in MOTIONS]
+        res = _simulate_in_batches(params, make_controller("pid", params), scenarios)
         d = size["duration"]
         snaps = F.motion_snapshots(params, res, [0.3, 0.6, 1.0, 2.0, d - 0.05])
         bar.update(1)
