@@ -146,8 +146,9 @@ def test_vmap_shapes_and_rig_mode():
 
 
 def test_gravity_pre_roll_holds_the_wrist():
-    """With gravity (the default credible wrist) every registered baseline holds the wrist
-    straight after the 2 s pre-roll: at t = 0 both planes are within 0.5 deg of straight."""
+    """With gravity (the default credible wrist) PID, LQG and the LM network hold the wrist
+    straight after the 2 s pre-roll: at t = 0 both planes are within 0.5 deg of straight (SMC
+    and MRAC do not: the test below)."""
     params = sw.WristParams()
     assert np.any(np.asarray(params.gravity) != 0)
     ref = np.zeros((200, 2))
@@ -157,3 +158,16 @@ def test_gravity_pre_roll_holds_the_wrist():
     # without the pre-roll the hand drops: the wrist sags before the loop catches it
     res = simulate(params, sw.make_controller("pid", params), make_scenario(ref, hold=0.0))
     assert np.max(np.abs(np.asarray(res.angles))) > math.radians(2.0)
+
+
+_SAG = "measured: SMC and MRAC leave the idle plane at -38.5 / -37.6 deg on the 30 deg step"
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=_SAG)
+@pytest.mark.parametrize("name", ["smc", "mrac"])
+def test_gravity_pre_roll_holds_the_wrist_smc_mrac(name):
+    # SMC's integral path (lam^2 int e / b) is far too slow to take up the load in the pre-roll,
+    # and MRAC has no bias term: both planes within 2 deg of straight at t = 0 is not met
+    params = sw.WristParams()
+    res = simulate(params, sw.make_controller(name, params), make_scenario(np.zeros((200, 2))))
+    assert np.max(np.abs(np.asarray(res.angles)[0])) < math.radians(2.0)
