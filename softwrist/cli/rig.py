@@ -344,9 +344,7 @@ def run_rig_run(args) -> int:
                 1,
             )
         # the synthetic scene's marker sits at the rig's mount; a real marker where the user says
-        if args.marker_offset is None:
-            args.marker_offset = tuple(MARKER_OFFSET_M)  # recorded in the log's metadata
-        offset = args.marker_offset
+        offset = tuple(MARKER_OFFSET_M) if args.marker_offset is None else args.marker_offset
         estimator = WristPoseEstimator.from_zero_poses(zero, marker_offset_m=offset)
         if args.dry_run:
             link = NullLink()
@@ -366,7 +364,7 @@ def run_rig_run(args) -> int:
             arrays, header = runtime.run(duration_s=args.duration)
         except BaseException:
             if args.log and runtime.last_result is not None:  # the partial record, for post-mortems
-                _save_rig_log(args.log, *runtime.last_result, _run_meta(args, spec))
+                _save_rig_log(args.log, *runtime.last_result, _run_meta(args, spec, offset))
             raise
     finally:
         if link is not None:
@@ -374,7 +372,7 @@ def run_rig_run(args) -> int:
         if hasattr(camera, "release"):
             camera.release()
     if args.log:
-        _save_rig_log(args.log, arrays, header, _run_meta(args, spec))
+        _save_rig_log(args.log, arrays, header, _run_meta(args, spec, offset))
     summary = {k: header[k] for k in ("n_ticks", "stop_reason", "error", "dropped_frames", "overruns",
                                        "tick_cost_median_s", "tick_cost_max_s", "stop_sent", "dry_run")}  # fmt: skip
     summary["log"] = args.log
@@ -389,11 +387,11 @@ def run_rig_run(args) -> int:
     return {"duration": 0, "max_ticks": 0, "interrupted": 130}.get(header["stop_reason"], 1)
 
 
-def _run_meta(args, spec) -> dict:
+def _run_meta(args, spec, marker_offset) -> dict:
     return {
         "command": "softwrist rig run", "weights": args.weights, "controller_sha256": spec.sha256,
         "camera": str(args.camera), "calibration": args.calibration, "reference": args.reference,
-        "port": args.port, "tracker": args.tracker, "marker_offset_m": args.marker_offset,
+        "port": args.port, "tracker": args.tracker, "marker_offset_m": list(marker_offset),
     }  # fmt: skip
 
 
