@@ -140,6 +140,8 @@ _ROWS = (
     ("overshoot_pct", "overshoot (%)", "pct"),
     ("steady_state_error_m", "steady-state error (m)", "exp"),
     ("steady_state_error_rad", "steady-state error (rad)", "exp"),
+    ("other_plane_peak_error_rad", "other plane: peak error (rad)", "exp"),
+    ("other_plane_steady_state_error_rad", "other plane: steady-state error (rad)", "exp"),
 )
 
 

@@ -9,7 +9,10 @@ mean of its last 5 %: MATLAB `stepinfo`'s default for data, and what the paper's
 imply; a response that settles with an offset settles here but not in `settling_time_s`),
 `rise_time_s` (10-90 %), `overshoot_pct`, `steady_state_error_m` (tip deflection) and
 `steady_state_error_rad` (bending angle; both `|reference - output|` averaged over the final 5 %
-of the record), and `status`. The settling band and the rise levels are placed on the
+of the record), `other_plane_peak_error_rad` and `other_plane_steady_state_error_rad` (the
+other plane, the one not scored above: the largest `|reference - output|` bending angle over the
+record and its mean over the final 5 %; it shows a controller that lets the hand sag or couples
+the planes, which the step metrics of the plane of motion cannot see), and `status`. The settling band and the rise levels are placed on the
 *reference* (`y_final` = the final reference deflection, `y_init` = the first sample), so a
 response with a steady-state error above 2 % of the step never counts as settled. A response
 that never settles or never reaches 90 % has `settling_time_s` / `rise_time_s` = `None` (JSON
@@ -41,6 +44,8 @@ METRIC_KEYS = (
     "overshoot_pct",
     "steady_state_error_m",
     "steady_state_error_rad",
+    "other_plane_peak_error_rad",
+    "other_plane_steady_state_error_rad",
 )
 
 
@@ -121,6 +126,10 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
         )
     ref_ang = reference[:, plane]
     ss_rad = abs(float(np.mean(ref_ang[window]) - np.mean(ang[window])))
+    other = 1 - plane
+    other_err = reference[:, other] - angles[:, other]
+    if not np.all(np.isfinite(other_err)):
+        raise ValueError(f"the record's `angles` hold NaN or inf but its status is {status!r}")
     return {
         "rmse_m": float(info["rmse"]),
         "tracking_rmse_m": _finite_or_none(info.get("tracking_rmse")),
@@ -130,5 +139,7 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
         "overshoot_pct": _finite_or_none(info["overshoot"]),
         "steady_state_error_m": float(final),
         "steady_state_error_rad": ss_rad,
+        "other_plane_peak_error_rad": float(np.max(np.abs(other_err))),
+        "other_plane_steady_state_error_rad": abs(float(np.mean(other_err[window]))),
         "status": status,
     }

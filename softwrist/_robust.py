@@ -217,12 +217,21 @@ def _median(values):
     return float((lo + hi) / 2)
 
 
+def _both_planes(row: dict[str, Any]) -> float | None:
+    a, b = row["steady_state_error_rad"], row.get("other_plane_steady_state_error_rad")
+    if a is None:
+        return None
+    return a if b is None else max(a, b)
+
+
 def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Worst and median settling time (s), steady-state error (rad: the bending angle; m: the
     disc-5 deflection the controllers regulate) and RMSE (m) per loop and
     controller of [`run_robust`][]'s results, the number of diverged episodes and the failing
-    cases of each criterion (`ROBUST_CRITERIA`). A metric that is `None` in some episode (never
-    settled, diverged) makes its worst `None` ("never")."""
+    cases of each criterion (`ROBUST_CRITERIA`). The steady-state error in rad is the larger of
+    the two planes' (`steady_state_error_rad` and `other_plane_steady_state_error_rad`): a hand
+    left sagging in the plane not stepped fails the criterion too. A metric that is `None` in
+    some episode (never settled, diverged) makes its worst `None` ("never")."""
     crit = ROBUST_CRITERIA
     summary: dict[str, dict[str, Any]] = {}
     for loop, per in results.items():
@@ -232,16 +241,15 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
                 continue
             rows = entry["cases"]
             ts = [r["settling_time_s"] for r in rows]
-            ss = [r["steady_state_error_rad"] for r in rows]
+            ss = [_both_planes(r) for r in rows]
             ss_m = [r["steady_state_error_m"] for r in rows]
             rmse = [r["rmse_m"] for r in rows]
             label = lambda r: f"{r['case']}/{r['direction']}"
             diverged = [label(r) for r in rows if r["status"] != "successful"]
             slow = [label(r) for r in rows
                     if r["settling_time_s"] is None or r["settling_time_s"] > crit["max_settling_time_s"]]  # fmt: skip
-            off = [label(r) for r in rows
-                   if r["steady_state_error_rad"] is None
-                   or r["steady_state_error_rad"] > crit["max_steady_state_error_rad"]]  # fmt: skip
+            off = [label(r) for r, e in zip(rows, ss)
+                   if e is None or e > crit["max_steady_state_error_rad"]]  # fmt: skip
             summary.setdefault(loop, {})[name] = {
                 "available": True,
                 "episodes": len(rows),

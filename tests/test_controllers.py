@@ -60,9 +60,10 @@ def runs():
 
 # not met on the credible wrist (the default since 2026-12-15; these passed on the seed wrist):
 # the networks trained under gravity break the radial/ulnar mirror and move the idle plane, the
-# SMC leaves 2.9e-3 rad, the MRAC settles in 3.75 s (measured on the credible wrist without
-# gravity, the fixture above)
-_NOT_MET = {"nn", "nn_lm", "nn_e2e", "nn_adaptive", "smc", "mrac"}
+# SMC leaves 2.9e-3 rad (measured on the credible wrist without gravity, the fixture above).
+# The MRAC met it once its law gained the adaptive bias (the load term of its model): before,
+# it settled in 3.75 s.
+_NOT_MET = {"nn", "nn_lm", "nn_e2e", "nn_adaptive", "smc"}
 
 
 def _cases(names, failing):

@@ -67,9 +67,12 @@ def test_robust_scenarios_bad_input():
 
 # (controller, loop) pairs that miss the mark on the nominal credible wrist (measured
 # 2026-12-15): the rig-rate PID has its slowest closed-loop pole at -0.52 rad/s and is 0.05 rad
-# off after 5 s; the SMC does not settle at the rig's loop (at 1 kHz it leaves 3.9e-5 m, inside
-# the 4.3e-5 m that 1e-3 rad of bend is)
-_MISSED = {("pid", "rig"), ("smc", "rig")}
+# off after 5 s; the SMC does not settle at the rig's loop, and at 1 kHz it settles (0.85 s)
+# but leaves 1.4e-4 m (3.5e-3 rad) after 5 s, against the 4.3e-5 m that 1e-3 rad of bend is:
+# the integral of its sliding surface (lam^2 int e, interior ki/kp = eta lam / (lam + 2 eta) =
+# 0.98 1/s) is too slow. (It left 3.9e-5 m while its law ignored gravity and the hand sagged
+# 38.5 deg in the other plane; with the hand's weight in its model the other plane holds.)
+_MISSED = {("pid", "rig"), ("smc", "rig"), ("smc", "1kHz")}
 
 
 @pytest.mark.parametrize(

@@ -146,13 +146,14 @@ def test_vmap_shapes_and_rig_mode():
 
 
 def test_gravity_pre_roll_holds_the_wrist():
-    """With gravity (the default credible wrist) PID, LQG and the LM network hold the wrist
-    straight after the 2 s pre-roll: at t = 0 both planes are within 0.5 deg of straight (SMC
-    and MRAC do not: the test below)."""
+    """With gravity (the default credible wrist) every baseline and the LM network hold the
+    wrist straight after the 2 s pre-roll: at t = 0 both planes are within 0.5 deg of straight.
+    SMC and MRAC did not before their laws took the hand's weight into the model (measured then:
+    -38.5 / -37.6 deg on the idle plane of the 30 deg step)."""
     params = sw.WristParams()
     assert np.any(np.asarray(params.gravity) != 0)
     ref = np.zeros((200, 2))
-    for name in ("pid", "lqg", "nn_lm"):
+    for name in ("pid", "lqg", "nn_lm", "smc", "mrac", "model"):
         res = simulate(params, sw.make_controller(name, params), make_scenario(ref))
         assert np.max(np.abs(np.asarray(res.angles)[0])) < math.radians(0.5), name
     # without the pre-roll the hand drops: the wrist sags before the loop catches it
@@ -160,14 +161,16 @@ def test_gravity_pre_roll_holds_the_wrist():
     assert np.max(np.abs(np.asarray(res.angles))) > math.radians(2.0)
 
 
-_SAG = "measured: SMC and MRAC leave the idle plane at -38.5 / -37.6 deg on the 30 deg step"
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=_SAG)
 @pytest.mark.parametrize("name", ["smc", "mrac"])
-def test_gravity_pre_roll_holds_the_wrist_smc_mrac(name):
-    # SMC's integral path (lam^2 int e / b) is far too slow to take up the load in the pre-roll,
-    # and MRAC has no bias term: both planes within 2 deg of straight at t = 0 is not met
+def test_smc_mrac_hold_the_idle_plane_on_a_step(name):
+    """On the 30 deg ulnar step of the credible wrist the plane not stepped stays within 0.3 deg
+    of straight throughout (measured: SMC 0.14 deg, MRAC 0.16 deg peak) and the metrics report
+    it (`other_plane_*`)."""
     params = sw.WristParams()
-    res = simulate(params, sw.make_controller(name, params), make_scenario(np.zeros((200, 2))))
-    assert np.max(np.abs(np.asarray(res.angles)[0])) < math.radians(2.0)
+    ref = sw.step_reference("ulnar", 30.0, duration=3.0, dt=1e-3)
+    res = simulate(params, sw.make_controller(name, params), make_scenario(np.asarray(ref)))
+    idle = np.abs(np.asarray(res.angles)[:, 1])
+    assert np.max(idle) < math.radians(0.3)
+    m = sw.episode_metrics(res, 0)
+    assert m["other_plane_peak_error_rad"] == pytest.approx(float(np.max(idle)), rel=1e-9)
+    assert m["other_plane_steady_state_error_rad"] < math.radians(0.3)

@@ -22,10 +22,10 @@ from .base import (
 
 class MRACState(eqx.Module):
     """Reference-model state `x_m = (y_m, y_m')` (2 planes, 2) and adaptive gains
-    `theta = (k_y, k_v, k_r)` (2 planes, 3)."""
+    `theta = (k_y, k_v, k_r, k_b)` (2 planes, 4)."""
 
     x_m: Float[Array, "2 2"]
-    theta: Float[Array, "2 3"]
+    theta: Float[Array, "2 4"]
 
 
 @final
@@ -33,9 +33,14 @@ class MRAC(AbstractFilteredController):
     """State-feedback MRAC (Ioannou & Sun, *Robust Adaptive Control*, 1996, section 6.3;
     Lavretsky & Wise, *Robust and Adaptive Control*, 2013, chapter 9), per plane.
 
-    Plant (unknown `a0`, `a1`, `b > 0`): `x' = A x + B u`, `x = (y, y')`. Reference model
-    `x_m' = A_m x_m + B_m r`, `A_m = [[0, 1], [-w^2, -2 zeta w]]`, `B_m = (0, w^2)`, with
-    `r = y_d`. Control `u = k_y y + k_v y' + k_r r = theta . omega`, `omega = (y, y', r)`.
+    Plant (unknown `a0`, `a1`, `b > 0` and load `u_g`): `x' = A x + B (u - u_g)`, `x = (y, y')`
+    (the [`SecondOrderModel`][]: `u_g = -a0 y_g / b`, the current that holds the hand's
+    weight). Reference
+    model `x_m' = A_m x_m + B_m r`, `A_m = [[0, 1], [-w^2, -2 zeta w]]`, `B_m = (0, w^2)`, with
+    `r = y_d`. Control `u = k_y y + k_v y' + k_r r + k_b = theta . omega`, `omega = (y, y', r,
+    1)`: the constant regressor's gain `k_b` (matching value `u_g`) adapts to the load, without
+    which the law has no way to hold the hand (measured before it was added: the idle plane at
+    -37.6 deg on the 30 deg step of the credible wrist, against an uncontrolled sag of 41.7 deg).
     With `e = x - x_m` and `P = P^T > 0` solving `A_m^T P + P A_m = -Q`, the Lyapunov function
     `V = e^T P e + |b| (theta - theta*)^T Gamma^{-1} (theta - theta*)` gives `V' = -e^T Q e <= 0`
     under the adaptation law
@@ -51,20 +56,22 @@ class MRAC(AbstractFilteredController):
 
     **Tuning** (defaults): reference model `w = 5 rad/s`, `zeta = 1` (the module reference model
     of `softwrist._simulate`; 2 % in ~1.2 s), `Q = diag(w^2, 1)` (weights position and rate
-    errors alike at the model's bandwidth), `theta_0 = ((a0 - w^2)/b, (a1 - 2 zeta w)/b, w^2/b)`
-    (the matching gains of the nominal model, so adaptation starts from a correct model and only
-    has to absorb the error), `Gamma = gamma diag(1, 1/w^2, 1) / y_s^2` with `gamma = 20 A^2/
-    (m^2 s)`-equivalent and signal scale `y_s = 0.01 m` (normalises `omega e` ~ `y_s^2`),
-    `sigma = 0.05 1/s` (a 20 s leak: slow next to the 1.2 s model), bounds `+-|theta_0| + 5 A/m`, `tau_d = 0.05 s` as for
-    PID.
+    errors alike at the model's bandwidth), `theta_0 = ((a0 - w^2)/b, (a1 - 2 zeta w)/b, w^2/b,
+    u_g)` (the matching gains of the nominal model, so adaptation starts from a correct model and
+    only has to absorb the error), `Gamma = gamma diag(1, 1/w^2, 1, y_s^2) / y_s^2` with `gamma =
+    20 A^2/(m^2 s)`-equivalent and signal scale `y_s = 0.01 m` (normalises `omega e` ~ `y_s^2`;
+    the bias's regressor is 1, not ~`y_s`, so its gain is `gamma` and it moves at the same rate
+    in amperes as the other terms), `sigma = 0.05 1/s` (a 20 s leak: slow next to the 1.2 s
+    model), bounds `+-|theta_0| + 5 A/m` (gains) and `u_g +- I_lim` (bias), `tau_d = 0.05 s` as
+    for PID.
     """
 
     a_m: Float[Array, "2 2"]
     b_m: Float[Array, "2"]
     pb: Float[Array, "2"]
-    theta0: Float[Array, "3"]
-    bound: Float[Array, "3"]
-    gamma: Float[Array, "3"]
+    theta0: Float[Array, "2 4"]
+    bound: Float[Array, "2 4"]
+    gamma: Float[Array, "4"]
     sigma: Float[Array, ""]
     tau_d: Float[Array, ""]
     i_max: Float[Array, ""]
@@ -98,16 +105,21 @@ class MRAC(AbstractFilteredController):
         _p11, p12, p22 = jnp.linalg.solve(lhs, jnp.array([-q11, 0.0, -q22]))
         self.pb = jnp.stack([p12, p22])
         m = nominal_model(params)
-        self.theta0 = jnp.stack([(m.a0 - w**2) / m.b, (m.a1 - 2 * z * w) / m.b, w**2 / m.b])
-        self.bound = jnp.abs(self.theta0) + 5.0
-        self.gamma = gamma * jnp.array([1.0, 1.0 / w**2, 1.0]) / signal_scale**2
+        gains = jnp.stack([(m.a0 - w**2) / m.b, (m.a1 - 2 * z * w) / m.b, w**2 / m.b])
+        u_g = -m.a0 * m.gravity_offset / m.b
+        self.theta0 = jnp.concatenate([jnp.broadcast_to(gains, (2, 3)), u_g[:, None]], axis=1)
+        limit = jnp.asarray(params.current_limit, dtype=float)
+        self.bound = jnp.concatenate(
+            [jnp.broadcast_to(jnp.abs(gains) + 5.0, (2, 3)), jnp.full((2, 1), limit)], axis=1
+        )
+        self.gamma = gamma * jnp.array([1.0, 1.0 / w**2, 1.0, signal_scale**2]) / signal_scale**2
         self.sigma = jnp.asarray(sigma, dtype=float)
         self.tau_d = as_scalar("tau_d", tau_d)
         self.i_max = jnp.asarray(jnp.inf)  # MRAC integrates nothing of the error
         self.current_limit = as_scalar("current_limit", params.current_limit)
 
     def law_init(self) -> MRACState:
-        return MRACState(x_m=jnp.zeros((2, 2)), theta=jnp.broadcast_to(self.theta0, (2, 3)))
+        return MRACState(x_m=jnp.zeros((2, 2)), theta=self.theta0)
 
     def law(
         self,
@@ -118,11 +130,11 @@ class MRAC(AbstractFilteredController):
     ):
         del error
         y, dy, r = obs.measurement, output.derivative, obs.reference
-        omega = jnp.stack([y, dy, r], axis=-1)  # (2 planes, 3)
+        omega = jnp.stack([y, dy, r, jnp.ones_like(y)], axis=-1)  # (2 planes, 4)
         e = jnp.stack([y, dy], axis=-1) - law_state.x_m  # (2, 2)
         epb = e @ self.pb  # (2,)
         theta = law_state.theta
-        g, th0, bnd = self.gamma[None, :], self.theta0[None, :], self.bound[None, :]
+        g, th0, bnd = self.gamma[None, :], self.theta0, self.bound
         dtheta = -g * omega * epb[:, None] - self.sigma * (theta - th0)
         theta_new = jnp.clip(theta + self.dt * dtheta, th0 - bnd, th0 + bnd)
         u = jnp.sum(theta * omega, axis=-1)

@@ -24,10 +24,10 @@ from .base import (
 class SlidingMode(AbstractFilteredController):
     """Sliding-mode controller with an integral sliding surface and a boundary layer
     (Slotine & Li, *Applied Nonlinear Control*, 1991, sections 7.1-7.2), per plane, on the
-    nominal model `y'' + a1 y' + a0 y = b u` ([`nominal_model`][]):
+    nominal model `y'' + a1 y' + a0 (y - y_g) = b u` ([`nominal_model`][]):
 
         s = e' + 2 lam e + lam^2 int(e),                e = y_d - y
-        u = [ y_d'' + a1 y' + a0 y_d + 2 lam e' + lam^2 e + k sat(s / phi) ] / b,
+        u = [ y_d'' + a1 y' + a0 (y_d - y_g) + 2 lam e' + lam^2 e + k sat(s / phi) ] / b,
 
     so that on the model `s' = -k sat(s/phi) + a0 e` and on `s = 0` the error obeys
     `(d/dt + lam)^2 e = 0` up to the spring term. The spring force is compensated at the
@@ -38,7 +38,11 @@ class SlidingMode(AbstractFilteredController):
     gravity the wrist then sags past 90 deg while the law pushes it further (measured: a
     diverged hold at 1 kHz); compensated at `y_d` the proportional gain is
     `(lam^2 + 2 lam eta)/b > 0`. `y'` is the measurement's filtered derivative (`tau_d`), `e' =
-    y_d' - y'` with `y_d'`, `y_d''` from the observation. The integral term (Slotine & Li's
+    y_d' - y'` with `y_d'`, `y_d''` from the observation. `y_g` places the hand's weight in the
+    model ([`SecondOrderModel`][]`.gravity_offset`), so that `-a0 y_g / b` is the current that
+    holds it: without it the integral path (`lam^2 int(e) / b`) has to take up the whole load, which it
+    did not within 7 s (measured: the idle plane at -38.5 deg on the 30 deg step of the credible
+    wrist, against an uncontrolled sag of 41.7 deg). The integral term (Slotine & Li's
     `(d/dt + lam)^n int e` surface) removes the steady-state error a boundary layer otherwise
     leaves under model error. `sat` makes it chattering-free: inside `|s| < phi` the law is
     linear with `s' = -(k/phi) s`.
@@ -90,7 +94,7 @@ class SlidingMode(AbstractFilteredController):
         u = (
             obs.reference_accel
             + m.a1 * dy
-            + m.a0 * obs.reference
+            + m.a0 * (obs.reference - m.gravity_offset)
             + 2 * lam * de
             + lam**2 * e
             + self.k * sat

@@ -227,21 +227,29 @@ def as_scalar(
 
 
 class SecondOrderModel(eqx.Module):
-    """Nominal model of one plane, deflection per signed plane current, from the plant:
+    """Nominal model of each plane, deflection per signed plane current, from the plant:
 
-        y'' + a1 y' + a0 y = b u,
+        y'' + a1 y' + a0 (y - y_g) = b u,
 
     the first bending mode (`a0 = omega_1^2`, `a1 = alpha + beta omega_1^2`, the plant's modal
     damping) with the plant's *static* gain `g` (m/A), `b = g a0`. `g` is the secant gain of
     the static map at the operating angle (tip deflection of the static state under
-    `currents_for(params, angle)` divided by the plane current). The higher modes (>= 16 Hz) and
-    the 10 ms motor lag are left out; the designs below keep their bandwidths well under both.
+    `currents_for(params, angle)` divided by the plane current). `y_g` (`gravity_offset`, (2,)
+    m, one per plane) places the weight of the hand in the model: the static map is `y = y_g +
+    g u`, made exact at the straight wrist held against gravity (`y_g = y_s - g u_s`, with `u_s`
+    the plane commands of the plant's exact inverse statics `currents_for(params, 0)` and `y_s`
+    the tip deflection they hold, which is not zero under gravity: the springs shear under the
+    hand's weight). Zero without gravity. Holding `y_d` then takes `u = (y_d - y_g) / g`; the
+    gravity moment changes little over the bends of the paper's motions and feedback removes
+    the rest. The higher modes (>= 16 Hz) and the 10 ms motor lag are left out; the designs
+    below keep their bandwidths well under both.
     """
 
     a0: Float[Array, ""]
     a1: Float[Array, ""]
     b: Float[Array, ""]
     gain: Float[Array, ""]
+    gravity_offset: Float[Array, "2"]
 
 
 def nominal_model(params: WristParams, angle: float = math.radians(30.0)) -> SecondOrderModel:
@@ -262,7 +270,10 @@ def nominal_model(params: WristParams, angle: float = math.radians(30.0)) -> Sec
     omega1 = plant.bend.omega[0]
     a1 = plant.bend.damping[0]
     a0 = omega1**2
-    return SecondOrderModel(a0=a0, a1=a1, b=gain * a0, gain=gain)
+    held = currents_for(params, jnp.zeros(2))
+    y_s = plant.observe(plant.static_state(held)).tip_deflection
+    y_g = y_s - gain * plane_commands_from_motor(held)
+    return SecondOrderModel(a0=a0, a1=a1, b=gain * a0, gain=gain, gravity_offset=y_g)
 
 
 def pid_pole_placement(

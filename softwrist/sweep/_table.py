@@ -118,6 +118,8 @@ def write_plots(results: SweepResults, out: str) -> list[str]:
             ax.set_ylabel(key)
             if key in (
                 "steady_state_error_rad",
+                "other_plane_peak_error_rad",
+                "other_plane_steady_state_error_rad",
                 "steady_state_error_m",
                 "rmse_m",
                 "tracking_rmse_m",
