@@ -39,11 +39,14 @@ from ._plant import currents_for as currents_for
 from ._plant import gravity_sag as gravity_sag
 from ._plant import holding_currents as holding_currents
 from ._plant import rotations_from_angles as rotations_from_angles
+from ._robust import ADAPTATION_CASES as ADAPTATION_CASES
 from ._robust import HELD_OUT_CASES as HELD_OUT_CASES
 from ._robust import ROBUST_CRITERIA as ROBUST_CRITERIA
 from ._robust import ROBUST_DIRECTIONS as ROBUST_DIRECTIONS
 from ._robust import ROBUST_LOOPS as ROBUST_LOOPS
 from ._robust import HeldOutCase as HeldOutCase
+from ._robust import adaptation_effect as adaptation_effect
+from ._robust import format_adaptation as format_adaptation
 from ._robust import format_robust as format_robust
 from ._robust import robust_rows as robust_rows
 from ._robust import robust_scenarios as robust_scenarios

@@ -18,12 +18,12 @@ against the motion) on half of the episodes; at the rig's rate also its delay an
 - `payload_0.3kg`: 0.3 kg added to the hand (training <= 0.2 kg);
 - `push_3N_0.5s_at_1.2s`: a 3 N push for 0.5 s at 1.2 s, while the step is still moving
   (training: 2 N, 0.3 s, after 1.5 s);
+- `drift_30pct_20s`: every spring weakening linearly by 30 % over a 20 s episode
+  (`Scenario.drift`; training: constant springs);
 
 each on a 30 deg ulnar step (across gravity) and a 30 deg extension step (against gravity with
-the credible preset's palm-down forearm), 5 s. **Not in the set**: the slow drift (springs
-weakening 30 % over 20 s) asked for in issue 9; the plant's exact modal discretisation is built
-once per episode, so a time-varying stiffness needs a change of modal basis inside the scan
-that is not written yet.
+the credible preset's palm-down forearm), 5 s (the drift: 20 s, so its steady state is that of
+the weakened wrist). The cases of one length and drift run as one vmapped batch.
 
 **Loops** ([`ROBUST_LOOPS`][]): `1kHz` (dt = 1 ms, no delay, no noise) and `rig` (the rig's
 100 Hz, 30 ms delay, 0.2 mm noise of `softwrist.rig_scenario`). A controller that has no
@@ -61,11 +61,14 @@ from ._simulate import (
 from .controllers import CONTROLLER_NAMES, make_controller
 
 __all__ = [
+    "ADAPTATION_CASES",
     "HELD_OUT_CASES",
     "ROBUST_CRITERIA",
     "ROBUST_DIRECTIONS",
     "ROBUST_LOOPS",
     "HeldOutCase",
+    "adaptation_effect",
+    "format_adaptation",
     "format_robust",
     "robust_rows",
     "robust_scenarios",
@@ -76,13 +79,17 @@ __all__ = [
 
 @dataclasses.dataclass(frozen=True)
 class HeldOutCase:
-    """One held-out case: a name, the per-spring stiffness factors (5,), the payload (kg) and an
-    optional push `(force N, start s, length s)` against the motion."""
+    """One held-out case: a name, the per-spring stiffness factors (5,), the payload (kg), an
+    optional push `(force N, start s, length s)` against the motion, the stiffness `drift` (the
+    fraction lost linearly over the episode, `softwrist.Scenario`) and the episode's `duration`
+    (s; None = the run's)."""
 
     name: str
     stiffness_scale: tuple[float, ...] = (1.0,) * 5
     payload: float = 0.0
     push: tuple[float, float, float] | None = None
+    drift: float = 0.0
+    duration: float | None = None
 
 
 #: The held-out set (module docstring).
@@ -93,6 +100,7 @@ HELD_OUT_CASES: tuple[HeldOutCase, ...] = (
     HeldOutCase("springs_base_weak_30pct", stiffness_scale=(0.7, 0.7, 1.0, 1.3, 1.3)),
     HeldOutCase("payload_0.3kg", payload=0.3),
     HeldOutCase("push_3N_0.5s_at_1.2s", push=(3.0, 1.2, 0.5)),
+    HeldOutCase("drift_30pct_20s", drift=0.3, duration=20.0),
 )
 #: The steps every case is run on: (direction, angle deg).
 ROBUST_DIRECTIONS: tuple[tuple[str, float], ...] = (("ulnar", 30.0), ("extension", 30.0))
@@ -105,23 +113,39 @@ ROBUST_LOOPS: dict[str, tuple[float, int, float]] = {
 ROBUST_CRITERIA = {"max_settling_time_s": 3.0, "max_steady_state_error_rad": 1e-3}
 
 
+#: The held-out cases of the run's own length and without drift: one batch.
+_PLAIN_CASES = tuple(c for c in HELD_OUT_CASES if c.duration is None and c.drift == 0)
+
+
 def robust_scenarios(
     loop: str = "1kHz",
     *,
-    cases: Sequence[HeldOutCase] = HELD_OUT_CASES,
+    cases: Sequence[HeldOutCase] = _PLAIN_CASES,
     directions: Sequence[tuple[str, float]] = ROBUST_DIRECTIONS,
     duration: float = DEFAULT_DURATION,
     seed: int = 0,
 ):
-    """The held-out set at one loop (a key of `ROBUST_LOOPS`) as one batched `Scenario`, in
+    """The held-out `cases` at one loop (a key of `ROBUST_LOOPS`) as one batched `Scenario`, in
     the order `[(case, direction) for direction in directions for case in cases]`; the noise
-    of member `i` is seeded `seed + i`. **Returns** `(scenarios, labels)` with `labels` a list
-    of `(case name, direction)`."""
+    of member `i` is seeded `seed + i`. The cases must share their drift and their duration
+    (`case.duration`, else `duration`): one batch (default: every held-out case but the drift,
+    which [`run_robust`][] runs as its own batch). **Returns** `(scenarios, labels)` with
+    `labels` a list of `(case name, direction)`."""
     if loop not in ROBUST_LOOPS:
         raise ValueError(f"loop must be one of {sorted(ROBUST_LOOPS)}, got {loop!r}")
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
     dt, delay, noise = ROBUST_LOOPS[loop]
+    for direction, _ in directions:
+        if direction not in DIRECTIONS:
+            raise ValueError(f"direction must be one of {sorted(DIRECTIONS)}, got {direction!r}")
+    kinds = {(c.duration or duration, c.drift) for c in cases}
+    if len(kinds) != 1:
+        raise ValueError(
+            "cases of one batch must share duration and drift, got (duration, drift) "
+            f"{sorted(kinds)}: run them as separate batches (run_robust does)"
+        )
+    ((duration, _),) = kinds
     members, labels = [], []
     for direction, angle in directions:
         if direction not in DIRECTIONS:
@@ -144,6 +168,7 @@ def robust_scenarios(
                     noise_std=noise,
                     delay=delay,
                     seed=seed + len(members),
+                    drift=case.drift,
                 )
             )
             labels.append((case.name, direction))
@@ -178,24 +203,33 @@ def run_robust(
         from tqdm import tqdm
 
         jobs = tqdm(jobs, desc="held-out set", leave=False)
+    # one batch per (duration, drift) group of cases; rows in the order of robust_scenarios
+    groups: dict[tuple[float, float], list[HeldOutCase]] = {}
+    for case in cases:
+        groups.setdefault((case.duration or duration, case.drift), []).append(case)
+    order = {
+        (c.name, d): (i, j) for i, (d, _) in enumerate(directions) for j, c in enumerate(cases)
+    }
     batches = {}
     for loop, name in jobs:
         if loop not in batches:
-            batches[loop] = robust_scenarios(
-                loop, cases=cases, directions=directions, duration=duration
-            )
-        scen, labels = batches[loop]
+            batches[loop] = [
+                robust_scenarios(loop, cases=g, directions=directions, duration=duration)
+                for g in groups.values()
+            ]
         try:
             ctrl = build(name, params, ROBUST_LOOPS[loop][0])
         except ValueError as err:
             out.setdefault(loop, {})[name] = {"available": False, "reason": str(err)}
             continue
-        res = simulate_many(params, ctrl, scen)
         rows = []
-        for i, (case, direction) in enumerate(labels):
-            plane = DIRECTIONS[direction][0]
-            rows.append({"case": case, "direction": direction,
-                         **episode_metrics(res.member(i), plane)})  # fmt: skip
+        for scen, labels in batches[loop]:
+            res = simulate_many(params, ctrl, scen)
+            for i, (case, direction) in enumerate(labels):
+                plane = DIRECTIONS[direction][0]
+                rows.append({"case": case, "direction": direction,
+                             **episode_metrics(res.member(i), plane)})  # fmt: skip
+        rows.sort(key=lambda r: order[(r["case"], r["direction"])])
         out.setdefault(loop, {})[name] = {"available": True, "cases": rows}
     return out
 
@@ -266,6 +300,68 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
                 "meets_all": not (diverged or slow or off),
             }
     return summary
+
+
+#: The held-out cases on which adaptation has to show (issue 9): the scales and the drift.
+ADAPTATION_CASES = ("scale_0.5", "scale_1.5", "drift_30pct_20s")
+
+
+def adaptation_effect(
+    results: dict[str, dict[str, Any]],
+    adaptive: str = "nn_adaptive",
+    fixed: str = "nn_e2e",
+    cases: Sequence[str] = ADAPTATION_CASES,
+) -> dict[str, list[dict[str, Any]]]:
+    """Does adaptation help? Per loop where both are available, for each episode of `cases` in
+    [`run_robust`][]'s `results`: the RMSE (m) and the steady-state error (rad, the larger of
+    the two planes) of `adaptive` (the shipped network with its online correction) over those
+    of `fixed` (the same network, adaptation off): a ratio below 1 means adaptation helped.
+    `None` where either episode diverged. **Returns** `{loop: [{"case", "direction",
+    "adaptive_status", "fixed_status", "rmse_ratio", "steady_state_ratio"}]}`."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for loop, per in results.items():
+        a, b = per.get(adaptive), per.get(fixed)
+        if not (a and b and a["available"] and b["available"]):
+            continue
+        fixed_rows = {(r["case"], r["direction"]): r for r in b["cases"]}
+        rows = []
+        for ra in a["cases"]:
+            rb = fixed_rows.get((ra["case"], ra["direction"]))
+            if ra["case"] not in cases or rb is None:
+                continue
+            ok = ra["status"] == rb["status"] == "successful"
+            rows.append({
+                "case": ra["case"], "direction": ra["direction"],
+                "adaptive_status": ra["status"], "fixed_status": rb["status"],
+                "rmse_ratio": _ratio(ra["rmse_m"], rb["rmse_m"]) if ok else None,
+                "steady_state_ratio": _ratio(_both_planes(ra), _both_planes(rb)) if ok else None,
+            })  # fmt: skip
+        out[loop] = rows
+    return out
+
+
+def _ratio(x: float | None, y: float | None) -> float | None:
+    return None if x is None or y is None or y == 0 else x / y
+
+
+def format_adaptation(effect: dict[str, list[dict[str, Any]]]) -> str:
+    """[`adaptation_effect`][] as Markdown, one table per loop."""
+    lines: list[str] = []
+    for loop, rows in effect.items():
+        lines += [
+            f"### adaptation on/off, loop `{loop}` (nn_adaptive / nn_e2e; < 1: adaptation helps)",
+            "",
+            "| case | direction | RMSE ratio | steady-state ratio | status (on / off) |",
+            "|---|---|---|---|---|",
+        ]
+        for r in rows:
+            f = lambda x: "-" if x is None else f"{x:.3g}"
+            lines.append(
+                f"| {r['case']} | {r['direction']} | {f(r['rmse_ratio'])} | "
+                f"{f(r['steady_state_ratio'])} | {r['adaptive_status']} / {r['fixed_status']} |"
+            )
+        lines.append("")
+    return "\n".join(lines)
 
 
 def format_robust(summary: dict[str, dict[str, Any]]) -> str:

@@ -8,13 +8,9 @@ delay), (3) runs the controller, (4) maps its signed plane currents to the four 
 [`softwrist.plane_to_motor`][] and (5) holds them, with the external wrench of tick `k`, until
 `t_{k+1}`. Every recorded array holds the values at `t_k`, so sample 0 is the wrist at rest.
 
-**Rig-like mode** ([`rig_scenario`][] / `rig=True` in [`make_scenario`][]): the paper's rig
+**Rig-like mode** ([`rig_scenario`][]): the paper's rig
 closes the loop through a depth camera, ROS and MATLAB; we model it as a 100 Hz controller
-(`#: bending beyond this (rad, either plane, any tick) marks an episode `diverged`: 80 deg, past
-#: every motion of the paper (45 deg) and where the small-strain plant stops being a model of the
-#: wrist (the tendons would leave their eyelets well before).
-DIVERGED_ANGLE_RAD = math.radians(80.0)
-RIG_DT = 0.01` s), a measurement delay of `RIG_DELAY_TICKS = 3` ticks (30 ms: one 30 fps camera
+(`RIG_DT = 0.01` s), a measurement delay of `RIG_DELAY_TICKS = 3` ticks (30 ms: one 30 fps camera
 frame plus transport; an estimate, the paper gives none) kept in a ring buffer in the scan carry,
 and Gaussian noise of `RIG_NOISE_STD = 2e-4` m on the tip deflection (ArUco marker position
 noise of a few tenths of a millimetre at arm's length; estimate). Noise comes from the
@@ -33,8 +29,19 @@ raw reference.
 
 **Disturbances** (all fields of [`Scenario`][], arrays so a batch of scenarios is one `vmap`):
 an external wrench on the hand over time (use [`pulse_wrench`][]: the paper's push by a human
-hand), a spring-stiffness scale, a payload added to the hand mass, measurement noise and delay;
-current saturation is always on (the plant clips every motor to `[0, current_limit]`).
+hand), a spring-stiffness scale, a slow drift of that stiffness over the episode, a payload
+added to the hand mass, measurement noise and delay; current saturation is always on (the plant
+clips every motor to `[0, current_limit]`).
+
+**Stiffness drift** (`Scenario.drift`, e.g. springs that weaken as they fatigue or warm): every
+spring's stiffness falls linearly from its (scaled) value at `t = 0` to `1 - drift` times it at
+the end of the episode (the pre-roll runs at the initial stiffness). A uniform factor on every
+spring scales the whole stiffness matrix (bending, shear and axial scale alike, see
+`softwrist._params`), so the M-orthonormal mode shapes stay those of the initial plant and only
+the frequencies (`omega sqrt(s)`) and modal damping (`alpha + beta s omega^2`) change: the
+episode keeps the initial plant's modal coordinates, input and output maps, and switches the
+exact per-mode discretisation at `DRIFT_SEGMENTS` equal segments of the episode (piecewise
+constant, each at the factor of its midpoint: 0.15 % steps for 30 % over 200 segments).
 """
 
 from __future__ import annotations
@@ -50,7 +57,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._conventions import DIRECTIONS, direction_plane
 from ._params import WristParams
-from ._plant import WristPlant, _sinc, angles_from_rotations, currents_for
+from ._plant import WristPlant, _discretise, _sinc, angles_from_rotations, currents_for
 from ._tendon import plane_to_motor, tension_from_current
 from .controllers.base import AbstractController, Observation
 
@@ -96,6 +103,8 @@ RIG_NOISE_STD = 2e-4
 #: controller holds the straight pose within 2 % by then (tests/test_simulate.py).
 HOLD_S = 2.0
 DEFAULT_DURATION = 5.0
+#: Segments of a drifting episode (module docstring, "Stiffness drift").
+DRIFT_SEGMENTS = 200
 REFERENCE_OMEGA = 5.0
 REFERENCE_ZETA = 1.0
 
@@ -258,6 +267,8 @@ class Scenario(eqx.Module):
     - `delay` (static int): measurement delay in controller ticks (ring buffer).
     - `hold` (static float) s: the controller first holds the wrist straight for this long
       before `t = 0` (not recorded; see [`HOLD_S`][]).
+    - `drift` (static float in [0, 1)): the fraction of every spring's stiffness lost, linearly,
+      by the end of the episode (module docstring, "Stiffness drift"); 0 = none.
     """
 
     reference: Float[Array, "T 2"]
@@ -271,6 +282,7 @@ class Scenario(eqx.Module):
     key: Array
     delay: int = eqx.field(static=True)
     hold: float = eqx.field(static=True, default=0.0)
+    drift: float = eqx.field(static=True, default=0.0)
 
 
 def make_scenario(
@@ -286,10 +298,18 @@ def make_scenario(
     prefilter_zeta: float = REFERENCE_ZETA,
     seed: int = 0,
     hold: float | None = None,
+    drift: float = 0.0,
 ) -> Scenario:
     """Validate and pack a [`Scenario`][] (see its fields; `seed` gives the noise key; `hold`
     (s) defaults to [`HOLD_S`][])."""
     hold = HOLD_S if hold is None else hold
+    if (
+        isinstance(drift, bool)
+        or not isinstance(drift, (int, float))
+        or not math.isfinite(drift)
+        or not 0.0 <= drift < 1.0
+    ):
+        raise ValueError(f"drift must be a fraction in [0, 1) of the stiffness, got {drift!r}")
     if not (isinstance(hold, (int, float)) and math.isfinite(hold) and hold >= 0):
         raise ValueError(f"hold must be a finite number of seconds >= 0, got {hold!r}")
     ref = np.asarray(reference, dtype=float)
@@ -325,6 +345,7 @@ def make_scenario(
         key=jax.random.PRNGKey(int(seed)),
         delay=int(delay),
         hold=float(hold),
+        drift=float(drift),
     )
 
 
@@ -456,10 +477,12 @@ def _motor_currents(u: Float[Array, "2"]) -> Float[Array, "4"]:
     return jnp.stack([pos[0] + pos[1], pos[0] + neg[1], neg[0] + pos[1], neg[0] + neg[1]])
 
 
-def _fast_step(plant: WristPlant, gains: Float[Array, "25 8"], state, t_cmd, wrench):
+def _fast_step(plant: WristPlant, gains: Float[Array, "25 8"], state, t_cmd, wrench, disc=None):
     """`plant.step(state, currents, wrench=wrench)` with `t_cmd = tension_from_current(params,
     currents)` given, and the two input products (held force, decaying tendon force) done as one
-    `(25, 8) @ (8, 2)` product; the same update otherwise (tests/test_simulate_fast.py)."""
+    `(25, 8) @ (8, 2)` product; the same update otherwise (tests/test_simulate_fast.py). `disc`:
+    another per-mode discretisation in the plant's modal coordinates (the drift's), default the
+    plant's own."""
     rhs = jnp.stack(
         [
             jnp.concatenate([t_cmd, wrench]),
@@ -471,7 +494,8 @@ def _fast_step(plant: WristPlant, gains: Float[Array, "25 8"], state, t_cmd, wre
     # batched tiny dot is a loop of GEMVs on CPU while this fuses and vectorises over members
     forces = jnp.sum(gains[:, :, None] * rhs[None, :, :], axis=1)
     u_const, u_exp = forces[:, 0] + plant.gravity, forces[:, 1]
-    e, gc, ge = plant.disc.e, plant.disc.g_const, plant.disc.g_exp
+    disc = plant.disc if disc is None else disc
+    e, gc, ge = disc.e, disc.g_const, disc.g_exp
     q, v = state.q, state.v
     q_new = e[:, 0, 0] * q + e[:, 0, 1] * v + gc[:, 0] * u_const + ge[:, 0] * u_exp
     v_new = e[:, 1, 0] * q + e[:, 1, 1] * v + gc[:, 1] * u_const + ge[:, 1] * u_exp
@@ -541,6 +565,32 @@ def _simulate(
 
     out_map, length = _output_map(plant), jnp.asarray(plant_params.disc_spacing)
     gains = jnp.concatenate([plant.tension_gain, plant.wrench_gain], axis=1)  # (25, 8)
+    if scenario.drift > 0:
+        # the drift's discretisations (module docstring): row 0 the plant's own (pre-roll), row
+        # 1 + j segment j at the stiffness factor of its midpoint
+        n_seg = min(DRIFT_SEGMENTS, n)
+        seg_len = -(-n // n_seg)
+        mid = (jnp.arange(n_seg, dtype=plant.omega.dtype) + 0.5) * (seg_len / n)
+        factor = 1.0 - scenario.drift * jnp.minimum(mid, 1.0)
+        lam = plant.omega**2
+        alpha, beta = plant_params.damping_alpha, plant_params.damping_beta
+        drift_discs = jax.vmap(
+            lambda f: _discretise(
+                plant.omega * jnp.sqrt(f), alpha + beta * f * lam,
+                plant_params.motor_time_constant, plant.dt,
+            )
+        )(factor)  # fmt: skip
+        drift_discs = jax.tree.map(
+            lambda a, b: jnp.concatenate([a[None], b]), plant.disc, drift_discs
+        )
+
+        def disc_at(k):
+            row = jnp.where(k < n_pre, 0, 1 + jnp.clip((k - n_pre) // seg_len, 0, n_seg - 1))
+            return jax.tree.map(lambda a: a[row], drift_discs)
+    else:
+
+        def disc_at(k):
+            return None
 
     def tick(carry, inputs):
         state, cstate, buf, k = carry
@@ -569,8 +619,10 @@ def _simulate(
             [y[25:27], tip, measured, u, jnp.clip(currents, 0.0, limit), state.tension]
         )
 
+        disc = disc_at(k)
+
         def sub(_, s):
-            return _fast_step(plant, gains, s, t_cmd, wrench)
+            return _fast_step(plant, gains, s, t_cmd, wrench, disc)
 
         state = jax.lax.fori_loop(0, substeps, sub, state) if substeps > 1 else sub(0, state)
         return (state, cstate, buf, k + 1), record
@@ -740,10 +792,11 @@ def stack_scenarios(scenarios: list[Scenario]) -> Scenario:
     delays = {s.delay for s in scenarios}
     shapes = {s.reference.shape for s in scenarios}
     holds = {s.hold for s in scenarios}
-    if len(delays) != 1 or len(shapes) != 1 or len(holds) != 1:
+    drifts = {s.drift for s in scenarios}
+    if len(delays) != 1 or len(shapes) != 1 or len(holds) != 1 or len(drifts) != 1:
         raise ValueError(
-            f"scenarios must share delay, hold and length; got delays {delays}, holds {holds}, "
-            f"shapes {shapes}"
+            f"scenarios must share delay, hold, drift and length; got delays {delays}, holds "
+            f"{holds}, drifts {drifts}, shapes {shapes}"
         )
     return jax.tree.map(lambda *x: jnp.stack(x), *scenarios)
 

@@ -31,6 +31,7 @@ def test_held_out_cases_lie_outside_the_training_set():
             or case.payload > cfg.payload_max
             or (case.push is not None and (case.push[0], case.push[2])
                 != (cfg.push_force, cfg.push_length))
+            or case.drift > 0  # training: springs constant over an episode
         )  # fmt: skip
         assert outside, case.name
         assert lo <= k.min() or not uniform or k[0] < 1 - cfg.stiffness_spread
@@ -56,6 +57,27 @@ def test_robust_run_and_summary_small():
     json.dumps(summ, allow_nan=False)
     text = R.format_robust(summ)
     assert "| pid |" in text and "n/a" in text
+
+
+def test_robust_cases_of_other_lengths_and_drifts_run_as_their_own_batches():
+    """A drift case (its own length) beside a plain one: two batches, rows in the documented
+    order (direction-major, then case), each the episode `simulate` gives alone."""
+    plain = R.HeldOutCase("scale_1.2", stiffness_scale=(1.2,) * 5)
+    drift = R.HeldOutCase("drift", drift=0.2, duration=2.5)
+    dirs = (("ulnar", 20.0), ("extension", 10.0))
+    res = R.run_robust(("pid",), loops=("1kHz",), cases=(drift, plain), directions=dirs,
+                       duration=2.0)  # fmt: skip
+    rows = res["1kHz"]["pid"]["cases"]
+    assert [(r["case"], r["direction"]) for r in rows] == [
+        ("drift", "ulnar"), ("scale_1.2", "ulnar"), ("drift", "extension"), ("scale_1.2", "extension")
+    ]  # fmt: skip
+    p = sw.WristParams()
+    ref = sw.step_reference("extension", 10.0, duration=2.5, dt=1e-3)
+    alone = sw.simulate(p, sw.make_controller("pid", p), sw.make_scenario(ref, drift=0.2, seed=1))
+    m = sw.episode_metrics(alone, 1)
+    assert rows[2]["rmse_m"] == pytest.approx(m["rmse_m"], rel=1e-9)
+    with pytest.raises(ValueError, match="share duration and drift"):
+        R.robust_scenarios("1kHz", cases=(drift, plain))
 
 
 def test_robust_scenarios_bad_input():
@@ -99,3 +121,35 @@ def test_shipped_designs_hold_the_nominal_step_at_both_loops(name, loop):
     assert m["settling_time_s"] is not None and m["settling_time_s"] < 3.0, m
     step_m = abs(float(np.asarray(sw.reference_deflection(p, np.array([np.deg2rad(-30), 0.0])))[0]))
     assert m["steady_state_error_m"] < 1e-3 * step_m / np.deg2rad(30), m
+
+
+def test_adaptation_effect_ratios_and_divergence():
+    def row(case, rmse, ss, other=0.0, status="successful"):
+        return {"case": case, "direction": "ulnar", "status": status, "rmse_m": rmse,
+                "steady_state_error_rad": ss, "other_plane_steady_state_error_rad": other}  # fmt: skip
+
+    results = {
+        "1kHz": {
+            "nn_adaptive": {"available": True, "cases": [
+                row("scale_0.5", 2.0, 1e-3), row("scale_1.5", 1.0, 1e-3, other=4e-3),
+                row("drift_30pct_20s", None, None, None, status="diverged"), row("payload_0.3kg", 1, 1)]},
+            "nn_e2e": {"available": True, "cases": [
+                row("scale_0.5", 4.0, 4e-3), row("scale_1.5", 1.0, 2e-3),
+                row("drift_30pct_20s", 1.0, 1e-3), row("payload_0.3kg", 1, 1)]},
+        },
+        "rig": {"nn_adaptive": {"available": False, "reason": "dt"},
+                "nn_e2e": {"available": False, "reason": "dt"}},
+    }  # fmt: skip
+    eff = R.adaptation_effect(results)
+    assert list(eff) == ["1kHz"]
+    rows = {r["case"]: r for r in eff["1kHz"]}
+    assert set(rows) == set(R.ADAPTATION_CASES)  # payload is not one of them
+    assert (
+        rows["scale_0.5"]["rmse_ratio"] == 0.5 and rows["scale_0.5"]["steady_state_ratio"] == 0.25
+    )
+    # the steady state counts the worse plane: 4e-3 (other plane) against 2e-3
+    assert rows["scale_1.5"]["steady_state_ratio"] == pytest.approx(2.0)
+    assert rows["drift_30pct_20s"]["rmse_ratio"] is None
+    assert rows["drift_30pct_20s"]["adaptive_status"] == "diverged"
+    text = R.format_adaptation(eff)
+    assert "| scale_0.5 | ulnar | 0.5 | 0.25 |" in text and "diverged / successful" in text

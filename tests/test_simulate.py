@@ -2,6 +2,7 @@
 reference model, jit-free smoke test, vmap shapes."""
 
 import math
+from typing import final
 
 import equinox as eqx
 import jax
@@ -10,6 +11,8 @@ import numpy as np
 import pytest
 
 import softwrist as sw
+from softwrist import _simulate as S
+from softwrist._plant import WristPlant
 from softwrist._simulate import (
     MOTIONS,
     _simulate,
@@ -23,7 +26,8 @@ from softwrist._simulate import (
     stack_scenarios,
     step_reference,
 )
-from softwrist.controllers import PID
+from softwrist.controllers import PID, AbstractController
+from softwrist.controllers.base import plane_commands_from_motor
 
 # the simulator's mechanics, on the credible wrist without gravity (the default's gravity and
 # pre-roll: test_gravity_pre_roll_holds_the_wrist and tests/test_credible.py)
@@ -143,6 +147,55 @@ def test_vmap_shapes_and_rig_mode():
     assert np.all(np.isfinite(res.angles))
     with pytest.raises(ValueError):
         stack_scenarios([rig_scenario(ref), make_scenario(ref)])
+
+
+def test_stiffness_drift_is_quasi_static_and_exact_in_its_modes():
+    """`Scenario.drift`: a uniform factor on every spring keeps the mode shapes (to rounding) and
+    scales the frequencies by its square root, so a drifting episode needs no change of modal
+    basis; under held currents the drifting wrist follows the static deflection of the weakened
+    wrist (30 % over 6 s, the transient of the step into the hold gone after a 30 s pre-roll:
+    measured 0.2 % off halfway, 0.03 % at the end, the lag of the moving equilibrium; 0.7 %
+    halfway when the same drift takes 3 s)."""
+    p = sw.WristParams()
+    a, b = WristPlant(p), WristPlant(p.replace(spring_stiffness=p.spring_stiffness * 0.7))
+    np.testing.assert_allclose(np.asarray(b.omega), np.sqrt(0.7) * np.asarray(a.omega), rtol=1e-10)
+    np.testing.assert_allclose(np.abs(np.asarray(b.bend.shapes)), np.abs(np.asarray(a.bend.shapes)),
+                               rtol=0, atol=1e-9 * float(np.max(np.abs(np.asarray(a.bend.shapes)))))  # fmt: skip
+    u = plane_commands_from_motor(sw.currents_for(p, jnp.array([math.radians(-20.0), 0.0])))
+    n = 6000
+    res = simulate(p, _Hold(u=u, dt=1e-3), make_scenario(np.zeros((n, 2)), drift=0.3, hold=30.0))
+    seg_len = -(-n // S.DRIFT_SEGMENTS)
+    for k, tol in ((n // 2, 5e-3), (n - 1, 1e-3)):
+        f = 1.0 - 0.3 * (k // seg_len + 0.5) * seg_len / n
+        plant = WristPlant(p.replace(spring_stiffness=p.spring_stiffness * f))
+        static = plant.observe(plant.static_state(sw.plane_to_motor(u))).tip_deflection
+        np.testing.assert_allclose(np.asarray(res.tip_deflection)[k], np.asarray(static), rtol=tol)
+    # without drift the wrist stays at the initial static deflection
+    still = simulate(p, _Hold(u=u, dt=1e-3), make_scenario(np.zeros((n, 2)), hold=30.0))
+    first = np.asarray(still.tip_deflection)[-1]
+    assert abs(first[0] - float(np.asarray(res.tip_deflection)[-1][0])) > 1e-3  # it did drift
+    for bad in (-0.1, 1.0, float("nan"), True):
+        with pytest.raises(ValueError, match="drift"):
+            make_scenario(np.zeros((10, 2)), drift=bad)
+    with pytest.raises(ValueError, match="drift"):
+        stack_scenarios(
+            [make_scenario(np.zeros((10, 2)), drift=0.1), make_scenario(np.zeros((10, 2)))]
+        )
+
+
+@final
+class _Hold(AbstractController):
+    """Constant plane commands `u` (2,) A: the open loop, for the drift test."""
+
+    u: jax.Array
+    dt: float = eqx.field(static=True)
+
+    def init(self):
+        return jnp.zeros(())
+
+    def step(self, state, obs):
+        del obs
+        return self.u, state
 
 
 def test_gravity_pre_roll_holds_the_wrist():

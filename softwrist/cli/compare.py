@@ -58,15 +58,24 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_robust(args: argparse.Namespace) -> int:
-    from .._robust import ROBUST_LOOPS, format_robust, robust_summary, run_robust
+    from .._robust import (
+        ROBUST_LOOPS,
+        adaptation_effect,
+        format_adaptation,
+        format_robust,
+        robust_summary,
+        run_robust,
+    )
 
     loops = tuple(ROBUST_LOOPS) if args.loop == "both" else (args.loop,)
     results = run_robust(
         loops=loops, duration=args.duration, progress=not args.json and sys.stderr.isatty()
     )
     summary = robust_summary(results)
+    effect = adaptation_effect(results)
     if args.json:
-        print_json({"summary": summary, "episodes": results})
+        print_json({"summary": summary, "adaptation": effect, "episodes": results})
     else:
         print(format_robust(summary))
+        print(format_adaptation(effect))
     return 0

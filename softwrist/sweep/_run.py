@@ -146,7 +146,8 @@ def _batched_scenario(base: Scenario, scale, payload, noise, keys) -> tuple[Scen
         **{**fields, "stiffness_scale": scale, "payload": payload, "noise_std": noise, "key": keys}
     )
     axes = Scenario(**{**dict.fromkeys(fields), "delay": base.delay, "hold": base.hold,
-                       "stiffness_scale": 0, "payload": 0, "noise_std": 0, "key": 0})  # fmt: skip
+                       "drift": base.drift, "stiffness_scale": 0, "payload": 0, "noise_std": 0,
+                       "key": 0})  # fmt: skip
     return batched, axes
 
 
