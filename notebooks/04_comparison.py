@@ -60,8 +60,8 @@ fig  # noqa: B018  (a notebook shows the figure)
 # ## Held-out robustness set (`softwrist compare --robust`)
 # Cases the training never saw (`sw.HELD_OUT_CASES`: every spring at 0.5 or 1.5, per-spring
 # +-30 % patterns whose stiffest-to-weakest ratio no training draw reaches, a 0.3 kg payload, a
-# 3 N push for 0.5 s during the step), on a 30 deg ulnar and a 30 deg extension step, at both
-# loops. Criteria (`sw.ROBUST_CRITERIA`): never diverge, settle within 3 s, steady-state error
+# 3 N push for 0.5 s during the step, and every spring weakening by 30 % over a 20 s episode),
+# on a 30 deg ulnar and a 30 deg extension step, at both loops. Criteria (`sw.ROBUST_CRITERIA`): never diverge, settle within 3 s, steady-state error
 # <= 1e-3 rad. The steady-state error is given in rad (the bending angle) and in m (the disc-5
 # deflection the controllers regulate): off the nominal springs the deflection that the
 # nominal model maps to 30 deg is another angle, so a loop with zero deflection error can
@@ -81,6 +81,9 @@ header, rows = sw.robust_rows(summary)
 sw.figures.save_table(header, rows, out["table2_robust"],
                       title="Held-out robustness set, both loops")  # fmt: skip
 print(sw.format_robust(summary))
+# adaptation on (nn_adaptive) against off (nn_e2e) on the scales and the drift: ratios < 1 mean
+# adaptation helped (empty in quick mode, which runs neither network)
+print(sw.format_adaptation(sw.adaptation_effect(robust)))
 
 # %% [markdown]
 # ## Design margins (`softwrist design`)
