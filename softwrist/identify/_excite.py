@@ -23,11 +23,11 @@ The currents are `softwrist.plane_to_motor` of the plane commands (each tendon o
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import os
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -130,8 +130,9 @@ def load_plan(path: str | os.PathLike) -> dict:
     return data
 
 
-# one jit for every call (a jit defined inside `simulate_plan` compiled again on each call)
-@functools.partial(jax.jit, static_argnames="dt")
+# one jit for every call (a jit defined inside `simulate_plan` compiled again on each call);
+# `dt`, a Python float, is static under filter_jit
+@eqx.filter_jit
 def _run_plan(params: WristParams, currents, dt: float):
     plant = WristPlant(params, dt=dt)
     s0 = plant.init()
