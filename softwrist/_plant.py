@@ -557,7 +557,14 @@ class WristPlant(eqx.Module):
         self, currents: Float[ArrayLike, "4"], wrench: Float[ArrayLike, "4"] | None = None
     ) -> WristState:
         """The equilibrium state under constant currents (A) and hand wrench, with gravity."""
-        t = tension_from_current(self.params, currents)
+        return self.static_state_tension(tension_from_current(self.params, currents), wrench)
+
+    def static_state_tension(
+        self, tensions: Float[ArrayLike, "4"], wrench: Float[ArrayLike, "4"] | None = None
+    ) -> WristState:
+        """The equilibrium state under constant tendon tensions (4,) N (the position-driven
+        actuation of [`step_tension`][]) and hand wrench, with gravity."""
+        t = jnp.asarray(tensions, dtype=float)
         q = self._held_force(t, wrench) / self.omega**2
         return WristState(q=q, v=jnp.zeros_like(q), tension=t, time=jnp.zeros(()))
 

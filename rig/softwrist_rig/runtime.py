@@ -45,7 +45,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import protocol as P
-from .controller import MLPController, plane_to_motor
+from .controller import ControllerState, MLPController, plane_to_motor
 from .kinematics import WRIST_LENGTH_M, arc_tip_deflection, marker_pose_from_wrist
 from .link import RigError, RigNakError, RigTimeoutError
 from .null_link import NullLink
@@ -112,6 +112,10 @@ class RigRuntime:
       when the port opens) refuses the start.
     - `camera_timeout_s`: a ``camera.read()`` slower than this (s; default 0.08 s, 80 % of
       the firmware watchdog) counts as a lost frame.
+    - `controller_state`: the controller's state at the first tick (a
+      :class:`~softwrist_rig.controller.ControllerState`; default ``controller.init()``, at
+      rest).  A bumpless start gives it the integral that already commands the current
+      holding the wrist, so the first targets do not drop it.
     - `clock`, `sleep`: time source (s) and sleep function, injectable for tests.
     """
 
@@ -130,6 +134,7 @@ class RigRuntime:
         max_consecutive_losses: int = 10,
         zero_confirmed: bool = False,
         camera_timeout_s: float | None = None,
+        controller_state: ControllerState | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
     ):
@@ -156,6 +161,11 @@ class RigRuntime:
             camera_timeout_s = 0.8 * P.WATCHDOG_MS / 1000.0
         if not (math.isfinite(camera_timeout_s) and camera_timeout_s > 0):
             raise ValueError(f"camera_timeout_s must be > 0 s, got {camera_timeout_s}")
+        if controller_state is not None and not isinstance(controller_state, ControllerState):
+            raise ValueError(
+                f"controller_state must be a ControllerState, got {type(controller_state).__name__}"
+            )
+        self.controller_state = controller_state
         self.zero_confirmed = bool(zero_confirmed)
         self.camera_timeout_s = float(camera_timeout_s)
         self.link = link
@@ -215,7 +225,7 @@ class RigRuntime:
         header["position_window"] = [list(w) for w in self.stepper.position_window()]
         header["zero_confirmed"] = self.zero_confirmed
         header["camera_timeout_s"] = self.camera_timeout_s
-        cstate = self.controller.init()
+        cstate = self.controller.init() if self.controller_state is None else self.controller_state
         previous = None
         losses = 0
         t_ctrl = None  # clock at the last controller update

@@ -16,10 +16,22 @@ searches take minutes, so their results are kept here with the margins they reac
 | rig | LQG | q_y 31.62, q_i 3162, w 1.0, noise 0.2 mm, 3 ticks | 1.56 | 10.3 | 56.9 | 85.6 ms |
 | 1 kHz | SMC (interior) | lam 3.033, eta 2.751 rad/s, switching 0.1 A, tau_d 36.3 ms | 1.63 | 10.8 | 45.4 | 24.0 ms |
 | rig | SMC (interior) | lam 1.293, eta 1.028 rad/s, switching 0.3 A, tau_d 1.0 s | 1.98 | 9.18 | 92.7 | (crossover 0.019 rad/s) |
+| HIL | PID | kp 0.7547, ki 13.78, kd 0.3822, tau_d 44.8 ms | 1.98 | 10.1 | 44.7 | 11.7 ms |
 
 The rig SMC is a weak design: the search ended on its `tau_d` bound (1 s) with the loop's
 crossover at 0.019 rad/s, i.e. the interior's integral is too slow to matter and the switching
 term does the work.
+
+The **HIL** row is the loop of `softwrist rig sim` (`softwrist.hil`, `HIL_PID_DESIGNS`): 100 Hz
+like the rig, but `HIL_DELAY_TICKS` = 2 ticks of delay, not 3: the emulated camera has no
+exposure or USB latency, so a frame reaches the targets one tick later, and the plant sees the
+firmware's positions (hence the tension) only at the status of each round trip, ramped
+linearly over the next tick (~half a tick more; `softwrist.hil._bridge`). Designed the same way
+(`design_pid(WristParams(), 0.01, 2, output="deflection")`, seed 0, 2026-12-15, 15 s). Its
+slowest closed-loop poles are -0.97 +- 10.8j and -0.99 rad/s, so a 30 deg step settles in
+~4.3 s in the pure simulation (the rig row's -0.52 rad/s takes ~8 s); the 2-tick design run
+with 3 ticks still settles (4.9 s, 0.5 % overshoot), the 1-tick design (kp 1.43, ki 81.8) run
+with 2 does not (86 % overshoot), which is why the HIL does not use it.
 
 (The rig PID's refined phase margin, 44.2 deg, misses the 45 deg that its coarse-grid search
 enforced, by 0.8 deg.) A design is used when the controller is asked for that `dt`; at any other
@@ -37,7 +49,17 @@ import math
 RIG_DT = 0.01
 RIG_DELAY_TICKS = 3
 
-__all__ = ["LQG_DESIGNS", "PID_DESIGNS", "SMC_DESIGNS", "design_for"]
+#: the hardware-in-the-loop run's loop delay (ticks at RIG_DT; see the module docstring)
+HIL_DELAY_TICKS = 2
+
+__all__ = [
+    "HIL_DELAY_TICKS",
+    "HIL_PID_DESIGNS",
+    "LQG_DESIGNS",
+    "PID_DESIGNS",
+    "SMC_DESIGNS",
+    "design_for",
+]
 
 #: dt (s) -> PID gains (see the module docstring).
 PID_DESIGNS: dict[float, dict[str, float]] = {
@@ -45,6 +67,11 @@ PID_DESIGNS: dict[float, dict[str, float]] = {
                tau_d=0.03862217114760044),
     RIG_DT: dict(kp=0.8155020013870201, ki=7.479892573777939, kd=0.2047992023891351,
                  tau_d=0.054095626048961586),
+}  # fmt: skip
+#: dt (s) -> PID gains for the HIL's loop, `HIL_DELAY_TICKS` of delay (see the module docstring).
+HIL_PID_DESIGNS: dict[float, dict[str, float]] = {
+    RIG_DT: dict(kp=0.7547244476204001, ki=13.779333559627911, kd=0.3822180245978209,
+                 tau_d=0.0447966053404943),
 }  # fmt: skip
 #: dt (s) -> LQG weights, loop delay and output (see the module docstring).
 LQG_DESIGNS: dict[float, dict] = {

@@ -78,8 +78,21 @@ class EmulatedWrist(eqx.Module):
             raise ValueError(f"wrench must have shape (N, 4), got {w.shape}")
         self.wrench = w
 
-    def init(self) -> BridgeState:
-        return BridgeState(plant=self.plant.init(), tension=jnp.zeros(4), uptime_ms=-1, time=0.0)
+    def init(self, tension=None) -> BridgeState:
+        """The state before the first status: with `tension` (4,) N the wrist at rest in the
+        static equilibrium it holds under those tensions and gravity
+        (`WristPlant.static_state_tension`: the held start of `run_hil`), else straight at rest
+        with slack tendons (`WristPlant.init`)."""
+        if tension is None:
+            return BridgeState(
+                plant=self.plant.init(), tension=jnp.zeros(4), uptime_ms=-1, time=0.0
+            )
+        t = jnp.asarray(tension, dtype=float)
+        if t.shape != (4,):
+            raise ValueError(f"tension must have shape (4,) N, got {t.shape}")
+        return BridgeState(
+            plant=self.plant.static_state_tension(t), tension=t, uptime_ms=-1, time=0.0
+        )
 
     def step(self, state: BridgeState, tension, uptime_ms: int) -> tuple[BridgeState, WristOutputs]:
         """Advance the plant to the firmware's `uptime_ms`, the tension going linearly from the
@@ -124,13 +137,15 @@ class EmulatedCamera:
 
     **Arguments:** `wrist`, `stepper` (the tendon map), `link` (a `RigLink`), `render(angles (2,)
     rad, tip displacement (3,) m) -> (rvec, tvec)` (the marker pose), `camera_factory(pose_fn) ->
-    SyntheticCamera`, `diverged_rad` (a bend beyond it raises `diverged_error`).
+    SyntheticCamera`, `diverged_rad` (a bend beyond it raises `diverged_error`),
+    `initial_tension` (4,) N: the plant starts at rest in the equilibrium of these tensions
+    ([`EmulatedWrist.init`][]; default: straight with slack tendons).
     """
 
     def __init__(self, wrist: EmulatedWrist, stepper: TendonStepperMap, link, pose_of, camera_factory,
-                 *, diverged_rad: float, diverged_error):  # fmt: skip
+                 *, diverged_rad: float, diverged_error, initial_tension=None):  # fmt: skip
         self.wrist, self.stepper, self.link = wrist, stepper, link
-        self.state = wrist.init()
+        self.state = wrist.init(initial_tension)
         self._pose_of, self._diverged_rad, self._diverged_error = (
             pose_of,
             diverged_rad,

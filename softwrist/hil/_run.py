@@ -45,7 +45,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from softwrist_rig.controller import MLPController, MLPSpec, load_weights
+from softwrist_rig.controller import (
+    ControllerState,
+    MLPController,
+    MLPSpec,
+    load_weights,
+    plane_to_motor,
+)
+from softwrist_rig.link import DEFAULT_BAUDRATE
 from softwrist_rig.runtime import SyntheticCamera, marker_pose_from_wrist
 from softwrist_rig.stepper import TendonStepperMap
 from softwrist_rig.tracking import WristPoseEstimator
@@ -53,6 +60,7 @@ from softwrist_rig.tracking import WristPoseEstimator
 from .._conventions import OPPOSITE_DIRECTIONS, direction_plane
 from .._episode import episode_metrics
 from .._params import WristParams
+from .._plant import currents_for
 from .._simulate import (
     DIVERGED_ANGLE_RAD,
     MOTIONS,
@@ -64,11 +72,17 @@ from .._simulate import (
     step_reference,
 )
 from .._trajlog import Trajectory, save_trajectory
-from ._bridge import PLANT_DT, EmulatedCamera, EmulatedWrist
-from ._controllers import HIL_RATE_HZ, SpecController, tanh_pid_spec
+from ..controllers.base import plane_commands_from_motor
+from ._bridge import PLANT_DT, EmulatedCamera, EmulatedWrist, tension_from_steps
+from ._controllers import HIL_RATE_HZ, SpecController, holding_integral, tanh_pid_spec
 from ._scene import MARKER_ID, MARKER_LENGTH_M, MARKER_OFFSET_M, ZERO_FRAMES, scene
 
-__all__ = ["HILDiverged", "HILUnavailable", "hil_available", "run_hil"]
+__all__ = ["HIL_HOLD_S", "HILDiverged", "HILUnavailable", "hil_available", "run_hil"]
+
+#: Default held pre-roll (s) before the step (module docstring, "Held start"): the HIL's
+#: [`softwrist.HOLD_S`][]-like hold, shorter since the run starts held (1 s of camera noise
+#: and step quantisation on the held wrist before the scored step).
+HIL_HOLD_S = 1.0
 
 
 class HILUnavailable(RuntimeError):
@@ -122,31 +136,38 @@ def run_hil(
     compare: bool = True,
     motion: str | None = None,
     push_force: float = 0.0,
+    hold: float = HIL_HOLD_S,
+    baud: int = DEFAULT_BAUDRATE,
 ) -> dict[str, Any]:
     """Closed-loop step (or one of the paper's motions) in hardware-in-the-loop (module
     docstring), and the same controller and reference in the pure JAX simulation
     (`softwrist._simulate.simulate`, 1 ms substeps).
 
-    **Arguments:** `duration` s; `angle_deg` and `direction` (`radial`, `ulnar`, `extension`,
-    `flexion`): a step at t = 0; `motion`: instead of the step, one of `softwrist.MOTIONS`
-    (`"Radial-1"` ... `"Extension-2"`, `softwrist.motion_reference` of `angle_deg`; its
-    direction replaces `direction`); `push_force` (N, >= 0): the paper's push by a hand,
-    `softwrist.pulse_wrench` (2 s, 0.3 s) against the motion, applied to the plant per 1 ms
-    substep (and to the pure simulation per control tick); `spec` or `weights` (a softwrist-mlp file; default
-    [`tanh_pid_spec`][] for `rate_hz`); `rate_hz` (must equal 1 / the spec's dt); `calibration`
-    JSON; `tracker` (see [`scene`][]); `log`: write a trajectory log (source "hil"); `params`:
-    the plant; `seed`: camera noise; `compare`: also run the pure simulation.
+    **Arguments:** `duration` s (scored, after the pre-roll); `angle_deg` and `direction`
+    (`radial`, `ulnar`, `extension`, `flexion`): a step at t = 0; `motion`: instead of the step,
+    one of `softwrist.MOTIONS` (`"Radial-1"` ... `"Extension-2"`, `softwrist.motion_reference`
+    of `angle_deg`; its direction replaces `direction`); `push_force` (N, >= 0): the paper's
+    push by a hand, `softwrist.pulse_wrench` (2 s, 0.3 s) against the motion, applied to the
+    plant per 1 ms substep (and to the pure simulation per control tick), its times counted
+    from t = 0; `spec` or `weights` (a softwrist-mlp file; default [`tanh_pid_spec`][] for
+    `rate_hz`); `rate_hz` (must equal 1 / the spec's dt); `calibration` JSON; `tracker` (see
+    [`scene`][]); `log`: write a trajectory log (source "hil", the pre-roll included: the step
+    is at `hold` s there); `params`: the plant; `seed`: camera noise; `compare`: also run the
+    pure simulation; `hold` (s, >= 0): the held pre-roll before t = 0 (module docstring, "Held
+    start"); `baud`: the firmware's UART rate (default 1 Mbaud; `115200` builds the slow link).
 
-    **Returns** a JSON-able dict: `hil` and `simulation` metrics (see [`step_metrics`][]),
-    `runtime` (stop reason, dropped frames, overruns, tick cost), `wall_s`, `log`.
+    **Returns** a JSON-able dict: `hil` and `simulation` metrics (see [`step_metrics`][]) of the
+    scored part, `held_start` (the held plane currents, the controller's starting integral, the
+    bend at t = 0), `runtime` (stop reason, dropped frames, overruns, tick cost and period
+    p50/p99/max, plant time), `wall_s`, `log`.
 
-    **Raises** [`HILUnavailable`][] when simavr/avr-gcc are missing, `ValueError` for bad
-    arguments.
+    **Raises** [`HILUnavailable`][] when simavr/avr-gcc are missing, [`HILDiverged`][] when the
+    wrist bends past 80 deg, `ValueError` for bad arguments.
     """
     why = hil_available()
     if why is not None:
         raise HILUnavailable(f"softwrist rig sim needs the firmware emulator: {why}")
-    from softwrist_rig.emulator import Emulator, EmulatorError
+    from softwrist_rig.emulator import Emulator, EmulatorError, build
     from softwrist_rig.runtime import RigRuntime
 
     wall0 = time.perf_counter()
@@ -159,6 +180,10 @@ def run_hil(
         raise ValueError(f"duration must be in (0, 120] s, got {duration}")
     if not (math.isfinite(push_force) and push_force >= 0):
         raise ValueError(f"push_force must be a finite number >= 0 N, got {push_force}")
+    if isinstance(hold, bool) or not (isinstance(hold, (int, float)) and 0 <= hold <= 30):
+        raise ValueError(f"hold must be a number of seconds in [0, 30], got {hold!r}")
+    if isinstance(baud, bool) or not isinstance(baud, int) or not 9600 <= baud <= 2_000_000:
+        raise ValueError(f"baud must be an integer in [9600, 2000000], got {baud!r}")
     params = WristParams() if params is None else params
     if spec is None:
         spec = (
@@ -181,8 +206,11 @@ def run_hil(
     ref_defl_table = {r.tobytes(): d for r, d in zip(rows, defl)}
 
     def ref_fn(t: float) -> np.ndarray:
-        # the reference of the control tick that t (s since the start) falls in
-        return ref_angles[min(int(t / dt), len(ref_angles) - 1)] if t >= 0.0 else np.zeros(2)
+        # the straight pose during the pre-roll, then the reference of the control tick that
+        # t - hold (s since the step) falls in
+        if t < hold:
+            return np.zeros(2)
+        return ref_angles[min(int((t - hold) / dt), len(ref_angles) - 1)]
 
     def ref_defl_fn(angles: np.ndarray) -> np.ndarray:
         hit = ref_defl_table.get((np.asarray(angles, np.float64) + 0.0).tobytes())
@@ -192,12 +220,13 @@ def run_hil(
 
     k, d, truth, trk = scene(calibration, tracker)
     push = OPPOSITE_DIRECTIONS[direction]
-    n_plant = math.ceil(duration / PLANT_DT) + 1000  # the plant may run ahead of the host's clock
-    plant_wrench = (
-        pulse_wrench(n_plant, PLANT_DT, force=push_force, direction=push)
-        if push_force > 0
-        else None
-    )
+    # the plant may run ahead of the host's clock; the push's times count from the step
+    n_plant = math.ceil((hold + duration) / PLANT_DT) + 1000
+    plant_wrench = None
+    if push_force > 0:
+        n_hold = round(hold / PLANT_DT)
+        w = pulse_wrench(n_plant - n_hold, PLANT_DT, force=push_force, direction=push)
+        plant_wrench = np.concatenate([np.zeros((n_hold, 4)), w])
     wrist = EmulatedWrist(params, wrench=plant_wrench)
     wrist.warm_up()  # compile before the clock runs
     state0 = wrist.plant.init()
@@ -213,6 +242,13 @@ def run_hil(
         torque_constant=float(params.torque_constant), pulley_radius=float(params.pulley_radius),
         current_limit=float(params.current_limit), pretension_current=float(params.pretension_current),
     )  # fmt: skip
+    # the held start (module docstring): the plant's holding currents for the straight pose, the
+    # firmware's positions for them, and the integral at which the controller commands them
+    held_motor = np.asarray(currents_for(params, jnp.zeros(2)), np.float64)
+    held_plane = np.asarray(plane_commands_from_motor(jnp.asarray(held_motor)), np.float64)
+    held_steps, _ = stepper.current_to_steps(plane_to_motor(held_plane))
+    integral0 = holding_integral(spec, held_plane)
+    cstate0 = ControllerState(np.zeros(2), integral0, np.zeros(2), False)
     # zero pose recorded from frames of the straight wrist, as on the rig
     pose_straight = marker_pose(straight)
     cam0 = SyntheticCamera(
@@ -226,24 +262,28 @@ def run_hil(
     estimator = WristPoseEstimator.from_zero_poses(zero, marker_offset_m=MARKER_OFFSET_M)
 
     try:
-        emu = Emulator(limit_s=duration + 30.0).start()
+        firmware, runner = build(baud=baud)
+        emu = Emulator(firmware, runner=runner, limit_s=hold + duration + 30.0).start()
     except EmulatorError as e:
         raise HILUnavailable(f"the firmware emulator did not start: {e}") from e
     link = None
     try:
         link = emu.link()
-        link.handshake()
+        link.handshake()  # and ZERO: the emulated tendons are just slack at reset
+        start_status = _hold_positions(link, stepper, held_steps)
+        link.start_heartbeat()  # the drivers are on: feed the watchdog until the loop runs
         camera = EmulatedCamera(
             wrist, stepper, link, marker_pose,
             lambda pose_fn: SyntheticCamera(k, d, MARKER_LENGTH_M, pose_fn, marker_id=MARKER_ID, seed=seed),
             diverged_rad=DIVERGED_RAD, diverged_error=HILDiverged,
+            initial_tension=tension_from_steps(stepper, start_status.positions),
         )  # fmt: skip
         runtime = RigRuntime(
             link, camera, trk, estimator, MLPController(spec), stepper, rate_hz=rate_hz,
-            reference=ref_fn, reference_deflection=ref_defl_fn,
+            reference=ref_fn, reference_deflection=ref_defl_fn, controller_state=cstate0,
         )  # fmt: skip
         try:
-            arrays, header = runtime.run(duration_s=duration)
+            arrays, header = runtime.run(duration_s=hold + duration)
         except HILDiverged as e:  # RigRuntime has sent STOP
             assert runtime.last_result is not None  # run() records before it raises
             h = runtime.last_result.header
@@ -282,30 +322,78 @@ def run_hil(
         at = np.clip(np.rint(plant_truth["time"] / PLANT_DT).astype(np.int64), 0, n_plant - 1)
         extras["disturbance_wrench"] = plant_wrench[at]
         units["disturbance_wrench"] = "N, N m"
+    # the scored part: the ticks from the first one with the step's reference (host clock >= hold)
+    k0 = int(np.searchsorted(arrays["time"], hold, side="left")) if hold > 0 else 0
+    if n - k0 < 2:
+        raise RuntimeError(
+            f"HIL run ended after {n} ticks, {n - k0} after the {hold:g} s pre-roll "
+            f"({header['stop_reason']}: {header['error']})"
+        )
+    held = {
+        "hold_s": hold,
+        "plane_current_A": held_plane.tolist(),
+        "step_targets": [int(v) for v in held_steps],
+        "initial_integral_m_s": integral0.tolist(),
+        "angles_at_step_deg": np.degrees(plant_truth["angles"][k0]).tolist(),
+        "worst_bend_in_pre_roll_deg": float(np.degrees(np.max(np.abs(plant_truth["angles"][: k0 + 1])))),
+    }  # fmt: skip
+    timing = ("stop_reason", "error", "n_ticks", "dropped_frames", "overruns", "tick_cost_p50_s",
+              "tick_cost_p99_s", "tick_cost_max_s", "tick_period_p50_s", "tick_period_p99_s",
+              "tick_period_max_s", "tick_cost_median_s", "stop_sent")  # fmt: skip
     report: dict[str, Any] = {
         "direction": direction, "angle_deg": angle_deg, "duration_s": duration, "rate_hz": rate_hz,
-        "motion": motion, "push_force_N": push_force,
+        "baud": baud, "hold_s": hold, "motion": motion, "push_force_N": push_force,
         "controller_sha256": spec.sha256, "controller_metadata": spec.metadata, "tracker": tracker,
-        "runtime": {k_: header[k_] for k_ in ("stop_reason", "error", "n_ticks", "dropped_frames",
-                                                 "overruns", "tick_cost_median_s", "tick_cost_max_s", "stop_sent")},
+        "held_start": held,
+        "runtime": {**{k_: header[k_] for k_ in timing}, "scored_ticks": n - k0,
+                    "plant_time_s": float(plant_truth["time"][-1])},
     }  # fmt: skip
-    meta = {**{k_: v for k_, v in report.items() if k_ != "runtime"},
+    meta = {**{k_: v for k_, v in report.items() if k_ != "runtime"}, "plant_start": "static",
             "tendon_model": "tension = clip(k_s (x - offset), 0, T_max), x = dir (p - zero)/steps_per_mm"}  # fmt: skip
     record = Trajectory.from_rig_run(arrays, header, source="hil", metadata=meta, truth=plant_truth,
                                      extras=extras, units=units)  # fmt: skip
-    report["hil"] = _metrics(record, plane)
+    report["hil"] = _metrics(_scored(arrays, header, plant_truth, k0), plane)
     if compare:
         wrench = (
             pulse_wrench(len(ref_angles), dt, force=push_force, direction=push)
             if push_force > 0
             else None
         )
-        report["simulation"] = _pure_simulation(params, spec, ref_angles, plane, wrench)
+        report["simulation"] = _pure_simulation(
+            params, spec, ref_angles, plane, wrench, hold=hold, initial_integral=integral0
+        )
     if log is not None:
         save_trajectory(log, record, allow_nonfinite=True)
         report["log"] = str(Path(log))
     report["wall_s"] = time.perf_counter() - wall0
     return report
+
+
+def _hold_positions(link, stepper: TendonStepperMap, steps, timeout: float = 3.0):
+    """Before the loop: the position window (SET_LIMITS, as the runtime sends it again), then
+    the held start's step targets, and wait (the status requests feed the watchdog) until the
+    firmware stands at them. **Returns** that status."""
+    link.set_limits(*stepper.position_window())
+    status = link.set_targets([int(v) for v in steps])
+    deadline = time.monotonic() + timeout
+    while status.moving or tuple(status.positions) != tuple(int(v) for v in steps):
+        if time.monotonic() > deadline:
+            raise RuntimeError(
+                f"the firmware did not reach the held start's targets {list(steps)} within "
+                f"{timeout:g} s (at {list(status.positions)})"
+            )
+        time.sleep(0.005)
+        status = link.status()
+    return status
+
+
+def _scored(arrays: dict, header: dict, truth: dict, k0: int) -> Trajectory:
+    """The record from tick `k0` (the step) on, both clocks counted from that tick."""
+    a = {key: v[k0:] for key, v in arrays.items()}
+    a["time"] = a["time"] - a["time"][0]
+    t = {key: v[k0:] for key, v in truth.items()}
+    t["time"] = t["time"] - t["time"][0]
+    return Trajectory.from_rig_run(a, header, source="hil", truth=t)
 
 
 def _metrics(record, plane: int) -> dict[str, Any]:
@@ -316,14 +404,25 @@ def _metrics(record, plane: int) -> dict[str, Any]:
 
 
 def _pure_simulation(
-    params: WristParams, spec: MLPSpec, ref_angles: np.ndarray, plane: int, wrench=None
+    params: WristParams,
+    spec: MLPSpec,
+    ref_angles: np.ndarray,
+    plane: int,
+    wrench=None,
+    *,
+    hold: float = HIL_HOLD_S,
+    initial_integral=None,
 ) -> dict:
-    """The same controller (as [`SpecController`][]), reference and disturbance `wrench` (T, 4)
-    per control tick, or none) in `simulate`, 1 ms plant substeps, no delay or noise."""
-    ctrl = SpecController(spec)
+    """The same controller (as [`SpecController`][], from the same `initial_integral`),
+    reference, pre-roll `hold` (s) and disturbance `wrench` ((T, 4) per control tick, or none)
+    in `simulate`, 1 ms plant substeps, no delay or noise. Its plant starts, as the HIL's, at
+    rest in the equilibrium of the straight pose's holding currents."""
+    ctrl = SpecController(spec, initial_integral)
     substeps = max(1, round(spec.dt / PLANT_DT))
     scenario = (
-        make_scenario(ref_angles) if wrench is None else make_scenario(ref_angles, wrench=wrench)
+        make_scenario(ref_angles, hold=hold)
+        if wrench is None
+        else make_scenario(ref_angles, wrench=wrench, hold=hold)
     )
     r = simulate(params, ctrl, scenario, substeps=substeps, throw=False)
     return _metrics(Trajectory.from_simulation(r), plane)
