@@ -3,6 +3,7 @@ clear argument errors. Run through `softwrist.cli.main`, the same parsers
 that softwrist.cli wires in."""
 
 import json
+import re
 
 import cv2
 import numpy as np
@@ -197,17 +198,54 @@ def test_rig_calibrate_chessboard(tmp_path, capsys):
     assert "matches 0 file(s)" in capsys.readouterr().err
 
 
-@pytest.mark.slow
+def test_rig_sim_cli_defaults_are_run_hils(monkeypatch, capsys):
+    """`softwrist rig sim` with no options runs `run_hil` with its own defaults (100 Hz, the
+    1 s held pre-roll, 1 Mbaud, 6 s), so the settling test of tests/test_hil.py covers it."""
+    import inspect
+
+    import softwrist.hil as hil
+
+    seen = {}
+
+    def fake(**kwargs):
+        seen.update(kwargs)
+        raise hil.HILUnavailable("stop here")
+
+    monkeypatch.setattr(hil, "run_hil", fake)
+    assert _standalone(["rig", "sim"]) == 1
+    assert "stop here" in capsys.readouterr().err
+    defaults = {k: p.default for k, p in inspect.signature(hil._run.run_hil).parameters.items()}
+    for key in ("duration", "angle_deg", "direction", "rate_hz", "hold", "baud", "tracker"):
+        assert seen[key] == defaults[key], key
+
+
 @pytest.mark.firmware
 @pytest.mark.skipif(
     hil_available() is not None, reason=f"firmware emulator unavailable: {hil_available()}"
 )
 def test_rig_sim_cli(tmp_path, capsys):
+    """`softwrist rig sim` end to end on the default (credible) wrist: it used to diverge within
+    ~20 ticks (the first-mode tanh-PID had kp < 0 and the hand dropped at t = 0). It looked
+    order-dependent, but it was marked slow and so deselected by the suite's `-m "not slow"`;
+    it now runs there (a short run: 0.5 s held pre-roll, 2 s of the step)."""
     log = tmp_path / "hil.npz"
-    assert (
-        _standalone(["rig", "sim", "--duration", "3", "--log", str(log), "--json", "--no-compare"])
-        == 0
-    )
-    report = json.loads(capsys.readouterr().out)
-    assert report["runtime"]["stop_reason"] == "duration" and "simulation" not in report
+    argv = ["rig", "sim", "--duration", "2", "--hold", "0.5", "--log", str(log), "--json",
+            "--no-compare"]  # fmt: skip
+    code = _standalone(argv)
+    out, err = capsys.readouterr()
+    diverged = re.search(r"diverged after (\d+) ticks.*; (\d+) ticks overran", err)
+    if diverged and int(diverged[2]) > 0.05 * int(diverged[1]):
+        pytest.skip(f"host too loaded for real-time HIL: {err.strip()}")
+    assert code in (0, 1) and out, err
+    report = json.loads(out)
+    rt = report["runtime"]
+    if rt["overruns"] > 0.05 * rt["n_ticks"]:
+        pytest.skip(
+            f"host too loaded for real-time HIL: {rt['overruns']} of {rt['n_ticks']} overran"
+        )
+    assert code == 0
+    assert rt["stop_reason"] == "duration" and "simulation" not in report
+    assert report["rate_hz"] == 100.0 and report["hold_s"] == 0.5
+    assert report["held_start"]["worst_bend_in_pre_roll_deg"] < 1.0
+    assert report["hil"]["status"] == "successful"
     assert load_trajectory(log).header["source"] == "hil"

@@ -11,20 +11,25 @@ import pytest
 from softwrist import Trajectory, episode_metrics
 from softwrist._export import controller_to_spec
 from softwrist._params import WristParams
+from softwrist._plant import currents_for
 from softwrist._simulate import make_scenario, simulate, step_reference
 from softwrist._trajlog import load_trajectory
 from softwrist.controllers import load_neuro_controller
-from softwrist.controllers.base import Observation
+from softwrist.controllers._designs import HIL_PID_DESIGNS
+from softwrist.controllers.base import Observation, plane_commands_from_motor
 from softwrist.hil import (
+    HIL_HOLD_S,
+    HIL_RATE_HZ,
     HILDiverged,
     HILUnavailable,
     SpecController,
     hil_available,
+    holding_integral,
     run_hil,
     tanh_pid_spec,
     tension_from_steps,
 )
-from softwrist_rig.controller import MLPController, random_spec
+from softwrist_rig.controller import ControllerState, MLPController, random_spec
 from softwrist_rig.stepper import TendonStepperMap
 
 NO_HIL = hil_available()
@@ -73,16 +78,58 @@ def test_spec_controller_matches_numpy_runtime(spec_fn):
 
 
 def test_tanh_pid_is_the_pid_near_zero_and_settles_in_pure_simulation():
+    """The default spec is the loop-shaped HIL design at 100 Hz; from the held start (bumpless
+    integral, 1 s pre-roll) it settles the 30 deg radial step in the pure simulation (measured
+    4.37 s, 0.14 mm; the closed loop's slowest poles are near -1 rad/s)."""
     spec = tanh_pid_spec()
+    assert spec.dt == 1.0 / HIL_RATE_HZ == 0.01
     kp, ki, kd = (spec.metadata[k] for k in ("kp_A_per_m", "ki_A_per_m_s", "kd_A_s_per_m"))
+    assert (kp, ki, kd) == tuple(HIL_PID_DESIGNS[0.01][k] for k in ("kp", "ki", "kd"))
     x = np.array([1e-4, 2e-5, 1e-3]) / spec.input_scales  # small raw features -> linear region
     np.testing.assert_allclose(spec.forward(x), kp * 1e-4 + ki * 2e-5 + kd * 1e-3, rtol=1e-6)
-    ref = step_reference("radial", 30.0, duration=5.0, dt=spec.dt)
-    r = simulate(WristParams(), SpecController(spec), make_scenario(ref), substeps=20)
+    p = WristParams()
+    held = np.asarray(plane_commands_from_motor(currents_for(p, jnp.zeros(2))))
+    ref = step_reference("radial", 30.0, duration=6.0, dt=spec.dt)
+    ctrl = SpecController(spec, holding_integral(spec, held))
+    r = simulate(p, ctrl, make_scenario(ref, hold=HIL_HOLD_S), substeps=10)
     m = episode_metrics(Trajectory.from_simulation(r), 0)
-    # measured 3.65 s on the credible wrist (gravity, pre-roll); 3.4 s on the seed wrist
-    assert m["settling_time_s"] < 3.8 and m["overshoot_pct"] < 5.0
-    assert m["steady_state_error_rad"] < math.radians(0.1)
+    assert m["settling_time_s"] < 4.8 and m["overshoot_pct"] < 5.0
+    assert m["steady_state_error_m"] < 0.3e-3
+    # the bumpless start holds the gravity-loaded plane from the first tick
+    assert np.max(np.abs(np.degrees(np.asarray(r.angles)[:5, 1]))) < 0.5
+
+
+def test_tanh_pid_never_makes_a_destabilising_design():
+    # on the credible wrist first-mode pole placement below the first mode gives kp < 0
+    with pytest.raises(ValueError, match=r"pole placement.*kp = -9\.6.*kp > 0"):
+        tanh_pid_spec(bandwidth=4.0)
+    with pytest.raises(ValueError, match=r"kp = -1 A/m"):
+        tanh_pid_spec(gains={"kp": -1.0, "ki": 5.0, "kd": 0.1, "tau_d": 0.05})
+    with pytest.raises(ValueError, match=r"kp = 0 A/m"):
+        tanh_pid_spec(gains={"kp": 0.0, "ki": 5.0, "kd": 0.1, "tau_d": 0.05})
+    with pytest.raises(ValueError, match="no loop-shaped HIL design for dt = 0.02 s"):
+        tanh_pid_spec(dt=0.02)
+    with pytest.raises(ValueError, match="missing tau_d"):
+        tanh_pid_spec(gains={"kp": 1.0, "ki": 5.0, "kd": 0.1})
+    # (the seed wrist's 50 Hz default of before was one too: kp = -6.8 A/m)
+    with pytest.raises(ValueError, match=r"kp = -6\.8"):
+        tanh_pid_spec(WristParams.preset("seed"), 0.02, bandwidth=4.0)
+    # pole placement above the first mode (9.7 rad/s) gives kp > 0 and is still available
+    pp = tanh_pid_spec(dt=0.02, bandwidth=8.0, integral_pole=4.0, tau_d=0.05)
+    assert pp.metadata["kp_A_per_m"] > 0 and pp.metadata["design"].startswith("pole placement")
+
+
+def test_holding_integral_commands_the_holding_current():
+    spec = tanh_pid_spec()
+    ctrl = MLPController(spec)
+    target = np.array([0.0, 0.4554])
+    i0 = holding_integral(spec, target)
+    u, _ = ctrl.step(ControllerState(np.zeros(2), i0, np.zeros(2), False), np.zeros(2))
+    np.testing.assert_allclose(u, target, atol=1e-9)
+    # an error-only network has no integral to preload
+    assert np.all(holding_integral(random_spec(1, seed=0), target) == 0)
+    # out of reach: the nearest the clamped integral gets
+    assert np.all(np.abs(holding_integral(spec, np.array([5.0, -5.0]))) == spec.integral_limit)
 
 
 def test_missing_tools_give_a_clear_error(monkeypatch):
@@ -102,27 +149,14 @@ def test_wrong_rate_is_refused():
         run_hil(spec=tanh_pid_spec(dt=0.01), rate_hz=50.0)
 
 
-@pytest.mark.firmware
-@pytest.mark.skipif(NO_HIL is not None, reason=f"firmware emulator unavailable: {NO_HIL}")
-def test_hil_step_settles(tmp_path):
-    """A 30 deg radial step for 5 s through the real firmware settles like the pure simulation.
-
-    Asserted: the plant's tip deflection stays within 5 % of the step (0.73 mm) of its
-    reference over the last 1.5 s, the final angle is within 0.5 deg of 30 deg, and the 2 %
-    settling time is under 4 s (measured: HIL 2.7 s, pure simulation 3.2 s; the design's
-    closed-loop poles (s + 2)(s + 4)^2 give ~3 s). The 5 % band leaves room for the camera's
-    pose noise (~0.1 mm) and the stepper's 0.03 N quantisation, both seen by the loop but not
-    by the pure simulation; 0.5 deg is twice TRACKING.md's edge-refinement error.
-    """
-    log = tmp_path / "hil.npz"
-    # on the seed wrist (no gravity), where these figures were measured: the HIL path has no
-    # pre-roll yet, so on the default credible wrist the hand drops when the run starts
-    seed = WristParams.preset("seed")
+def _run_or_skip_when_overloaded(**kwargs) -> dict:
+    """`run_hil`, skipped (not failed) when the host could not keep real time: real-time HIL on
+    an overloaded host measures the host, not the loop (simavr needs a free core). Skipped only
+    when more than 5 % of the ticks overran, never for one overrun that happens to coincide
+    with a divergence."""
     try:
-        r = run_hil(duration=5.0, angle_deg=30.0, direction="radial", log=str(log), params=seed)
+        r = run_hil(**kwargs)
     except HILDiverged as e:
-        # real-time HIL on an overloaded host measures the host, not the loop: skip only when
-        # many ticks overran, never for one overrun that happens to coincide with a divergence
         if e.overruns > 0.05 * max(e.n_ticks, 1):
             pytest.skip(f"host too loaded for real-time HIL: {e}")
         raise
@@ -131,18 +165,47 @@ def test_hil_step_settles(tmp_path):
         pytest.skip(
             f"host too loaded for real-time HIL: {rt['overruns']} of {rt['n_ticks']} ticks overran"
         )
+    return r
+
+
+@pytest.mark.firmware
+@pytest.mark.skipif(NO_HIL is not None, reason=f"firmware emulator unavailable: {NO_HIL}")
+def test_hil_step_settles(tmp_path):
+    """The default run (credible wrist, 100 Hz tanh-PID, 1 Mbaud, 1 s held pre-roll): a 30 deg
+    radial step for 6 s through the real firmware settles like the pure simulation.
+
+    Measured on the 2-core CPU (no other load): HIL settling 4.67 s, steady-state error 0.31 mm
+    (0.44 deg); pure simulation 4.37 s, 0.14 mm; the wrist held within 0.16 deg through the
+    pre-roll. Asserted, with room for real-time jitter, the camera's pose noise (~0.1 mm) and
+    the stepper's 0.03 N quantisation (seen by the loop but not by the pure simulation):
+    settling under 5.5 s in both, steady-state error under 0.45 mm (the 2 % band of the
+    22.5 mm step) and 1 deg, the final angle within 1 deg of 30 deg, RMSEs within 20 %.
+    """
+    log = tmp_path / "hil.npz"
+    r = _run_or_skip_when_overloaded(log=str(log))
+    rt, h, sim = r["runtime"], r["hil"], r["simulation"]
+    assert r["rate_hz"] == 100.0 and r["hold_s"] == HIL_HOLD_S and r["duration_s"] == 6.0
     assert rt["stop_reason"] == "duration" and rt["stop_sent"] and rt["dropped_frames"] == 0
-    assert rt["n_ticks"] == 250
-    assert r["wall_s"] < 45.0
+    assert rt["n_ticks"] == 700 and rt["scored_ticks"] in (600, 601)
+    assert r["wall_s"] < 60.0
+    # the held start: the wrist did not drop at the start nor before the step
+    assert r["held_start"]["worst_bend_in_pre_roll_deg"] < 1.0
+    assert r["held_start"]["plane_current_A"][1] > 0.4  # gravity, taken up by the extensors
+    for m in (h, sim):
+        assert m["status"] == "successful"
+        assert m["settling_time_s"] is not None and m["settling_time_s"] < 5.5, m
+        assert m["steady_state_error_m"] < 0.45e-3 and m["steady_state_error_rad"] < math.radians(1)
+    assert abs(h["final_angle_deg"] - 30.0) < 1.0
+    assert abs(h["rmse_m"] - sim["rmse_m"]) < 0.2 * sim["rmse_m"]
     traj = load_trajectory(log)
     assert traj.header["source"] == "hil"
-    t, tip = traj.time, traj.tip_deflection[:, 0]
+    meta = traj.header["metadata"]
+    assert meta["plant_start"] == "static" and meta["hold_s"] == HIL_HOLD_S
+    # the log holds the pre-roll: straight reference before the step, then the step
+    t = traj.time
     ref = traj.extras["reference_deflection"][:, 0]
-    late = t >= t[-1] - 1.5
-    assert np.max(np.abs(tip[late] - ref[late])) < 0.05 * ref[-1]
-    assert abs(r["hil"]["final_angle_deg"] - 30.0) < 0.5
-    assert r["hil"]["settling_time_s"] < 4.0 and r["simulation"]["settling_time_s"] < 4.0
-    assert abs(r["hil"]["rmse_m"] - r["simulation"]["rmse_m"]) < 0.2 * r["simulation"]["rmse_m"]
-    # the firmware really moved: positions in the log follow the targets at the end
+    assert np.all(traj.reference[t < HIL_HOLD_S - 0.05] == 0) and ref[-1] > 0.02
+    # the firmware really moved: it held the wrist from the first tick and followed the targets
     pos, tgt = traj.extras["step_positions"], traj.extras["step_targets"]
-    assert np.max(np.abs(pos[-1] - tgt[-1])) <= 5 and np.max(pos[:, 0]) > 100
+    np.testing.assert_array_equal(pos[0], r["held_start"]["step_targets"])
+    assert np.max(np.abs(pos[-1] - tgt[-1])) <= 5 and np.max(pos[:, 0]) > 400

@@ -6,10 +6,10 @@ hardware-in-the-loop simulation (firmware in simavr around the JAX plant).
                       --reference step:radial:30 --duration 10 --log run.npz
     softwrist rig calibrate --images 'calib/*.png' --pattern chessboard --cols 9 --rows 6 \
                       --square 0.025 --out cam.json
-    softwrist rig sim --duration 5 --angle 30 --direction radial --log hil.npz --json
+    softwrist rig sim --duration 6 --angle 30 --direction radial --log hil.npz --json
 
-Exit codes: 0 success; 1 the run stopped early (lost link, NAK, marker lost) or HIL unavailable;
-2 bad arguments (argparse) or unreadable input files; 130 Ctrl-C.
+Exit codes: 0 success; 1 the run stopped early (lost link, NAK, marker lost), the HIL loop diverged
+or HIL is unavailable; 2 bad arguments (argparse) or unreadable input files; 130 Ctrl-C.
 """
 
 from __future__ import annotations
@@ -245,8 +245,9 @@ def register(sub) -> argparse.ArgumentParser:
     s.add_argument(
         "--duration",
         type=bounded("--duration", 0.0, 120.0, lo_open=True),
-        default=5.0,
-        help="s, in (0, 120] (default 5)",
+        default=6.0,
+        help="s after the pre-roll, in (0, 120] (default 6: the default controller settles a "
+        "30 deg step in ~4.5 s)",
     )
     s.add_argument(
         "--angle",
@@ -256,13 +257,26 @@ def register(sub) -> argparse.ArgumentParser:
     )
     s.add_argument("--direction", choices=DIRECTION_NAMES, default="radial")
     s.add_argument(
-        "--weights", metavar="FILE", help="softwrist-mlp file (default: the 50 Hz tanh-PID)"
+        "--weights", metavar="FILE", help="softwrist-mlp file (default: the 100 Hz tanh-PID)"
     )
     s.add_argument(
         "--rate",
         type=bounded("--rate", 0.0, 1000.0, lo_open=True),
-        default=50.0,
-        help="Hz, in (0, 1000] (default 50; see softwrist.hil)",
+        default=None,
+        help="Hz, in (0, 1000] (default 100, softwrist.hil.HIL_RATE_HZ; see softwrist.hil)",
+    )
+    s.add_argument(
+        "--hold",
+        type=bounded("--hold", 0.0, 30.0),
+        default=None,
+        help="s of held pre-roll before the step, in [0, 30] (default 1, softwrist.hil.HIL_HOLD_S)",
+    )
+    s.add_argument(
+        "--baud",
+        type=int,
+        choices=(115200, 1000000),
+        default=1000000,
+        help="the firmware's UART rate (default 1000000)",
     )
     s.add_argument(
         "--calibration", metavar="FILE", help="camera intrinsics JSON (default: built-in)"
@@ -435,26 +449,31 @@ def run_rig_calibrate(args) -> int:
 
 
 def run_rig_sim(args) -> int:
-    from ..hil import HILUnavailable, run_hil
+    from ..hil import HIL_HOLD_S, HIL_RATE_HZ, HILDiverged, HILUnavailable, run_hil
 
     writable_output(args.log, "--log")
-
+    rate = HIL_RATE_HZ if args.rate is None else args.rate
+    hold = HIL_HOLD_S if args.hold is None else args.hold
     try:
         report = run_hil(
             duration=args.duration, angle_deg=args.angle, direction=args.direction,
-            weights=args.weights, rate_hz=args.rate, calibration=args.calibration,
-            tracker=args.tracker, log=args.log, compare=not args.no_compare,
+            weights=args.weights, rate_hz=rate, calibration=args.calibration,
+            tracker=args.tracker, log=args.log, compare=not args.no_compare, hold=hold,
+            baud=args.baud,
         )  # fmt: skip
-    except HILUnavailable as e:
+    except (HILUnavailable, HILDiverged) as e:
         return _fail("softwrist rig sim", str(e), 1)
     except (OSError, ValueError) as e:
         return _fail("softwrist rig sim", str(e))
     if args.json:
         print(json.dumps(report, default=str))
         return 0
-    print(f"HIL step {args.angle:g} deg {args.direction}, {args.duration:g} s at {args.rate:g} Hz "
-          f"(stop: {report['runtime']['stop_reason']}, median tick "
-          f"{1e3 * (report['runtime']['tick_cost_median_s'] or 0):.1f} ms, wall {report['wall_s']:.1f} s)")  # fmt: skip
+    rt = report["runtime"]
+    print(f"HIL step {args.angle:g} deg {args.direction}, {args.duration:g} s at {rate:g} Hz after a "
+          f"{hold:g} s held pre-roll (stop: {rt['stop_reason']}, tick cost p50/p99/max "
+          f"{1e3 * (rt['tick_cost_p50_s'] or 0):.1f}/{1e3 * (rt['tick_cost_p99_s'] or 0):.1f}/"
+          f"{1e3 * (rt['tick_cost_max_s'] or 0):.1f} ms, {rt['overruns']} of {rt['n_ticks']} ticks "
+          f"overran, wall {report['wall_s']:.1f} s)")  # fmt: skip
     rows = [("hil", report["hil"])] + (
         [("simulation", report["simulation"])] if "simulation" in report else []
     )

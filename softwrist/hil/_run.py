@@ -1,36 +1,60 @@
 """Hardware-in-the-loop simulation: the rig's host software and real firmware around the JAX plant.
 
-One control tick (default 50 Hz, see "Rate" below), with the pieces that run on the rig in
+One control tick (default 100 Hz, see "Rate" below), with the pieces that run on the rig in
 **bold**::
 
-    firmware STATUS  -> step counts p_k (4,), uptime (ms)         **RigLink over the simavr pty**
+    last reply       -> step counts p_k (4,), uptime (ms)   (the status that answered the
+                                                             previous tick's SET_TARGETS)
     p_{k-1} -> p_k   -> tendon model -> tensions (4,) N, linear in time over the tick
     JAX WristPlant   <- those tensions, held per 1 ms substep, for uptime_k - uptime_{k-1} ms
     plant state      -> disc-5 angles + position -> marker pose (marker_pose_from_wrist)
     SyntheticCamera  -> 640x480 frame with the default (or given) intrinsics
     **MarkerTracker -> WristPoseEstimator -> MLPController -> plane_to_motor -> TendonStepperMap**
-    **RigLink.set_targets -> the Arduino firmware in simavr (accel/speed-limited steppers)**
+    **RigLink.set_targets -> the Arduino firmware in simavr (accel/speed-limited steppers),
+      answered with its status (protocol v2: one round trip per tick)**
 
 The host side is `softwrist_rig.runtime.RigRuntime` unchanged: this module only supplies a
 camera whose `read()` advances the plant to the firmware's present and renders it.
 
 **Tendon model** (step counts -> tension): see `softwrist.hil._bridge`. HIL differs from the
 pure simulation by the camera (rendering, detection, pose noise), the stepper's rate limits and
-step quantisation, the serial transport (one tick of delay between a frame and its targets) and
-real-time jitter.
+step quantisation, the serial transport (one tick of delay between a frame and its targets; the
+plant sees the positions only at each reply) and real-time jitter.
 
-**Rate.** The HIL reads the firmware's position with a STATUS request every tick, on top of
-the SET_TARGETS the rig sends anyway. At 115200 baud these 82 wire bytes take 7.1 ms; measured
-in simavr, STATUS costs 5.5 ms and SET_TARGETS 4.8 ms (medians), so 100 Hz (10 ms) does not
-fit and the default is 50 Hz (the real rig, which needs no STATUS, can run 100 Hz). The
-controller must have been made for the rate: the default is the tanh-PID below; a
-NeuroController fitted at 1 kHz and re-timed to 50 Hz is not stable (neither is the default
-1 kHz PID design run at 50 Hz: the non-collocated second mode at 16.5 Hz is near Nyquist).
+**Rate.** One round trip per tick (SET_TARGETS + its status reply, 53 wire bytes; rig/PROTOCOL.md
+section 8: 1.2 ms at 1 Mbaud, 6.1 ms at 115200 baud in simulated time). On top of it the HIL
+tick advances the plant (~1.5 ms for 10 substeps), renders the frame (~1 ms) and tracks the
+marker (~1.6 ms). Measured tick cost (work per tick, `runtime.tick_cost_*`) on the 2-core CPU:
+**100 Hz at 1 Mbaud** (the firmware's default): p50 / p99 / max 6.3 / 11.0 / 13.6 ms, no
+overrun in 600 ticks; this is the default. At 115200 baud the same tick costs ~10-11 ms, more
+than the 10 ms period, so 100 Hz at 115200 baud is not met by the HIL (the rig itself, which
+has no plant to advance or frame to render, is: ~2 ms of host work + 6.1 ms); 200 Hz at 1 Mbaud
+leaves 5 ms for the same ~5 ms of work and overruns. The controller must have been made for
+the rate: the default is the tanh-PID below; a NeuroController fitted at 1 kHz and re-timed is
+not stable, and the rig's shipped 100 Hz PID design (3 ticks of delay) is stable but slow (a
+30 deg step settles after ~8 s).
 
-**Controller** (`softwrist.hil._controllers`): default the 50 Hz tanh-PID. **Scene**
-(`softwrist.hil._scene`): the camera, the marker and the tracker. **Metrics**: the run becomes one
-record (`Trajectory.from_rig_run`, the plant's truth in the core columns) and
-`softwrist.episode_metrics` measures it exactly as `softwrist compare` measures a simulation.
+**Held start.** The run starts with the wrist held straight, not dropped: before the loop the
+firmware moves the steppers to the positions of the plant's straight-pose holding currents
+(`currents_for(params, 0)`: pretension plus gravity compensation, 0.455 A on the extension
+tendons of the credible wrist), the plant starts at rest in the equilibrium of the tension those
+positions give (`EmulatedWrist.init`), and the controller's integral starts where its command
+is that holding current ([`holding_integral`][]: a bumpless start, as a controller that has
+been holding the wrist would be; `RigRuntime(controller_state=...)`). The firmware's own
+safety is unchanged: the link zeroes the just-slack tendons at the handshake, the position
+window is sent (SET_LIMITS) before the first move and again by the runtime, and the runtime
+still refuses a start without a zero. Then the runtime holds the straight reference for
+`hold` s ([`HIL_HOLD_S`][], 1 s; not scored) before the step at t = 0, and the metrics are
+taken from the step's first tick on. The pure simulation ([`_pure_simulation`][]) does the
+same: its plant starts in the same equilibrium (`softwrist.simulate`), its controller from the
+same integral, with the same pre-roll.
+
+**Controller** (`softwrist.hil._controllers`): default the 100 Hz tanh-PID with the
+loop-shaped HIL design. **Scene** (`softwrist.hil._scene`): the camera, the marker and the
+tracker. **Metrics**: the run becomes one record (`Trajectory.from_rig_run`, the plant's truth
+in the core columns) and `softwrist.episode_metrics` measures its scored part exactly as
+`softwrist compare` measures a simulation. Measured (2026-12-15, defaults, 30 deg radial step):
+HIL settling 4.67 s, steady-state error 0.31 mm (0.44 deg); pure simulation 4.36 s, 0.32 mm.
 """
 
 from __future__ import annotations
@@ -122,7 +146,7 @@ def hil_available() -> str | None:
 
 def run_hil(
     *,
-    duration: float = 5.0,
+    duration: float = 6.0,
     angle_deg: float = 30.0,
     direction: str = "radial",
     spec: MLPSpec | None = None,
