@@ -40,11 +40,14 @@ def test_outputs_are_declared(name):
     assert sorted(names) == sorted(output_files(name))
 
 
-def test_hil_log_data_reconstructs_the_bridge_input_exactly():
+@pytest.mark.parametrize("plant_start", ["rest", "static"])
+def test_hil_log_data_reconstructs_the_bridge_input_exactly(plant_start):
     """What notebook 06 relies on: a HIL-like log (the bridge's plant advanced on an irregular
     firmware clock, tension linear over each advance) identified through `hil_log_data` gives
     back the hidden stiffness factor from the plant's own deflection to rounding, and the camera
-    signal is what `signal="measured"` fits."""
+    signal is what `signal="measured"` fits; both for a plant that starts straight with slack
+    tendons (older logs) and for the held start of `run_hil` (`plant_start` "static": at rest
+    in the equilibrium of the first tension, under gravity)."""
     import jax
     import numpy as np
 
@@ -58,7 +61,8 @@ def test_hil_log_data_reconstructs_the_bridge_input_exactly():
     rng = np.random.default_rng(3)
     uptime = np.concatenate([[5], 5 + np.cumsum(rng.integers(12, 29, size=130))])  # ms, irregular
     uptime[40] = uptime[39]  # two statuses on the same millisecond (an advance of no substep)
-    state = wrist.init()
+    tension0 = np.array([4.0, 1.0, 3.0, 0.5]) + 2.0 * np.sin(np.arange(4))  # the k = 0 tension
+    state = wrist.init(tension0 if plant_start == "static" else None)
     rec = {"time": [], "tip": [], "tension": []}
     for k, ms in enumerate(uptime):
         tension = np.array([4.0, 1.0, 3.0, 0.5]) + 2.0 * np.sin(0.3 * k + np.arange(4))
@@ -74,12 +78,13 @@ def test_hil_log_data_reconstructs_the_bridge_input_exactly():
     traj = sw.Trajectory(
         time=np.arange(n) * 0.02, reference=np.zeros((n, 2)), angles=np.zeros((n, 2)),
         tip_deflection=tip, currents=np.zeros((n, 4)), tensions=np.asarray(rec["tension"]),
-        header={"source": "hil"},
+        header={"source": "hil", "metadata": {"plant_start": plant_start}},
         extras={"plant_time": t, "measured_tip_deflection": camera},
     )  # fmt: skip
     d_truth = sw.identify.hil_log_data(traj, signal="truth")
     d_cam = sw.identify.hil_log_data(traj, signal="measured")
     assert d_truth.actuation == "tension" and d_truth.dt == 1e-3
+    assert (d_truth.start is None) == (plant_start == "rest")
     assert d_truth.currents.shape == (round(t[-1] / 1e-3), 4)
     assert int(d_truth.mask.sum()) == n - 2  # the first tick (plant time 0) and one duplicate
     assert int(d_cam.mask.sum()) == n - 3  # and the lost marker

@@ -72,11 +72,20 @@ def apply_factors(base: WristParams, names: tuple[str, ...], factors) -> WristPa
     )
 
 
-def predict(params: WristParams, currents, dt: float, offset: int, actuation: str = "current"):
+def predict(
+    params: WristParams, currents, dt: float, offset: int, actuation: str = "current", start=None
+):
     """Predicted tip deflection (T, 2) m of a log's samples from its currents (T, 4) A, or with
-    `actuation="tension"` from tendon tensions (T, 4) N held per tick without lag."""
+    `actuation="tension"` from tendon tensions (T, 4) N held per tick without lag; the plant
+    starts straight at rest, or with `start` (4,) (A, or N with `actuation="tension"`) at rest
+    in the static equilibrium of that input (`LogData.start`)."""
     plant = WristPlant(params, dt=dt)
-    s0 = plant.init()
+    if start is None:
+        s0 = plant.init()
+    elif actuation == "tension":
+        s0 = plant.static_state_tension(start)
+    else:
+        s0 = plant.static_state(start)
     if actuation == "tension":  # position-driven steppers (a HIL log): a scan of step_tension
         step = lambda s, t: (lambda s1: (s1, s1))(plant.step_tension(s, t))
         states = jax.lax.scan(step, s0, currents)[1]
@@ -90,8 +99,8 @@ def predict(params: WristParams, currents, dt: float, offset: int, actuation: st
 def _residual(theta, data, base, names, timing):
     params = apply_factors(base, names, jnp.exp(theta))
     out = []
-    for (currents, measured, mask), (dt, offset, actuation) in zip(data, timing):
-        r = (predict(params, currents, dt, offset, actuation) - measured) / _RESIDUAL_UNIT
+    for (currents, measured, mask, start), (dt, offset, actuation) in zip(data, timing):
+        r = (predict(params, currents, dt, offset, actuation, start) - measured) / _RESIDUAL_UNIT
         out.append(jnp.where(mask[:, None], r, 0.0).reshape(-1))
     return jnp.concatenate(out)
 
@@ -161,8 +170,10 @@ class Identification:
 
 def _arrays(logs: list[LogData]):
     data = tuple(
-        (jnp.asarray(d.currents), jnp.asarray(d.measured), jnp.asarray(d.mask)) for d in logs
-    )
+        (jnp.asarray(d.currents), jnp.asarray(d.measured), jnp.asarray(d.mask),
+         None if d.start is None else jnp.asarray(d.start))
+        for d in logs
+    )  # fmt: skip
     timing = tuple((float(d.dt), int(d.offset), d.actuation) for d in logs)
     return data, timing
 

@@ -18,7 +18,10 @@ actuation, `softwrist.hil`), and the camera samples it at the loop rate (~50 Hz)
 firmware's millisecond clock, not uniformly. Such a log becomes identification data on the
 plant's 1 ms grid: the input is the recorded tension, interpolated between ticks exactly as the
 HIL bridge applies it (`actuation = "tension"`), and the measurement is present only at the
-ticks' milliseconds (the `mask` holds the rest out of the fit).
+ticks' milliseconds (the `mask` holds the rest out of the fit). A HIL run that starts held (the
+log's metadata `plant_start` is `"static"`, every `softwrist rig sim` log since the held start)
+starts its plant at rest in the equilibrium of its first tick's tension, and so does the fit
+(`start`); older logs start straight at rest with slack tendons (`WristPlant.init`).
 """
 
 from __future__ import annotations
@@ -42,7 +45,9 @@ class LogData:
     (True where the marker was seen), `dt` (s), `offset` (0 or 1: ticks before sample 0),
     `actuation`: `"current"` (the plant's motor model turns `currents` into tension) or
     `"tension"` (`currents` holds tendon tensions (T, 4) N, applied without lag: the
-    position-driven steppers of a HIL log, see [`hil_log_data`][])."""
+    position-driven steppers of a HIL log, see [`hil_log_data`][]); `start`: `None` (the plant
+    starts straight at rest, `WristPlant.init`) or the input (4,) whose static equilibrium it
+    starts in (a held HIL start: the first tick's tensions, N)."""
 
     path: str
     currents: np.ndarray
@@ -52,6 +57,7 @@ class LogData:
     offset: int
     source: str
     actuation: str = "current"
+    start: np.ndarray | None = None
 
 
 def log_data(traj: Trajectory, path: str = "log") -> LogData:
@@ -134,7 +140,13 @@ def hil_log_data(traj: Trajectory, path: str = "hil log", *, signal: str = "meas
     mask[ms[seen] - 1] = True
     if mask.sum() < MIN_SAMPLES:
         raise ValueError(f"{path}: measured_tip_deflection: only {int(mask.sum())} samples seen")
-    return LogData(path, inputs, measured, mask, dt, 1, "hil", actuation="tension")
+    plant_start = traj.header.get("metadata", {}).get("plant_start", "rest")
+    if plant_start not in ("rest", "static"):
+        raise ValueError(
+            f"{path}: metadata: plant_start must be 'rest' or 'static', got {plant_start!r}"
+        )
+    start = tension[0].copy() if plant_start == "static" else None
+    return LogData(path, inputs, measured, mask, dt, 1, "hil", actuation="tension", start=start)
 
 
 def read_logs(paths: list[str]) -> list[LogData]:
