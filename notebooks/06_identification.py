@@ -32,7 +32,8 @@
 # HIL camera fits of four steps: relative errors 2e-4 to 3e-4 for radial, flexion and ulnar steps,
 # 1 % for the extension step (the tracker's mean error in plane 1 was -0.13 mm there), coverage 3
 # of 4; from the plant's own deflection the factor comes back to 1e-11. 22 min at full size; the
-# quick size 93 s (2-core CPU shared with one other job, the HIL runs on the seed wrist).
+# quick size 93 s (2-core CPU shared with one other job, the HIL runs on the seed wrist then).
+# Since the HIL's held start the HIL runs are on the default (credible) wrist: QUICK_NUMBERS_06
 
 # %%
 OUTPUTS = [
@@ -155,14 +156,15 @@ swf.save_figure_with_data(
 
 # %% [markdown]
 # ## A hardware-in-the-loop log
-# The 50 Hz tanh-PID of `softwrist rig sim` makes a step on a plant whose springs are all off by
-# a hidden factor; the run's log holds the camera's tip deflection (extra
+# The 100 Hz tanh-PID of `softwrist rig sim` makes a step on a plant whose springs are all off
+# by a hidden factor; the run's log holds the camera's tip deflection (extra
 # `measured_tip_deflection`), the plant's own (the core column) and the tension the stepper
 # positions gave. We identify the global factor from the camera, and, to separate the camera's
-# error from the rest, from the plant's own deflection. The HIL runs are on the seed wrist (no
-# gravity), where the measured numbers above come from: the HIL path has no gravity pre-roll
-# yet, so on the default (credible) wrist the hand drops as the run starts and the loop
-# diverges within a few ticks. The fits take the seed wrist as their nominal.
+# error from the rest, from the plant's own deflection. The HIL runs are on the default
+# (credible) wrist, gravity on: each starts held (the plant at rest in the equilibrium of the
+# firmware's holding positions, which the log says, `plant_start` "static", so the fit starts
+# there too) and holds the straight pose for 1 s before the step. The fits take the credible
+# wrist as their nominal.
 
 # %%
 import softwrist.hil as hil
@@ -172,11 +174,11 @@ if why is not None:
     raise RuntimeError(f"the HIL part needs the firmware emulator (simavr, avr-gcc): {why}")
 if quick:
     hil_runs = [(0.8, "radial", 0)]
-    hil_duration = 3.0
+    hil_duration = 2.5  # plus the 1 s held pre-roll, which the log holds too
 else:
     hil_runs = [(0.75, "radial", 0), (0.9, "flexion", 1), (1.15, "ulnar", 2), (1.3, "extension", 3)]
     hil_duration = 5.0
-hil_base = sw.WristParams.preset("seed")
+hil_base = sw.WristParams()
 hil_rows = {k: [] for k in ("true", "estimate", "low", "high", "truth_estimate", "residual_rms_m",
                              "noise_std_m", "overruns", "ticks")}  # fmt: skip
 hil_last = None
@@ -235,7 +237,9 @@ def tension_response(params, tension):
     step = lambda s, t: (lambda s1: (s1, plant.observe(s1).tip_deflection))(
         plant.step_tension(s, t)
     )
-    return jax.lax.scan(step, plant.init(), tension)[1]
+    # the held start: at rest in the equilibrium of the first tick's tension (cam.start)
+    s0 = plant.init() if cam.start is None else plant.static_state_tension(cam.start)
+    return jax.lax.scan(step, s0, tension)[1]
 
 
 at = np.flatnonzero(cam.mask)
@@ -285,15 +289,15 @@ for k, v in spectra.items():
 #
 # - **No model error.** The HIL plant is the identification model itself: from the plant's own
 #   deflection the fit returns the hidden factor to rounding, so the HIL part tests the data
-#   path (the irregular ~50 Hz firmware clock, the position-driven tension input, the camera),
+#   path (the irregular ~100 Hz firmware clock, the position-driven tension input, the camera),
 #   not the model. On the rig the input tension comes through the tendon model
 #   (`tendon_stiffness`, the tendon path shortening with the bend), which the HIL takes as exact.
 # - **The camera's error is not white.** The tracker's pose error has a pose-dependent mean
 #   (printed above per run); the Gauss-Newton intervals assume white noise, so with a bias they
 #   are too narrow: compare the HIL coverage with the simulated one.
-# - **Rate and excitation.** One closed-loop step in one plane, sampled at ~50 Hz: the fit sees
-#   the static gain and the first mode; the second bending mode (~16 Hz) is near the 25 Hz
-#   Nyquist frequency, so five springs are not separable from it (at full size the per-spring
+# - **Rate and excitation.** One closed-loop step in one plane, sampled at ~100 Hz: the fit
+#   sees the static gain and the first mode; the second bending mode (~16 Hz) is barely excited
+#   by the slow closed loop, so five springs are not separable from it (at full size the per-spring
 #   fit of the HIL log is shown in the spectrum).
 # - **A loaded host.** The emulated firmware may run slower than real time; the log carries the
 #   firmware's clock, so this shortens the record in plant time but does not bias the fit.

@@ -20,21 +20,20 @@
 # does (printed per run as the firmware's fraction of real time), the controller's timing
 # assumptions break, and the responses below show it.
 #
-# The controller is the 50 Hz tanh-PID made for this loop (`softwrist.hil.tanh_pid_spec`; the
-# 1 kHz networks are not stable at 50 Hz). The run is real time: simavr needs a free core, and
-# on a loaded host ticks overrun their period (counted below), which adds delay the controller
-# was not designed for.
+# The plant is the default (credible) wrist: gravity on, a 0.35 kg hand. The controller is the
+# 100 Hz tanh-PID made for this loop (`softwrist.hil.tanh_pid_spec`: the full-model loop-shaped
+# design for 100 Hz with 2 ticks of delay; the 1 kHz networks are not stable at 100 Hz). Each
+# run starts held (`run_hil`'s held start: the firmware at the holding positions, the plant in
+# their equilibrium, the controller's integral where it commands the holding current) and holds
+# the straight pose for `hil.HIL_HOLD_S` (1 s, shown at negative times) before the motion starts
+# at t = 0. The run is real time: simavr needs a free core, and on a loaded host ticks overrun
+# their period (counted below), which adds delay the controller was not designed for.
 #
 # `SOFTWRIST_QUICK=1`: two 3 s runs (a radial step and an ulnar step with the push); otherwise
 # the eight motions (5 s each) and two push runs. Needs `simavr` and `avr-gcc`
 # (`rig/install-system-deps.sh`); without them the notebook stops with the reason.
 #
-# Measured (2026-12-15, full size, seed preset, 2-core CPU shared with other jobs): the emulated
-# firmware ran at 19 % to 78 % of real time, 435 of 2355 ticks overran; the HIL tip RMSE of the
-# steps (9.3-11 mm) and of the go-and-return motions (13-14 mm) was within ~15 % of the pure
-# simulation's (10.4 and 12.6 mm). In the pure simulation too the 50 Hz tanh-PID first bends ~20
-# deg the wrong way. About 2 min at full size; the quick size 33 s (2-core CPU shared with one
-# other job).
+# Measured (2026-12-15, quick size, credible preset, 100 Hz, 2-core CPU): QUICK_NUMBERS
 
 # %%
 OUTPUTS = ["hil_motions.png", "hil_motions.csv", "hil_disturbance.png", "hil_disturbance.csv",
@@ -66,10 +65,7 @@ why = hil.hil_available()
 if why is not None:
     raise RuntimeError(f"this notebook needs the firmware emulator (simavr and avr-gcc): {why}")
 
-# the seed wrist (no gravity), where the measured numbers above come from: the HIL path has no
-# gravity pre-roll yet, so on the default (credible) wrist the hand drops as the run starts and
-# the loop diverges within a few ticks
-params = sw.WristParams.preset("seed")
+params = sw.WristParams()  # the default, credible wrist
 ANGLE_DEG = 30.0  # the paper's motions
 PUSH_N = 2.0  # the paper's push (softwrist.pulse_wrench: 2 N for 0.3 s at 2 s, against the motion)
 if quick:
@@ -80,8 +76,9 @@ else:
 # %% [markdown]
 # ## The runs
 # Each run logs its trajectory (`--log`): the plant's own angles (core columns), the camera's
-# (`measured_angles`), the firmware clock and the host's timing per tick. A run that bends past
-# 80 deg stops (`HILDiverged`) and is shown as diverged.
+# (`measured_angles`), the firmware clock and the host's timing per tick, from the start of the
+# held pre-roll (the motion starts `hold_s` later). A run that bends past 80 deg stops
+# (`HILDiverged`) and is shown as diverged.
 
 # %%
 plane_of = {d: sw.DIRECTIONS[d][0] for d in sw.DIRECTIONS}
@@ -113,30 +110,33 @@ def run(motion: str, push: float, seed: int) -> dict:
         if "disturbance_wrench" in x
         else np.zeros(traj.num_samples, bool)
     )
-    # the same controller, reference and push in the pure JAX simulation (ideal clock; the same
-    # call as run_hil's own comparison, so its compiled episode is reused)
+    # the same controller (from the same held start), reference, pre-roll and push in the pure
+    # JAX simulation (ideal clock; the same call as run_hil's own comparison, so its compiled
+    # episode is reused)
     dt = 1.0 / hil.HIL_RATE_HZ
+    hold = rep["hold_s"]
     ref = sw.motion_reference(motion, ANGLE_DEG, duration=duration, dt=dt)
     direction = motion.split("-")[0].lower()
     scen = (
-        sw.make_scenario(ref, wrench=sw.pulse_wrench(len(ref), dt, force=push,
-                                                     direction=sw.OPPOSITE_DIRECTIONS[direction]))
+        sw.make_scenario(ref, hold=hold, wrench=sw.pulse_wrench(
+            len(ref), dt, force=push, direction=sw.OPPOSITE_DIRECTIONS[direction]))
         if push
-        else sw.make_scenario(ref)
+        else sw.make_scenario(ref, hold=hold)
     )  # fmt: skip
-    sim = sw.simulate(params, hil.SpecController(hil.tanh_pid_spec(params, dt)),
-                      scen, substeps=round(dt / hil.PLANT_DT), throw=False)  # fmt: skip
+    ctrl = hil.SpecController(hil.tanh_pid_spec(params, dt),
+                              rep["held_start"]["initial_integral_m_s"])  # fmt: skip
+    sim = sw.simulate(params, ctrl, scen, substeps=round(dt / hil.PLANT_DT), throw=False)
     # the plant follows the firmware's clock; simavr on a loaded host runs slower than real time
     plant_s = float(x["plant_time"][-1])
-    note = f"plant time {plant_s:.2f} s in {duration:g} s of wall time"
+    note = f"plant time {plant_s:.2f} s in {hold + duration:g} s of wall time"
     if push and not np.any(push_on):
-        note += "; the push (at 2 s plant time) was never reached"
-    print(f"{label:24s} the emulated firmware ran at {plant_s / duration:.0%} of real time")
+        note += f"; the push (at {hold + 2:g} s plant time) was never reached"
+    print(f"{label:24s} the emulated firmware ran at {plant_s / (hold + duration):.0%} of real time")
     return {
         "note": note,
         "label": label,
         "status": m["status"],
-        "time": np.asarray(x["plant_time"]),
+        "time": np.asarray(x["plant_time"]) - hold,  # s since the motion's start
         "reference": np.degrees(traj.reference[:, plane]),
         "camera": np.degrees(x["measured_angles"][:, plane]),
         "plant": np.degrees(traj.angles[:, plane]),
@@ -171,8 +171,9 @@ def long_table(runs: list[dict]) -> dict:
 # %% [markdown]
 # ## Motions: response and error
 # Reference (dashed), the camera's angle (what the controller sees) and the plant's own angle,
-# in the motion's plane, against the plant's (firmware) time; dotted, the same controller in the
-# pure simulation on an ideal clock. Below, reference minus camera.
+# in the motion's plane, against the plant's (firmware) time since the motion's start (the held
+# pre-roll at negative times); dotted, the same controller in the pure simulation on an ideal
+# clock. Below, reference minus camera.
 
 # %%
 fig = swf.hil_motions_figure(
@@ -182,8 +183,8 @@ swf.save_figure_with_data(fig, long_table(results), os.path.join(out_dir, "hil_m
 
 # %% [markdown]
 # ## Disturbance: the push by a hand
-# A 2 N push for 0.3 s at 2 s against the motion (shaded), after the step has had time to
-# settle. The push is scheduled on the plant's clock (the firmware's), so where the emulator
+# A 2 N push for 0.3 s at 2 s against the motion (shaded), while the step is still settling
+# (the 100 Hz PID takes ~4.5 s). The push is scheduled on the plant's clock (the firmware's), so where the emulator
 # runs slower than real time a short run may end before it (the panel says so).
 
 # %%
@@ -196,7 +197,7 @@ swf.save_figure_with_data(fig, long_table(pushed), os.path.join(out_dir, "hil_di
 # ## Loop timing
 # Three clocks per tick: the controller's measured interval since its last update (host
 # clock), the firmware's clock between two status replies (the plant's time step), and the
-# host's work per tick. The period is 20 ms; a tick that starts a whole period late is an
+# host's work per tick. The period is 10 ms; a tick that starts a whole period late is an
 # overrun. The time axes of the response panels are the plant's (firmware) time.
 
 # %%

@@ -14,7 +14,7 @@ start, an irregular clock, or a rate other than the other logs' is refused.
 
 **Hardware-in-the-loop logs** ([`hil_log_data`][]): the HIL plant is not driven by currents
 but by the tendon tensions that the firmware's stepper positions give (position-driven
-actuation, `softwrist.hil`), and the camera samples it at the loop rate (~50 Hz) on the
+actuation, `softwrist.hil`), and the camera samples it at the loop rate (~100 Hz) on the
 firmware's millisecond clock, not uniformly. Such a log becomes identification data on the
 plant's 1 ms grid: the input is the recorded tension, interpolated between ticks exactly as the
 HIL bridge applies it (`actuation = "tension"`), and the measurement is present only at the
