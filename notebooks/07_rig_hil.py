@@ -131,7 +131,9 @@ def run(motion: str, push: float, seed: int) -> dict:
     note = f"plant time {plant_s:.2f} s in {hold + duration:g} s of wall time"
     if push and not np.any(push_on):
         note += f"; the push (at {hold + 2:g} s plant time) was never reached"
-    print(f"{label:24s} the emulated firmware ran at {plant_s / (hold + duration):.0%} of real time")
+    print(
+        f"{label:24s} the emulated firmware ran at {plant_s / (hold + duration):.0%} of real time"
+    )
     return {
         "note": note,
         "label": label,
