@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from softwrist_rig import protocol as P
-from softwrist_rig.controller import MLPController, plane_to_motor, random_spec
+from softwrist_rig.controller import ControllerState, MLPController, plane_to_motor, random_spec
 from softwrist_rig.link import FakeFirmware, FakeFirmwarePort, RigLink
 from softwrist_rig.runtime import (
     FLAG_CAMERA_FAILED,
@@ -146,6 +146,27 @@ def test_dry_run_fixed_pose(estimator, tracker, spec):
     assert link.sent[-1][1] == "STOP"
     (frame,) = P.Decoder().feed(link.sent[-1][3])  # the recorded wire bytes are a real frame
     assert frame.command == P.Command.STOP
+
+
+def test_controller_state_starts_the_loop(estimator, tracker, spec):
+    """`controller_state` (a bumpless start) is the state of the first tick: the commands are
+    the controller's from that state, not from rest, and a wrong type is refused."""
+    start = ControllerState(np.zeros(2), np.array([0.01, -0.02]), np.zeros(2), False)
+    rt = RigRuntime(NullLink(), camera_at(estimator, np.array([0.1, 0.0])), tracker, estimator,
+                    MLPController(spec), reference=lambda t: np.zeros(2), camera_timeout_s=1.0,
+                    controller_state=start)  # fmt: skip
+    arrays, _ = rt.run(max_ticks=5)
+    ctrl, state, out = MLPController(spec), start, []
+    for e, h in zip(arrays["error"], arrays["control_dt"]):
+        u, state = ctrl.step(state, e, None if np.isnan(h) else h)
+        out.append(u)
+    np.testing.assert_allclose(arrays["plane_command"], np.array(out), rtol=1e-12)
+    assert not np.allclose(
+        arrays["plane_command"], replay(spec, arrays["error"], arrays["control_dt"])
+    )
+    with pytest.raises(ValueError, match="controller_state must be a ControllerState"):
+        RigRuntime(NullLink(), None, tracker, estimator, MLPController(spec),
+                   controller_state={"integral": 0.0})  # fmt: skip
 
 
 def test_lost_marker_holds_and_counts(estimator, tracker, spec):
