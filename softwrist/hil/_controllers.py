@@ -51,7 +51,7 @@ from ..controllers.base import (
 __all__ = ["HIL_RATE_HZ", "SpecController", "holding_integral", "tanh_pid_spec"]
 
 #: Default HIL loop rate (Hz): the rig's 100 Hz. Measured in simavr at the firmware's default
-#: 1 Mbaud (module docstring of `softwrist.hil._run`), a tick costs ~5-6 ms of the 10 ms.
+#: 1 Mbaud (module docstring of `softwrist.hil._run`), a tick costs 6-8 ms (p50) of the 10 ms.
 HIL_RATE_HZ = 100.0
 
 

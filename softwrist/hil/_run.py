@@ -23,16 +23,23 @@ plant sees the positions only at each reply) and real-time jitter.
 
 **Rate.** One round trip per tick (SET_TARGETS + its status reply, 53 wire bytes; rig/PROTOCOL.md
 section 8: 1.2 ms at 1 Mbaud, 6.1 ms at 115200 baud in simulated time). On top of it the HIL
-tick advances the plant (~1.5 ms for 10 substeps), renders the frame (~1 ms) and tracks the
-marker (~1.6 ms). Measured tick cost (work per tick, `runtime.tick_cost_*`) on the 2-core CPU:
-**100 Hz at 1 Mbaud** (the firmware's default): p50 / p99 / max 6.3 / 11.0 / 13.6 ms, no
-overrun in 600 ticks; this is the default. At 115200 baud the same tick costs ~10-11 ms, more
-than the 10 ms period, so 100 Hz at 115200 baud is not met by the HIL (the rig itself, which
-has no plant to advance or frame to render, is: ~2 ms of host work + 6.1 ms); 200 Hz at 1 Mbaud
-leaves 5 ms for the same ~5 ms of work and overruns. The controller must have been made for
-the rate: the default is the tanh-PID below; a NeuroController fitted at 1 kHz and re-timed is
-not stable, and the rig's shipped 100 Hz PID design (3 ticks of delay) is stable but slow (a
-30 deg step settles after ~8 s).
+tick advances the plant, renders the frame and tracks the marker. Measured 2026-12-15 on the
+2-core CPU, 700-tick runs (1 s hold + 6 s step) in moments without other load; tick cost = the
+runtime's work per tick (`runtime.tick_cost_*`), phases as medians:
+
+| rate, firmware UART | tick cost p50 / p99 / max | overruns | phases (p50) |
+|---|---|---|---|
+| **100 Hz, 1 Mbaud** (default) | 6.3-7.8 / 11.0-11.6 / 13.6-16.1 ms | 0-1 of 700 | round trip 1.5, plant 1.0, render 1.7, track 2.0 ms |
+| 100 Hz, 115200 baud | 11.9-13.6 / 19.3 / 25-33 ms | 175-273 of 700 | round trip 6.1-6.7 ms |
+| 200 Hz, 1 Mbaud | 8.0 ms (median) | 204 of 341, then diverged | |
+
+So the HIL meets 100 Hz at the firmware's default 1 Mbaud (the default here), not at 115200
+baud (the round trip alone is 6.1 ms of the 10; the rig itself, with no plant to advance or
+frame to render, needs ~2 ms of host work on top, rig/PROTOCOL.md), and not 200 Hz at 1 Mbaud
+(~7 ms of work in a 5 ms period). The controller must have been made for the rate: the default
+is the tanh-PID below; a NeuroController fitted at 1 kHz and re-timed is not stable, and the
+rig's shipped 100 Hz PID design (3 ticks of delay) is stable but slow (a 30 deg step settles
+after ~8.3 s in the pure simulation).
 
 **Held start.** The run starts with the wrist held straight, not dropped: before the loop the
 firmware moves the steppers to the positions of the plant's straight-pose holding currents
@@ -53,8 +60,12 @@ same integral, with the same pre-roll.
 loop-shaped HIL design. **Scene** (`softwrist.hil._scene`): the camera, the marker and the
 tracker. **Metrics**: the run becomes one record (`Trajectory.from_rig_run`, the plant's truth
 in the core columns) and `softwrist.episode_metrics` measures its scored part exactly as
-`softwrist compare` measures a simulation. Measured (2026-12-15, defaults, 30 deg radial step):
-HIL settling 4.67 s, steady-state error 0.31 mm (0.44 deg); pure simulation 4.36 s, 0.32 mm.
+`softwrist compare` measures a simulation. Measured (2026-12-15, defaults: 30 deg radial step,
+6 s after the 1 s hold, two runs with at most one overrun): HIL settling 4.29 and 4.65 s,
+steady-state error 0.16 and 0.17 mm (0.22 deg), the wrist within 0.11 deg of straight through
+the pre-roll; pure simulation 4.37 s, 0.14 mm (0.20 deg). On a loaded host (13 % of the ticks
+overran, the firmware at 72 % of real time) the same run overshot 3 % and had not settled in
+the 2 % band by the end.
 """
 
 from __future__ import annotations
