@@ -174,9 +174,9 @@ def test_hil_step_settles(tmp_path):
     """The default run (credible wrist, 100 Hz tanh-PID, 1 Mbaud, 1 s held pre-roll): a 30 deg
     radial step for 6 s through the real firmware settles like the pure simulation.
 
-    Measured on the 2-core CPU (no other load): HIL settling 4.67 s, steady-state error 0.31 mm
-    (0.44 deg); pure simulation 4.37 s, 0.14 mm; the wrist held within 0.16 deg through the
-    pre-roll. Asserted, with room for real-time jitter, the camera's pose noise (~0.1 mm) and
+    Measured on the 2-core CPU (runs with at most one overrun): HIL settling 4.29-4.65 s,
+    steady-state error 0.16-0.17 mm (0.22 deg); pure simulation 4.37 s, 0.14 mm (0.20 deg); the
+    wrist held within 0.2 deg of straight through the pre-roll. Asserted, with room for real-time jitter, the camera's pose noise (~0.1 mm) and
     the stepper's 0.03 N quantisation (seen by the loop but not by the pure simulation):
     settling under 5.5 s in both, steady-state error under 0.45 mm (the 2 % band of the
     22.5 mm step) and 1 deg, the final angle within 1 deg of 30 deg, RMSEs within 20 %.

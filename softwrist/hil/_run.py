@@ -62,7 +62,7 @@ tracker. **Metrics**: the run becomes one record (`Trajectory.from_rig_run`, the
 in the core columns) and `softwrist.episode_metrics` measures its scored part exactly as
 `softwrist compare` measures a simulation. Measured (2026-12-15, defaults: 30 deg radial step,
 6 s after the 1 s hold, two runs with at most one overrun): HIL settling 4.29 and 4.65 s,
-steady-state error 0.16 and 0.17 mm (0.22 deg), the wrist within 0.11 deg of straight through
+steady-state error 0.16 and 0.17 mm (0.22 deg), the wrist within 0.2 deg of straight through
 the pre-roll; pure simulation 4.37 s, 0.14 mm (0.20 deg). On a loaded host (13 % of the ticks
 overran, the firmware at 72 % of real time) the same run overshot 3 % and had not settled in
 the 2 % band by the end.
