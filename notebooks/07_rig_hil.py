@@ -33,7 +33,13 @@
 # the eight motions (5 s each) and two push runs. Needs `simavr` and `avr-gcc`
 # (`rig/install-system-deps.sh`); without them the notebook stops with the reason.
 #
-# Measured (2026-12-15, quick size, credible preset, 100 Hz, 2-core CPU): QUICK_NUMBERS
+# Measured (2026-12-15, quick size, credible preset, 100 Hz, 2-core CPU shared with other jobs):
+# the Radial-1 step's HIL tip RMSE 9.33 mm against the pure simulation's 9.26 mm (final angle
+# 27.6 deg in both 3 s after the start, the 100 Hz PID settles in ~4.5 s; 18 of 400 ticks
+# overran); in the push run the emulated firmware ran at 75 % of real time, so the HIL plant
+# reached only ~2 s after the step and missed the push that the pure simulation had (RMSE 9.29
+# against 13.96 mm). 35 s at the quick size. (The full-size figures of before, 50 Hz on the seed
+# wrist, are not re-measured here.)
 
 # %%
 OUTPUTS = ["hil_motions.png", "hil_motions.csv", "hil_disturbance.png", "hil_disturbance.csv",
