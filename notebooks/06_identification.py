@@ -33,7 +33,11 @@
 # 1 % for the extension step (the tracker's mean error in plane 1 was -0.13 mm there), coverage 3
 # of 4; from the plant's own deflection the factor comes back to 1e-11. 22 min at full size; the
 # quick size 93 s (2-core CPU shared with one other job, the HIL runs on the seed wrist then).
-# Since the HIL's held start the HIL runs are on the default (credible) wrist: QUICK_NUMBERS_06
+# Since the HIL's held start the HIL runs are on the default (credible) wrist; measured then
+# (2026-12-15, quick size, 2-core CPU shared with other jobs): one radial step (2.5 s after the
+# 1 s held pre-roll, hidden factor 0.8) gave a camera fit of 0.7996 [0.7994, 0.7998] (relative
+# error 5e-4; the interval misses 0.8, the camera's error is not white) and a plant-truth fit
+# of 0.8 to 3e-12; 101 s at the quick size (36 of 350 HIL ticks overran).
 
 # %%
 OUTPUTS = [
