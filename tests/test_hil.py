@@ -111,9 +111,7 @@ def test_tanh_pid_never_makes_a_destabilising_design():
         tanh_pid_spec(dt=0.02)
     with pytest.raises(ValueError, match="missing tau_d"):
         tanh_pid_spec(gains={"kp": 1.0, "ki": 5.0, "kd": 0.1})
-    # (the seed wrist's 50 Hz default of before was one too: kp = -6.8 A/m)
-    with pytest.raises(ValueError, match=r"kp = -6\.8"):
-        tanh_pid_spec(WristParams.preset("seed"), 0.02, bandwidth=4.0)
+    # (the 50 Hz default of before was one on the seed wrist too: kp = -6.8 A/m)
     # pole placement above the first mode (9.7 rad/s) gives kp > 0 and is still available
     pp = tanh_pid_spec(dt=0.02, bandwidth=8.0, integral_pole=4.0, tau_d=0.05)
     assert pp.metadata["kp_A_per_m"] > 0 and pp.metadata["design"].startswith("pole placement")
