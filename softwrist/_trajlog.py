@@ -205,9 +205,12 @@ class Trajectory:
         """The record of one closed-loop episode: a `softwrist.SimulationResult` (unbatched;
         this module imports nothing of softwrist, so it reads the result's fields by name).
         Extras: `reference_deflection`, `reference_model`, `measurement` (m), `plane_current`
-        (A). Put the episode's status into `metadata` (`softwrist.status_names`)."""
+        (A). Put the episode's status into `metadata` (`softwrist.status_names`). The metadata's
+        `plant_start` defaults to `"static"`: a simulated episode starts at rest in a static
+        equilibrium, after its pre-roll that of the first tick's currents (what
+        `softwrist identify` starts its fit from)."""
         arr = {name: np.asarray(getattr(result, name)) for name in _SIM_FIELDS}
-        meta = dict(metadata or {})
+        meta = {"plant_start": "static", **dict(metadata or {})}
         return cls(
             time=arr["time"], reference=arr["reference"], angles=arr["angles"],
             tip_deflection=arr["tip_deflection"], currents=arr["currents"], tensions=arr["tensions"],

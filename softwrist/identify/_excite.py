@@ -12,7 +12,11 @@
 4. steps of `step_current` (default 0.12 A, ~20 deg) in the four directions, each held for
    `hold` s and followed by `hold` s at zero current (free decay of the first mode: damping).
 
-The currents are `softwrist.plane_to_motor` of the plane commands (each tendon only pulls).
+Every segment rides on the plane commands that hold the straight wrist against the hand's
+weight (`currents_for(params, 0)` of the nominal wrist, `hold_plane_current` in the header; zero
+without gravity), and the run starts at rest in that held pose: on the credible wrist the hand
+would otherwise drop 41.7 deg before the chirp begins. The currents are
+`softwrist.plane_to_motor` of the plane commands (each tendon only pulls).
 
 **File** (`.npz`, no pickle): `time` (T,) s, `plane_current` (T, 2) A, `currents` (T, 4) A
 (motors 1, 2, 4, 5), `segment` (T,) int (segment index), and `header` (UTF-8 JSON bytes):
@@ -34,9 +38,10 @@ import numpy as np
 
 from .._atomic import atomic_open
 from .._params import WristParams
-from .._plant import WristPlant
+from .._plant import WristPlant, currents_for
 from .._tendon import plane_to_motor
 from .._trajlog import Trajectory
+from ..controllers.base import plane_commands_from_motor
 
 PLAN_FORMAT = "softwrist-excitation"
 PLAN_VERSION = 1
@@ -44,6 +49,7 @@ PLAN_VERSION = 1
 
 def excitation_plan(
     *,
+    params: WristParams | None = None,
     dt: float = 1e-3,
     chirp_s: float = 6.0,
     f_low: float = 0.5,
@@ -52,7 +58,8 @@ def excitation_plan(
     step_current: float = 0.12,
     hold: float = 0.75,
 ) -> dict:
-    """The plan of the module docstring as a dict of numpy arrays plus `header`."""  # fmt: skip
+    """The plan of the module docstring as a dict of numpy arrays plus `header`; `params`: the
+    wrist whose holding current the plan rides on (default `WristParams()`)."""
     checks = {"--dt": dt, "--chirp-s": chirp_s, "--f-low": f_low, "--f-high": f_high,
               "--amplitude": amplitude, "--step-current": step_current, "--hold": hold}  # fmt: skip
     for key, v in checks.items():
@@ -85,13 +92,17 @@ def excitation_plan(
         seg[:h] = step_current * np.asarray(d, float)
         segs.append(seg)
         names.append(name)
-    plane = np.concatenate(segs)
+    hold_cmd = np.asarray(
+        plane_commands_from_motor(currents_for(params or WristParams(), jnp.zeros(2)))
+    )
+    plane = np.concatenate(segs) + hold_cmd[None, :]
     index = np.concatenate([np.full(len(s), i) for i, s in enumerate(segs)])
     bounds = np.cumsum([0] + [len(s) for s in segs]) * dt
     header = {
         "format": PLAN_FORMAT, "version": PLAN_VERSION, "dt": dt,
         "segments": [{"name": nm, "start_s": float(a), "stop_s": float(b)} for nm, a, b in zip(names, bounds[:-1], bounds[1:])],
         "settings": {k_.lstrip("-").replace("-", "_"): v for k_, v in checks.items()},
+        "hold_plane_current": [float(v) for v in hold_cmd],
     }  # fmt: skip
     currents = np.asarray(jax.vmap(plane_to_motor)(jnp.asarray(plane)))
     return {"time": dt * np.arange(len(plane)), "plane_current": plane, "currents": currents,
@@ -135,7 +146,7 @@ def load_plan(path: str | os.PathLike) -> dict:
 @eqx.filter_jit
 def _run_plan(params: WristParams, currents, dt: float):
     plant = WristPlant(params, dt=dt)
-    s0 = plant.init()
+    s0 = plant.static_state(currents[0])  # at rest in the held pose the plan starts from
     states = plant.rollout(s0, currents[:-1], method="parallel")
     states = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), s0, states)
     return jax.vmap(plant.observe)(states)
@@ -151,5 +162,6 @@ def simulate_plan(params: WristParams, plan: dict) -> Trajectory:
     return Trajectory(
         time=dt * np.arange(n), reference=np.zeros((n, 2)), angles=np.asarray(out.angles),
         tip_deflection=np.asarray(out.tip_deflection), currents=np.asarray(currents),
-        tensions=np.asarray(out.tension), header={"source": "simulation", "metadata": {"excitation": plan["header"]}},
+        tensions=np.asarray(out.tension),
+        header={"source": "simulation", "metadata": {"excitation": plan["header"], "plant_start": "static"}},
     )  # fmt: skip

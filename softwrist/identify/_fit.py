@@ -77,15 +77,11 @@ def predict(
 ):
     """Predicted tip deflection (T, 2) m of a log's samples from its currents (T, 4) A, or with
     `actuation="tension"` from tendon tensions (T, 4) N held per tick without lag; the plant
-    starts straight at rest, or with `start` (4,) (A, or N with `actuation="tension"`) at rest
-    in the static equilibrium of that input (`LogData.start`)."""
+    starts straight at rest, or with `start` (4,) N at rest in the static equilibrium of those
+    tendon tensions (`LogData.start`: the log's first recorded tensions), which are also the
+    motor lag's initial tension."""
     plant = WristPlant(params, dt=dt)
-    if start is None:
-        s0 = plant.init()
-    elif actuation == "tension":
-        s0 = plant.static_state_tension(start)
-    else:
-        s0 = plant.static_state(start)
+    s0 = plant.init() if start is None else plant.static_state_tension(start)
     if actuation == "tension":  # position-driven steppers (a HIL log): a scan of step_tension
         step = lambda s, t: (lambda s1: (s1, s1))(plant.step_tension(s, t))
         states = jax.lax.scan(step, s0, currents)[1]

@@ -22,6 +22,17 @@ ticks' milliseconds (the `mask` holds the rest out of the fit). A HIL run that s
 log's metadata `plant_start` is `"static"`, every `softwrist rig sim` log since the held start)
 starts its plant at rest in the equilibrium of its first tick's tension, and so does the fit
 (`start`); older logs start straight at rest with slack tendons (`WristPlant.init`).
+
+**Where the plant starts.** A log whose metadata says `plant_start: "static"` starts its fit
+at rest in the static equilibrium of its first recorded tendon tensions: every `softwrist
+simulate` log (the simulator starts each episode held, and its 2 s pre-roll ends at rest; the
+first tick's *currents* already answer the step at t = 0, the tensions still hold the straight
+pose), every `softwrist rig sim` log, and the excitation plan's run. Any other log
+starts straight at rest with slack tendons (`WristPlant.init`). On the credible wrist the
+difference is the hand's weight: fitted from rest, a held log's first samples look like a
+41.7 deg drop that never happened, which the fit absorbed into the damping (measured on a 5 s
+PID log, hidden scale 0.9, 0.5 mm noise: damping factor 2.21 and 0.86 mm residual, against
+the noise's 0.5 mm, before the start was read from the log).
 """
 
 from __future__ import annotations
@@ -46,8 +57,8 @@ class LogData:
     `actuation`: `"current"` (the plant's motor model turns `currents` into tension) or
     `"tension"` (`currents` holds tendon tensions (T, 4) N, applied without lag: the
     position-driven steppers of a HIL log, see [`hil_log_data`][]); `start`: `None` (the plant
-    starts straight at rest, `WristPlant.init`) or the input (4,) whose static equilibrium it
-    starts in (a held HIL start: the first tick's tensions, N)."""
+    starts straight at rest, `WristPlant.init`) or the tendon tensions (4,) N whose static
+    equilibrium it starts in (a held start: the log's first recorded tensions)."""
 
     path: str
     currents: np.ndarray
@@ -88,15 +99,29 @@ def log_data(traj: Trajectory, path: str = "log") -> LogData:
             f"{path}: tip_deflection: only {int(mask.sum())} finite samples (marker lost)"
         )
     measured = np.where(mask[:, None], traj.tip_deflection, 0.0)
+    currents = np.asarray(traj.currents)
     return LogData(
         path,
-        np.asarray(traj.currents),
+        currents,
         measured,
         mask,
         dt,
         int(offset),
         traj.header.get("source", ""),
+        start=np.asarray(traj.tensions[0], dtype=float).copy()
+        if _plant_start(traj, path) == "static"
+        else None,
     )
+
+
+def _plant_start(traj: Trajectory, path: str) -> str:
+    """The log's `plant_start` metadata: `"rest"` (straight at rest, slack tendons:
+    `WristPlant.init`; logs that do not say) or `"static"` (at rest in the static equilibrium of
+    the first sample's tendon tensions)."""
+    start = traj.header.get("metadata", {}).get("plant_start", "rest")
+    if start not in ("rest", "static"):
+        raise ValueError(f"{path}: metadata: plant_start must be 'rest' or 'static', got {start!r}")
+    return start
 
 
 def hil_log_data(traj: Trajectory, path: str = "hil log", *, signal: str = "measured") -> LogData:
@@ -140,12 +165,7 @@ def hil_log_data(traj: Trajectory, path: str = "hil log", *, signal: str = "meas
     mask[ms[seen] - 1] = True
     if mask.sum() < MIN_SAMPLES:
         raise ValueError(f"{path}: measured_tip_deflection: only {int(mask.sum())} samples seen")
-    plant_start = traj.header.get("metadata", {}).get("plant_start", "rest")
-    if plant_start not in ("rest", "static"):
-        raise ValueError(
-            f"{path}: metadata: plant_start must be 'rest' or 'static', got {plant_start!r}"
-        )
-    start = tension[0].copy() if plant_start == "static" else None
+    start = tension[0].copy() if _plant_start(traj, path) == "static" else None
     return LogData(path, inputs, measured, mask, dt, 1, "hil", actuation="tension", start=start)
 
 
@@ -188,7 +208,10 @@ def measured_log(
     rng = np.random.default_rng(int(seed))
     noisy_tip = tip + noise_std * rng.standard_normal(tip.shape)
     noisy_angles = np.asarray(result.angles) + noise_std / length * rng.standard_normal(tip.shape)
-    meta = {**(metadata or {}), "noise_std_m": float(noise_std), "noise_seed": int(seed)}
+    # softwrist.simulate starts every episode at rest in a static equilibrium, and after its
+    # pre-roll (`Scenario.hold`) in that of the first tick's currents
+    meta = {"plant_start": "static", **(metadata or {}), "noise_std_m": float(noise_std),
+            "noise_seed": int(seed)}  # fmt: skip
     return Trajectory(
         time=np.asarray(result.time), reference=np.asarray(result.reference), angles=noisy_angles,
         tip_deflection=noisy_tip, currents=np.asarray(result.currents), tensions=np.asarray(result.tensions),
