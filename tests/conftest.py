@@ -2,6 +2,9 @@
 (STYLE.md, practice 9; diffrax's test conftest does the same)."""
 
 import gc
+import os
+import shutil
+import tempfile
 
 import jax
 import pytest
@@ -9,6 +12,31 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_numpy_dtype_promotion", "strict")
+
+# --- one compilation cache for the session ---------------------------------------------------
+# Most of the suite's time is XLA compiling. jax's persistent compilation cache, in a folder of
+# this session's own (empty at the start, removed at the end: every run compiles from scratch
+# once), lets what one test compiled serve the others where the compiled program is the same:
+# after the cache clearing below, for closures built anew by each call, and in the notebooks'
+# kernels (tests/test_notebooks.py hands them the folder through `JAX_COMPILATION_CACHE_DIR`),
+# which run the library at the sizes the tests already compiled. Results are unchanged: a cache
+# entry is the executable XLA built for the same program, options and backend. A folder the
+# caller set with `JAX_COMPILATION_CACHE_DIR` is used as it is.
+_OWN_CACHE = os.environ.get("JAX_COMPILATION_CACHE_DIR") is None
+COMPILATION_CACHE_DIR = (
+    tempfile.mkdtemp(prefix="softwrist-tests-jax-cache-")
+    if _OWN_CACHE
+    else os.environ["JAX_COMPILATION_CACHE_DIR"]
+)
+#: every compiled program is kept (the default keeps those that took over 1 s to compile)
+COMPILATION_CACHE_MIN_SECS = "0"
+jax.config.update("jax_compilation_cache_dir", COMPILATION_CACHE_DIR)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", float(COMPILATION_CACHE_MIN_SECS))
+
+
+def pytest_unconfigure(config):
+    if _OWN_CACHE:
+        shutil.rmtree(COMPILATION_CACHE_DIR, ignore_errors=True)
 
 
 # --- memory maps -----------------------------------------------------------------------------
@@ -46,3 +74,11 @@ def _release_compiled_executables():
     if n is not None and n > _max_maps() // 2:
         jax.clear_caches()
         gc.collect()
+
+
+@pytest.fixture
+def compilation_cache_env(monkeypatch):
+    """This session's compilation cache for the subprocesses a test starts (the notebooks'
+    kernels), through the environment they inherit."""
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", COMPILATION_CACHE_DIR)
+    monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", COMPILATION_CACHE_MIN_SECS)

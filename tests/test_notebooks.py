@@ -42,7 +42,7 @@ CASES = [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in NO
 
 
 @pytest.mark.parametrize("name", CASES)
-def test_notebook_writes_what_it_promises(name, tmp_path, capsys):
+def test_notebook_writes_what_it_promises(name, tmp_path, capsys, compilation_cache_env):
     if name in NEEDS_HIL:
         from softwrist.hil import hil_available
 
