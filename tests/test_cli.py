@@ -52,49 +52,34 @@ def test_bench_json(capsys):
     assert main(["bench", "no_such_benchmark"]) == 2
 
 
-def test_reproduce_stages_summary_and_results(tmp_path, capsys):
-    # a short chain of the real stages (the data set runs first, as lm needs it), and the
-    # comparison at both rates (what notebook 04 draws): the printed summary, results.json and
-    # the figures and tables of those stages, drawn by softwrist.figures
-    out = tmp_path / "figs"
-    argv = ["reproduce", "--quick", "--stages", "lm,compare,figures", "--out", str(out)]
-    assert main(argv) == 0
-    printed = capsys.readouterr().out
-    results = json.loads((out / "results.json").read_text())
-    stages = ["dataset", "lm", "compare", "figures"]
-    assert results["stages"] == stages and results["quick"] is True
+def _summary_rows(printed: str, stages) -> dict[str, list[str]]:
+    """The printed summary's rows (stage -> its fields), one per stage and the total."""
     lines = printed.splitlines()
     header = next(i for i, ln in enumerate(lines) if ln.split()[:1] == ["stage"])
-    rows = {ln.split()[0]: ln.split() for ln in lines[header + 2 : header + 7]}
+    rows = {ln.split()[0]: ln.split() for ln in lines[header + 2 : header + 3 + len(stages)]}
     assert list(rows) == [*stages, "total"]
-    for stage in stages:
-        assert float(rows[stage][1]) == pytest.approx(results[stage]["seconds"], abs=0.06)
-    assert f"R_all pid {results['lm']['pid']['R_all']:.4f}" in printed
-    assert results["dataset"]["samples"] > 0 and results["lm"]["pid"]["epochs"] >= 1
-    tables = results["compare"]["tables"]
-    assert len(tables) == 2 and all(set(t) == {"nominal", "disturbance"} for t in tables.values())
-    assert tables["1 kHz"]["nominal"]["pid"]["status"] == "successful"
-    assert results["compare"]["margins"][0]["dt"] == pytest.approx(1e-3)
-    files = results["figures"]["files"]
-    stems = {"training_regression", "training_state", "step_response", "table2_rates"}
-    want = {f"{s}.{x}" for s in stems for x in ("png", "csv")}
-    want |= {f"{s}.{x}" for s in ("table1", "table2", "design_margins") for x in ("md", "csv")}
-    want |= {f"training_lm_{f}.{x}" for f in ("error", "pid") for x in ("png", "csv")}
-    want.add("table2.json")  # the former names stay (docs/_gen reads them)
-    assert set(files) == want
-    assert json.loads((out / "table2.json").read_text()) == tables
-    for f in [*files, "results.json"]:
-        assert (out / f).stat().st_size > 0 and f"  {f}" in printed
+    return rows
 
 
-def test_reproduce_quick_every_stage(tmp_path, capsys):
-    # every stage at the quick size (~1.8 min on 2 shared cores, most of it compiling), and
-    # the printed summary parses: one row per stage whose time is the one in results.json
-    assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
-    results = json.loads((tmp_path / "results.json").read_text())
+def _figure_files(stems, tables) -> set[str]:
+    return {f"{s}.{x}" for s in stems for x in ("png", "csv")} | {
+        f"{s}.{x}" for s in tables for x in ("md", "csv")
+    }
+
+
+def test_reproduce_quick_every_stage_and_a_chain_of_stages(tmp_path, capsys):
+    # One test for both runs, as the second reuses what the first compiled: every stage at the
+    # quick size (~1.8 min on 2 shared cores, most of it compiling), then a short chain of the
+    # real stages (the data set runs first, as lm needs it) with the comparison at both rates
+    # (what notebook 04 draws). Each: the printed summary parses (one row per stage whose time is
+    # the one in results.json), results.json, and the figures and tables of its stages, drawn
+    # by softwrist.figures.
     from softwrist._reproduce import STAGES
 
-    assert results["stages"] == list(STAGES)
+    assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["stages"] == list(STAGES) and results["quick"] is True
     assert results["model"]["bending_frequencies_hz"][0] > 0
     lo, hi = results["identify"]["ci95"]
     assert lo <= results["identify"]["identified"] <= hi
@@ -104,19 +89,55 @@ def test_reproduce_quick_every_stage(tmp_path, capsys):
     )
     nominal = results["compare"]["tables"]["1 kHz"]["nominal"]
     assert nominal["pid"]["status"] == "successful"
-    for f in results["figures"]["files"]:
-        assert (tmp_path / f).stat().st_size > 0
     sweep = results["sweep"]["results"]["pid"]
     assert len(sweep) == len(results["sweep"]["scales"])
     assert all(m["status"] == "successful" for m in sweep)
-    lines = capsys.readouterr().out.splitlines()
-    header = next(i for i, ln in enumerate(lines) if ln.split()[:1] == ["stage"])
-    rows = {ln.split()[0]: ln.split() for ln in lines[header + 2 : header + 3 + len(STAGES)]}
-    assert list(rows) == [*STAGES, "total"]
+    rows = _summary_rows(printed, STAGES)
     for stage in STAGES:
         assert float(rows[stage][1]) == pytest.approx(results[stage]["seconds"], abs=0.06)
     total = sum(results[s]["seconds"] for s in STAGES)
     assert float(rows["total"][1]) == pytest.approx(total, abs=0.06)
+    assert f"R_all pid {results['lm']['pid']['R_all']:.4f}" in printed
+    assert results["dataset"]["samples"] > 0 and results["lm"]["pid"]["epochs"] >= 1
+    tables = results["compare"]["tables"]
+    assert len(tables) == 2 and all(set(t) == {"nominal", "disturbance"} for t in tables.values())
+    assert results["compare"]["margins"][0]["dt"] == pytest.approx(1e-3)
+    # the figures and tables of every stage, and the former names (docs/_gen reads them)
+    chain = {"training_regression", "training_state", "step_response", "table2_rates"}
+    chain |= {f"training_lm_{f}" for f in ("error", "pid")}
+    model = {"wrist_shapes", "open_loop_step", "model_motions", "model_output_zeros"}
+    want = _figure_files(
+        chain | model | {"stiffness_sweep"}, ("table1", "table2", "design_margins")
+    )
+    assert set(results["figures"]["files"]) == want | {"table2.json"}
+    assert json.loads((tmp_path / "table2.json").read_text()) == tables
+    for f in [*results["figures"]["files"], "results.json"]:
+        assert (tmp_path / f).stat().st_size > 0 and f"  {f}" in printed
+
+    out = tmp_path / "figs"
+    argv = ["reproduce", "--quick", "--stages", "lm,compare,figures", "--out", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    results = json.loads((out / "results.json").read_text())
+    stages = ["dataset", "lm", "compare", "figures"]
+    assert results["stages"] == stages and results["quick"] is True
+    rows = _summary_rows(printed, stages)
+    for stage in stages:
+        assert float(rows[stage][1]) == pytest.approx(results[stage]["seconds"], abs=0.06)
+    assert f"R_all pid {results['lm']['pid']['R_all']:.4f}" in printed
+    assert results["dataset"]["samples"] > 0 and results["lm"]["pid"]["epochs"] >= 1
+    tables = results["compare"]["tables"]
+    assert len(tables) == 2 and all(set(t) == {"nominal", "disturbance"} for t in tables.values())
+    assert tables["1 kHz"]["nominal"]["pid"]["status"] == "successful"
+    assert results["compare"]["margins"][0]["dt"] == pytest.approx(1e-3)
+    files = results["figures"]["files"]
+    # only the chain's figures and tables (no model, e2e or sweep ones)
+    want = _figure_files(chain, ("table1", "table2", "design_margins"))
+    want.add("table2.json")  # the former names stay (docs/_gen reads them)
+    assert set(files) == want
+    assert json.loads((out / "table2.json").read_text()) == tables
+    for f in [*files, "results.json"]:
+        assert (out / f).stat().st_size > 0 and f"  {f}" in printed
 
 
 def test_reproduce_unknown_stage(tmp_path, capsys):
