@@ -21,3 +21,30 @@ def camera_matrix() -> np.ndarray:
     from softwrist.hil import DEFAULT_INTRINSICS
 
     return DEFAULT_INTRINSICS[0].copy()
+
+
+# --- shared closed-loop shapes ------------------------------------------------------------------
+# XLA compiles one closed loop per controller class, batch width, episode length and static
+# scenario fields, and compiling is most of the suite's time. Tests whose checks do not depend on
+# those sizes run their episodes at one of the shapes below (padded with copies of their last
+# episode), so one compiled loop per controller serves them all (and the session's compilation
+# cache, tests/conftest.py, serves the notebooks' kernels too).
+#: tests/test_controllers.py: four directions and a push, 6 s at 1 kHz (pre-roll 2 s)
+LOOP_WIDTH, LOOP_DURATION = 5, 6.0
+#: `softwrist reproduce --quick`'s PID data set (`make_pid_dataset`: 8 episodes of 3 s, no
+#: pre-roll), which notebook 02 makes too
+DATASET_WIDTH, DATASET_DURATION = 8, 3.0
+
+
+def simulate_padded(params, controller, scenarios, width):
+    """`simulate_many` of the (unbatched) `scenarios` as one batch of `width` members, padded
+    with copies of the last; **returns** the batched result, its first `len(scenarios)` members
+    being the scenarios'."""
+    from softwrist._simulate import simulate_many, stack_scenarios
+
+    scenarios = list(scenarios)
+    if not 0 < len(scenarios) <= width:
+        raise ValueError(f"{len(scenarios)} scenarios do not fit a batch of {width}")
+    return simulate_many(
+        params, controller, stack_scenarios(scenarios + [scenarios[-1]] * (width - len(scenarios)))
+    )

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import CONTROLLERS
+from helpers import CONTROLLERS, LOOP_DURATION, LOOP_WIDTH
 
 import softwrist as sw
 from softwrist import DIRECTIONS, episode_metrics, make_controller
@@ -29,7 +29,9 @@ from softwrist.controllers import (
 )
 from softwrist.controllers.base import plane_commands_from_motor
 
-DURATION = 6.0
+# the shared closed-loop shape (tests/helpers.py): the pre-roll tests of tests/test_simulate.py
+# run their episodes in batches of this width and length too, on the loops compiled here
+DURATION = LOOP_DURATION
 DT = 1e-3
 DIRS = ("radial", "ulnar", "extension", "flexion")
 
@@ -39,6 +41,7 @@ def _batch():
     scen = [make_scenario(step_reference(d, 30.0, duration=DURATION, dt=DT)) for d in DIRS]
     push = pulse_wrench(n, DT, force=2.0, direction=OPPOSITE["ulnar"])
     scen.append(make_scenario(step_reference("ulnar", 30.0, duration=DURATION, dt=DT), wrench=push))
+    assert len(scen) == LOOP_WIDTH
     return stack_scenarios(scen)
 
 

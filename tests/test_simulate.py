@@ -8,10 +8,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import (
+    DATASET_DURATION,
+    DATASET_WIDTH,
+    LOOP_DURATION,
+    LOOP_WIDTH,
+    simulate_padded,
+)
 
 import softwrist as sw
 from softwrist._simulate import (
+    COMPILER_OPTIONS,
     MOTIONS,
+    _one,
     _simulate,
     make_scenario,
     motion_reference,
@@ -72,7 +81,11 @@ def test_bad_arguments(call):
 
 
 def test_no_recompile_for_new_gains_or_scenarios():
-    f = eqx.filter_jit(eqx.debug.assert_max_traces(_simulate, max_traces=1))
+    # the entry point `simulate` jits (`_one`, with its compiler options), so the one trace
+    # compiles the program of the other tests' DUR episodes
+    f = eqx.filter_jit(
+        eqx.debug.assert_max_traces(_one, max_traces=1), compiler_options=COMPILER_OPTIONS
+    )
     s1 = make_scenario(step_reference(duration=DUR))
     s2 = make_scenario(
         step_reference("radial", 10.0, duration=DUR),
@@ -151,13 +164,18 @@ def test_gravity_pre_roll_holds_the_wrist():
     and MRAC do not: the test below)."""
     params = sw.WristParams()
     assert np.any(np.asarray(params.gravity) != 0)
-    ref = np.zeros((200, 2))
+    # (the episodes run in the batches of tests/test_controllers.py, on its compiled loops)
+    ref = np.zeros((round(LOOP_DURATION / 1e-3), 2))
     for name in ("pid", "lqg", "nn_lm"):
-        res = simulate(params, sw.make_controller(name, params), make_scenario(ref))
-        assert np.max(np.abs(np.asarray(res.angles)[0])) < math.radians(0.5), name
-    # without the pre-roll the hand drops: the wrist sags before the loop catches it
-    res = simulate(params, sw.make_controller("pid", params), make_scenario(ref, hold=0.0))
-    assert np.max(np.abs(np.asarray(res.angles))) > math.radians(2.0)
+        res = simulate_padded(params, sw.make_controller(name, params), [make_scenario(ref)],
+                              LOOP_WIDTH)  # fmt: skip
+        assert np.max(np.abs(np.asarray(res.angles)[0, 0])) < math.radians(0.5), name
+    # without the pre-roll the hand drops: the wrist sags before the loop catches it (in the
+    # batch of `softwrist reproduce --quick`'s PID data set, which has no pre-roll either)
+    ref = np.zeros((round(DATASET_DURATION / 1e-3), 2))
+    res = simulate_padded(params, sw.make_controller("pid", params), [make_scenario(ref, hold=0.0)],
+                          DATASET_WIDTH)  # fmt: skip
+    assert np.max(np.abs(np.asarray(res.angles)[0, :200])) > math.radians(2.0)  # in 0.2 s
 
 
 _SAG = "measured: SMC and MRAC leave the idle plane at -38.5 / -37.6 deg on the 30 deg step"
@@ -169,5 +187,7 @@ def test_gravity_pre_roll_holds_the_wrist_smc_mrac(name):
     # SMC's integral path (lam^2 int e / b) is far too slow to take up the load in the pre-roll,
     # and MRAC has no bias term: both planes within 2 deg of straight at t = 0 is not met
     params = sw.WristParams()
-    res = simulate(params, sw.make_controller(name, params), make_scenario(np.zeros((200, 2))))
-    assert np.max(np.abs(np.asarray(res.angles)[0])) < math.radians(2.0)
+    ref = np.zeros((round(LOOP_DURATION / 1e-3), 2))
+    res = simulate_padded(params, sw.make_controller(name, params), [make_scenario(ref)],
+                          LOOP_WIDTH)  # fmt: skip
+    assert np.max(np.abs(np.asarray(res.angles)[0, 0])) < math.radians(2.0)
