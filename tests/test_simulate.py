@@ -149,10 +149,12 @@ def test_disable_jit_smoke_and_substeps():
 
 
 def test_vmap_shapes_and_rig_mode():
-    ref = step_reference(duration=0.5, dt=0.01)
+    # 3 s: three members of 300 ticks are the batch of the comparison at the rig's loop
+    # (softwrist.figures.rate_comparison, in `softwrist reproduce`), one compiled loop for both
+    ref = step_reference(duration=3.0, dt=0.01)
     batch = stack_scenarios([rig_scenario(ref, seed=s) for s in range(3)])
     res = simulate_many(P, PID(P, dt=0.01), batch)
-    assert res.tip_deflection.shape == (3, 50, 2) and res.currents.shape == (3, 50, 4)
+    assert res.tip_deflection.shape == (3, 300, 2) and res.currents.shape == (3, 300, 4)
     assert np.all(np.isfinite(res.angles))
     with pytest.raises(ValueError):
         stack_scenarios([rig_scenario(ref), make_scenario(ref)])
