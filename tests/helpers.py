@@ -29,6 +29,9 @@ def camera_matrix() -> np.ndarray:
 # those sizes run their episodes at one of the shapes below (padded with copies of their last
 # episode), so one compiled loop per controller serves them all (and the session's compilation
 # cache, tests/conftest.py, serves the notebooks' kernels too).
+#: the comparison's batch (`softwrist.comparison_scenarios`: nominal, springs -30 %, push), 3 s
+#: in `softwrist reproduce --quick` and the quick notebooks
+COMPARE_WIDTH, COMPARE_DURATION = 3, 3.0
 #: tests/test_controllers.py: four directions and a push, 6 s at 1 kHz (pre-roll 2 s)
 LOOP_WIDTH, LOOP_DURATION = 5, 6.0
 #: `softwrist reproduce --quick`'s PID data set (`make_pid_dataset`: 8 episodes of 3 s, no

@@ -5,9 +5,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import COMPARE_WIDTH, simulate_padded
 
 from softwrist import WristParams
-from softwrist._simulate import make_scenario, simulate_many, stack_scenarios, step_reference
+from softwrist._simulate import make_scenario, step_reference
 from softwrist.controllers import NeuroController
 from softwrist.controllers._adaptive import AdaptiveNeuroController, load_shipped_network
 from softwrist.controllers.base import Observation
@@ -60,9 +61,10 @@ def test_adaptation_reduces_error_at_minus_30pct_stiffness():
     params = WristParams()
     base = load_shipped_network("nn_e2e")
     ref = step_reference("radial", 25.0, duration=3.0)  # not the compare scenario
-    scen = stack_scenarios([make_scenario(ref, stiffness_scale=0.7)])
-    fixed = simulate_many(params, base, scen)
-    adapt = simulate_many(params, AdaptiveNeuroController(base), scen)
+    # in a batch of the comparison's width and length (its loops are compiled once for both)
+    scen = [make_scenario(ref, stiffness_scale=0.7)]
+    fixed = simulate_padded(params, base, scen, COMPARE_WIDTH)
+    adapt = simulate_padded(params, AdaptiveNeuroController(base), scen, COMPARE_WIDTH)
 
     def err(res):
         return float(
