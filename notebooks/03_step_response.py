@@ -37,12 +37,14 @@ networks = [n for n in ("nn_lm", "nn_e2e", "nn_adaptive") if n in sw.CONTROLLER_
 print("controllers:", networks)
 
 # %%
-scenario = sw.make_scenario(sw.step_reference(direction, angle, duration=duration))
+# the step is member 0 of the comparison's batch (nominal, springs -30 %, push): run as that
+# batch, each network's closed loop is the one compiled for Table 2 (notebook 04)
+batch = sw.comparison_scenarios(direction, angle, duration=duration)
 angles = sw.step_reference(direction, angle, duration=duration)[-1]
 scenario_ref_tip = sw.reference_deflection(params, angles)[plane]
 results, metrics = {}, {}
 for name in networks:
-    res = sw.simulate(params, sw.make_controller(name, params), scenario, throw=False)
+    res = sw.simulate_many(params, sw.make_controller(name, params), batch).member(0)
     results[name] = res
     metrics[name] = sw.episode_metrics(res, plane)
 for name, m in metrics.items():
