@@ -141,10 +141,15 @@ fig  # noqa: B018  (a notebook shows the figure)
 
 # %%
 duration = 3.0 if quick else 5.0
-batch = sw.stack_scenarios(
-    [sw.make_scenario(sw.motion_reference(m, duration=duration)) for m in sw.MOTIONS]
-)
-res = sw.simulate_many(params, sw.make_controller("pid", params), batch)
+scenarios = [sw.make_scenario(sw.motion_reference(m, duration=duration)) for m in sw.MOTIONS]
+pid = sw.make_controller("pid", params)
+# in batches of three (the comparison's width; the last padded with its final motion), so that
+# the closed loop compiled for Table 2 (notebook 04, `softwrist reproduce`) runs these too
+chunks = [scenarios[i : i + 3] for i in range(0, len(scenarios), 3)]
+parts = [
+    sw.simulate_many(params, pid, sw.stack_scenarios(c + c[-1:] * (3 - len(c)))) for c in chunks
+]
+res = jax.tree.map(lambda *x: np.concatenate([np.asarray(a) for a in x])[: len(scenarios)], *parts)
 print("episode status:", dict(zip(sw.MOTIONS, sw.status_names(res.status))))
 
 
