@@ -68,11 +68,12 @@ HIDDEN_SCALE = 0.8  # the identify stage's "true" spring scale (softer springs, 
 def _size(quick: bool) -> dict[str, Any]:
     from .controllers import CONTROLLER_NAMES
 
+    # quick: a 1 s identification log, the length tests/test_identify.py fits (one compiled fit)
     if quick:
         return dict(episodes=8, lm_epochs=15, e2e=dict(steps=3, batch=2, duration=2.0),
                     duration=3.0, controllers=("pid", "nn"),
                     scenarios=("nominal", "disturbance"), scales=3,
-                    sweep_controllers=("pid",), identify_duration=3.0)  # fmt: skip
+                    sweep_controllers=("pid",), identify_duration=1.0)  # fmt: skip
     return dict(episodes=48, lm_epochs=300, e2e=dict(steps=100, batch=4, duration=3.0),
                 duration=5.0, controllers=CONTROLLER_NAMES,
                 scenarios=("nominal", "stiffness_minus_30pct", "disturbance"), scales=9,

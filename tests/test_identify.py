@@ -40,11 +40,14 @@ P0 = sw.WristParams.preset("credible", forearm="none")
 
 @pytest.fixture(scope="module")
 def episode():
+    # the 30 deg ulnar step on springs at HIDDEN: member 0 of the comparison's batch, as the
+    # identify stage of `softwrist reproduce --quick` makes its 1 s log (one compiled loop and
+    # one compiled fit for both)
     params = P0
-    ref = sw.step_reference("ulnar", 30.0, duration=1.0)
-    return sw.simulate(
-        params, make_controller("pid", params), sw.make_scenario(ref, stiffness_scale=HIDDEN)
-    )
+    batch = sw.comparison_scenarios("ulnar", 30.0, stiffness_scale=HIDDEN, duration=1.0)
+    res = sw.simulate_many(params, make_controller("pid", params), batch).member(0)
+    assert sw.status_names(res.status) == "successful"
+    return res
 
 
 def _fit(episode, seed, noise=NOISE):
