@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import DATASET_DURATION, DATASET_WIDTH
 from jax.flatten_util import ravel_pytree
 
 from softwrist import WristParams
@@ -30,7 +31,9 @@ TINY = {
 
 @pytest.fixture(scope="module")
 def data():
-    return make_pid_dataset(seed=5, n_episodes=8, duration=2.0, stride=10)
+    # the size of `softwrist reproduce --quick`'s data set (tests/helpers.py): its compiled PID
+    # loop and, at its 2400 samples, its compiled LM and Adam epochs serve these fits too
+    return make_pid_dataset(seed=5, n_episodes=DATASET_WIDTH, duration=DATASET_DURATION, stride=10)
 
 
 @pytest.fixture(scope="module")
