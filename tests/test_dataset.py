@@ -2,10 +2,13 @@
 
 import numpy as np
 import pytest
+from helpers import DATASET_DURATION, DATASET_WIDTH
 
 from softwrist.training import PIDDataset, load_dataset, make_pid_dataset, save_dataset
 
-KW = {"n_episodes": 4, "duration": 1.5, "stride": 20}
+# the episodes of `softwrist reproduce --quick`'s data set (tests/helpers.py), whose compiled
+# PID loop then serves these too
+KW = {"n_episodes": DATASET_WIDTH, "duration": DATASET_DURATION, "stride": 20}
 
 
 @pytest.fixture(scope="module")
@@ -14,10 +17,12 @@ def small():
 
 
 def test_shapes_and_metadata(small):
-    n_ticks = 1500
+    n_ticks = round(DATASET_DURATION / 1e-3)
     expected = sum(len(range(d["offset"], n_ticks, 20)) for d in small.meta["episodes"])
     assert small.x.shape == (expected, 3) and small.y.shape == (expected,)
-    assert small.episode.shape == (expected,) and set(np.unique(small.episode)) == {0, 1, 2, 3}
+    assert small.episode.shape == (expected,) and set(np.unique(small.episode)) == set(
+        range(DATASET_WIDTH)
+    )
     assert small.inputs("error").shape == (expected, 1) and small.inputs("pid").shape == (
         expected,
         3,
@@ -27,7 +32,7 @@ def test_shapes_and_metadata(small):
         "ulnar",
         "extension",
         "flexion",
-    ]
+    ] * (DATASET_WIDTH // 4)
     assert small.meta["stats"]["n_samples"] == expected
     for d in small.meta["episodes"]:
         assert 5.0 <= d["angle_deg"] <= 45.0 and 0.7 <= d["stiffness_scale"] <= 1.3
