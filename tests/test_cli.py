@@ -202,7 +202,7 @@ def test_train_on_identified_params(tmp_path, capsys):
     args = ["train", "--method", "lm", "--quick", "--json", "--out", str(tmp_path)]
     assert main([*args, "--params", str(tmp_path / "wrist.json")]) == 0
     out = json.loads(capsys.readouterr().out)
-    # --quick is 50 LM epochs on 12 episodes: R_all 0.896 measured on the credible wrist
+    # --quick is 50 LM epochs on 8 episodes of 3 s: R_all 0.999994 measured on this wrist
     assert out["params"] == str(tmp_path / "wrist.json") and out["R_all"] > 0.85
     assert (tmp_path / "nn_lm.eqx").stat().st_size > 0
     assert main([*args, "--params", str(tmp_path / "missing.json")]) == 2

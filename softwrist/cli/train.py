@@ -7,8 +7,8 @@
   end through the plant (`softwrist.training.train_e2e`) -> `<out>/nn_e2e.eqx`, checkpointing to
   `<out>/e2e_checkpoint.eqx` (a killed run resumes from it; deleted on success).
 
-`--quick` shrinks everything for CI (12 episodes, 50 LM epochs, 300 Adam epochs, 10 e2e steps of
-4 short episodes). `--json` prints `{"method", "R_all", "R_train", "R_val", "R_test", "epochs",
+`--quick` shrinks everything for CI (8 episodes of 3 s, the data set of `softwrist reproduce
+--quick`; 50 LM epochs, 300 Adam epochs, 10 e2e steps of 4 short episodes). `--json` prints `{"method", "R_all", "R_train", "R_val", "R_test", "epochs",
 "seconds", "weights"}` (and for e2e `"loss_first"`, `"loss_last"`, `"metrics_before"`,
 `"metrics_after"`: `softwrist._compare.episode_metrics` of the nominal 30 deg ulnar step). The
 default `--out` is the current directory; `--out softwrist/data` overwrites the shipped files.
@@ -104,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
     os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
-    ds_kw = {"n_episodes": 12, "duration": 2.0} if args.quick else {}
+    # quick: reproduce --quick's data set size (one compiled closed loop for both)
+    ds_kw = {"n_episodes": 8, "duration": 3.0} if args.quick else {}
     lm_kw = {"max_epochs": 50} if args.quick else {}
     out: dict = {"method": args.method, "features": args.features, **out_params}
 
