@@ -51,3 +51,13 @@ def simulate_padded(params, controller, scenarios, width):
     return simulate_many(
         params, controller, stack_scenarios(scenarios + [scenarios[-1]] * (width - len(scenarios)))
     )
+
+
+def first_ticks(result, n: int):
+    """An unbatched `SimulationResult` (e.g. `.member(i)`) cut to its first `n` ticks: the
+    record of the same episode `n` ticks long (the closed loop is causal)."""
+    import jax
+
+    if not 0 < n <= np.shape(result.time)[0]:
+        raise ValueError(f"cannot cut {np.shape(result.time)[0]} ticks to {n}")
+    return jax.tree.map(lambda a: a[:n] if np.ndim(a) else a, result)

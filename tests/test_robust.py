@@ -4,6 +4,14 @@ import json
 
 import numpy as np
 import pytest
+from helpers import (
+    COMPARE_DURATION,
+    COMPARE_WIDTH,
+    LOOP_DURATION,
+    LOOP_WIDTH,
+    first_ticks,
+    simulate_padded,
+)
 
 import softwrist as sw
 from softwrist import _robust as R
@@ -38,17 +46,20 @@ def test_held_out_cases_lie_outside_the_training_set():
 
 
 def test_robust_run_and_summary_small():
+    # one case, three times: a batch of the comparison's width and length (tests/helpers.py),
+    # so the closed loops compiled for Table 2 (`softwrist reproduce`) run it
     case = R.HeldOutCase("scale_0.5", stiffness_scale=(0.5,) * 5)
-    res = R.run_robust(("pid", "nn_lm"), loops=("1kHz", "rig"), cases=(case,),
-                       directions=(("ulnar", 20.0),), duration=3.0)  # fmt: skip
+    res = R.run_robust(("pid", "nn_lm"), loops=("1kHz", "rig"), cases=(case,) * COMPARE_WIDTH,
+                       directions=(("ulnar", 20.0),), duration=COMPARE_DURATION)  # fmt: skip
     assert res["rig"]["nn_lm"]["available"] is False
     assert "dt" in res["rig"]["nn_lm"]["reason"]
     rows = res["1kHz"]["pid"]["cases"]
-    assert [(r["case"], r["direction"]) for r in rows] == [("scale_0.5", "ulnar")]
+    assert [(r["case"], r["direction"]) for r in rows] == [("scale_0.5", "ulnar")] * COMPARE_WIDTH
+    assert all(r == rows[0] for r in rows)  # the same episode
     summ = R.robust_summary(res)
     s = summ["1kHz"]["pid"]
-    assert s["episodes"] == 1 and s["diverged"] == 0
-    # the summary's worst is the one episode's metric, and the criteria are applied to it
+    assert s["episodes"] == COMPARE_WIDTH and s["diverged"] == 0
+    # the summary's worst is the (one) episode's metric, and the criteria are applied to it
     assert s["settling_time_s"]["worst"] == rows[0]["settling_time_s"]
     ok = (rows[0]["settling_time_s"] is not None and rows[0]["settling_time_s"] <= 3.0
           and rows[0]["steady_state_error_rad"] <= 1e-3)  # fmt: skip
@@ -89,9 +100,17 @@ def test_shipped_designs_hold_the_nominal_step_at_both_loops(name, loop):
     p = sw.WristParams()
     dt, delay, noise = R.ROBUST_LOOPS[loop]
     ctrl = sw.make_controller(name, p, dt=dt)
-    ref = sw.step_reference("ulnar", 30.0, duration=5.0, dt=dt)
-    scen = sw.make_scenario(ref, delay=delay, noise_std=noise)
-    m = sw.episode_metrics(sw.simulate(p, ctrl, scen, throw=False), 0)
+    if loop == "1kHz":
+        # the 5 s episode as the first 5 s of one in the batch of tests/test_controllers.py,
+        # on the loops compiled there (the loop is causal: the same samples)
+        ref = sw.step_reference("ulnar", 30.0, duration=LOOP_DURATION, dt=dt)
+        res = simulate_padded(p, ctrl, [sw.make_scenario(ref)], LOOP_WIDTH).member(0)
+        res = first_ticks(res, round(5.0 / dt))
+    else:
+        ref = sw.step_reference("ulnar", 30.0, duration=5.0, dt=dt)
+        scen = sw.make_scenario(ref, delay=delay, noise_std=noise)
+        res = sw.simulate(p, ctrl, scen, throw=False)
+    m = sw.episode_metrics(res, 0)
     assert m["status"] == "successful"
     assert m["settling_time_s"] is not None and m["settling_time_s"] < 3.0, m
     step_m = abs(float(np.asarray(sw.reference_deflection(p, np.array([np.deg2rad(-30), 0.0])))[0]))
