@@ -68,7 +68,8 @@ HIDDEN_SCALE = 0.8  # the identify stage's "true" spring scale (softer springs, 
 def _size(quick: bool) -> dict[str, Any]:
     from .controllers import CONTROLLER_NAMES
 
-    # quick: a 1 s identification log, the length tests/test_identify.py fits (one compiled fit)
+    # quick: a 1 s identification log (the first second of the 3 s step), the length
+    # tests/test_identify.py fits (one compiled fit for both)
     if quick:
         return dict(episodes=8, lm_epochs=15, e2e=dict(steps=3, batch=2, duration=2.0),
                     duration=3.0, controllers=("pid", "nn"),
@@ -215,6 +216,8 @@ def _sweep(ctx: dict, size: dict) -> dict:
 
 
 def _identify(ctx: dict, size: dict) -> dict:
+    import jax
+
     from ._simulate import SimulationFailed, simulate_many, status_names
     from .controllers import make_controller
     from .identify import identify, log_data, measured_log
@@ -222,11 +225,16 @@ def _identify(ctx: dict, size: dict) -> dict:
     params = ctx["params"]
     noise = 5e-4
     with _bar("identify", 2) as bar:
-        batch = _step_batch(size["identify_duration"], stiffness_scale=HIDDEN_SCALE)
+        # the step at the run's episode length (the compiled loop of the other stages), the log
+        # its first `identify_duration` s (the loop is causal: the shorter episode's record)
+        batch = _step_batch(max(size["duration"], size["identify_duration"]),
+                            stiffness_scale=HIDDEN_SCALE)  # fmt: skip
         episode = simulate_many(params, make_controller("pid", params), batch).member(0)
         if status_names(episode.status) != "successful":
             raise SimulationFailed(f"identify: the PID step on the softer wrist ended "
                                    f"{status_names(episode.status)}")  # fmt: skip
+        n = round(size["identify_duration"] / float(np.asarray(episode.time)[1]))
+        episode = jax.tree.map(lambda a: a[:n] if np.ndim(a) else a, episode)
         log = log_data(measured_log(episode, noise, 0, params=params))
         bar.update(1)
         ident = identify([log])

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import COMPARE_DURATION, first_ticks
 
 import softwrist as sw
 from softwrist.identify import (
@@ -40,14 +41,16 @@ P0 = sw.WristParams.preset("credible", forearm="none")
 
 @pytest.fixture(scope="module")
 def episode():
-    # the 30 deg ulnar step on springs at HIDDEN: member 0 of the comparison's batch, as the
-    # identify stage of `softwrist reproduce --quick` makes its 1 s log (one compiled loop and
-    # one compiled fit for both)
+    # the 1 s 30 deg ulnar step on springs at HIDDEN, as the identify stage of `softwrist
+    # reproduce --quick` makes its log: the first second of member 0 of the comparison's 3 s
+    # batch (one compiled loop and one compiled fit for both; the loop is causal)
     params = P0
-    batch = sw.comparison_scenarios("ulnar", 30.0, stiffness_scale=HIDDEN, duration=1.0)
+    batch = sw.comparison_scenarios(
+        "ulnar", 30.0, stiffness_scale=HIDDEN, duration=COMPARE_DURATION
+    )
     res = sw.simulate_many(params, make_controller("pid", params), batch).member(0)
     assert sw.status_names(res.status) == "successful"
-    return res
+    return first_ticks(res, 1000)
 
 
 def _fit(episode, seed, noise=NOISE):
