@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import COMPARE_DURATION
 
 from softwrist import (
     CONTROLLER_NAMES,
@@ -61,7 +62,8 @@ def test_episode_metrics_cross_check():
 
 
 def test_comparison_short_pid_json_and_table():
-    out = run_comparison(duration=1.0, controllers=("pid",))
+    # 3 s: the quick comparison's episodes (tests/helpers.py), on its compiled PID loop
+    out = run_comparison(duration=COMPARE_DURATION, controllers=("pid",))
     assert list(out) == list(SCENARIO_NAMES)
     for s in SCENARIO_NAMES:
         assert list(out[s]) == ["pid"] and list(out[s]["pid"]) == [*METRIC_KEYS, "status"]
