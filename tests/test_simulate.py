@@ -9,12 +9,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import (
+    DATASET_DURATION,
+    DATASET_WIDTH,
+    LOOP_DURATION,
+    LOOP_WIDTH,
+    simulate_padded,
+)
 
 import softwrist as sw
 from softwrist import _simulate as S
 from softwrist._plant import WristPlant
 from softwrist._simulate import (
+    COMPILER_OPTIONS,
     MOTIONS,
+    _one,
     _simulate,
     make_scenario,
     motion_reference,
@@ -76,7 +85,11 @@ def test_bad_arguments(call):
 
 
 def test_no_recompile_for_new_gains_or_scenarios():
-    f = eqx.filter_jit(eqx.debug.assert_max_traces(_simulate, max_traces=1))
+    # the entry point `simulate` jits (`_one`, with its compiler options), so the one trace
+    # compiles the program of the other tests' DUR episodes
+    f = eqx.filter_jit(
+        eqx.debug.assert_max_traces(_one, max_traces=1), compiler_options=COMPILER_OPTIONS
+    )
     s1 = make_scenario(step_reference(duration=DUR))
     s2 = make_scenario(
         step_reference("radial", 10.0, duration=DUR),
@@ -140,10 +153,12 @@ def test_disable_jit_smoke_and_substeps():
 
 
 def test_vmap_shapes_and_rig_mode():
-    ref = step_reference(duration=0.5, dt=0.01)
+    # 3 s: three members of 300 ticks are the batch of the comparison at the rig's loop
+    # (softwrist.figures.rate_comparison, in `softwrist reproduce`), one compiled loop for both
+    ref = step_reference(duration=3.0, dt=0.01)
     batch = stack_scenarios([rig_scenario(ref, seed=s) for s in range(3)])
     res = simulate_many(P, PID(P, dt=0.01), batch)
-    assert res.tip_deflection.shape == (3, 50, 2) and res.currents.shape == (3, 50, 4)
+    assert res.tip_deflection.shape == (3, 300, 2) and res.currents.shape == (3, 300, 4)
     assert np.all(np.isfinite(res.angles))
     with pytest.raises(ValueError):
         stack_scenarios([rig_scenario(ref), make_scenario(ref)])
@@ -205,13 +220,18 @@ def test_gravity_pre_roll_holds_the_wrist():
     -38.5 / -37.6 deg on the idle plane of the 30 deg step)."""
     params = sw.WristParams()
     assert np.any(np.asarray(params.gravity) != 0)
-    ref = np.zeros((200, 2))
+    # (the episodes run in the batches of tests/test_controllers.py, on its compiled loops)
+    ref = np.zeros((round(LOOP_DURATION / 1e-3), 2))
     for name in ("pid", "lqg", "nn_lm", "smc", "mrac", "model"):
-        res = simulate(params, sw.make_controller(name, params), make_scenario(ref))
-        assert np.max(np.abs(np.asarray(res.angles)[0])) < math.radians(0.5), name
-    # without the pre-roll the hand drops: the wrist sags before the loop catches it
-    res = simulate(params, sw.make_controller("pid", params), make_scenario(ref, hold=0.0))
-    assert np.max(np.abs(np.asarray(res.angles))) > math.radians(2.0)
+        res = simulate_padded(params, sw.make_controller(name, params), [make_scenario(ref)],
+                              LOOP_WIDTH)  # fmt: skip
+        assert np.max(np.abs(np.asarray(res.angles)[0, 0])) < math.radians(0.5), name
+    # without the pre-roll the hand drops: the wrist sags before the loop catches it (in the
+    # batch of `softwrist reproduce --quick`'s PID data set, which has no pre-roll either)
+    ref = np.zeros((round(DATASET_DURATION / 1e-3), 2))
+    res = simulate_padded(params, sw.make_controller("pid", params), [make_scenario(ref, hold=0.0)],
+                          DATASET_WIDTH)  # fmt: skip
+    assert np.max(np.abs(np.asarray(res.angles)[0, :200])) > math.radians(2.0)  # in 0.2 s
 
 
 @pytest.mark.parametrize("name", ["smc", "mrac"])
@@ -220,8 +240,9 @@ def test_smc_mrac_hold_the_idle_plane_on_a_step(name):
     of straight throughout (measured: SMC 0.14 deg, MRAC 0.16 deg peak) and the metrics report
     it (`other_plane_*`)."""
     params = sw.WristParams()
-    ref = sw.step_reference("ulnar", 30.0, duration=3.0, dt=1e-3)
-    res = simulate(params, sw.make_controller(name, params), make_scenario(np.asarray(ref)))
+    ref = sw.step_reference("ulnar", 30.0, duration=LOOP_DURATION, dt=1e-3)
+    res = simulate_padded(params, sw.make_controller(name, params), [make_scenario(ref)],
+                          LOOP_WIDTH).member(0)  # fmt: skip
     idle = np.abs(np.asarray(res.angles)[:, 1])
     assert np.max(idle) < math.radians(0.3)
     m = sw.episode_metrics(res, 0)
