@@ -565,6 +565,7 @@ def _simulate(
 
     out_map, length = _output_map(plant), jnp.asarray(plant_params.disc_spacing)
     gains = jnp.concatenate([plant.tension_gain, plant.wrench_gain], axis=1)  # (25, 8)
+    drift_discs = None
     if scenario.drift > 0:
         # the drift's discretisations (module docstring): row 0 the plant's own (pre-roll), row
         # 1 + j segment j at the stiffness factor of its midpoint
@@ -584,13 +585,11 @@ def _simulate(
             lambda a, b: jnp.concatenate([a[None], b]), plant.disc, drift_discs
         )
 
-        def disc_at(k):
-            row = jnp.where(k < n_pre, 0, 1 + jnp.clip((k - n_pre) // seg_len, 0, n_seg - 1))
-            return jax.tree.map(lambda a: a[row], drift_discs)
-    else:
-
-        def disc_at(k):
+    def disc_at(k):  # the tick's discretisation: None = the plant's own
+        if drift_discs is None:
             return None
+        row = jnp.where(k < n_pre, 0, 1 + jnp.clip((k - n_pre) // seg_len, 0, n_seg - 1))
+        return jax.tree.map(lambda a: a[row], drift_discs)
 
     def tick(carry, inputs):
         state, cstate, buf, k = carry
