@@ -38,14 +38,12 @@ from .._params import WristParams
 from ..controllers import PID, TanhMLP
 from ..controllers._designs import HIL_DELAY_TICKS, HIL_PID_DESIGNS, design_for
 from ..controllers.base import (
-    AbstractController,
+    AbstractFilteredController,
     ErrorFilterState,
     FilteredState,
     Observation,
     check_dt,
     check_positive,
-    error_filter_init,
-    error_filter_update,
 )
 
 __all__ = ["HIL_RATE_HZ", "SpecController", "holding_integral", "tanh_pid_spec"]
@@ -164,7 +162,7 @@ def holding_integral(spec: MLPSpec, plane_current) -> np.ndarray:
 
 
 @final
-class SpecController(AbstractController):
+class SpecController(AbstractFilteredController):
     """Any softwrist-mlp network (`MLPSpec`) as a JAX controller, for the pure simulation next
     to the HIL run: the feature filter of `softwrist.controllers.base` (clamped integral, filtered
     derivative) and the spec's layers as a [`softwrist.controllers.TanhMLP`][], both planes with
@@ -197,26 +195,13 @@ class SpecController(AbstractController):
         self.feature_index = tuple(FEATURE_ORDER.index(f) for f in spec.features)
         self.dt = float(spec.dt)
 
-    def __check_init__(self):
-        check_dt(self.dt)
-        check_positive("tau_d", self.tau_d)
-        check_positive("current_limit", self.current_limit)
-        check_positive("i_max", self.i_max, allow_inf=True)
-
     def init(self) -> FilteredState:
-        z = error_filter_init()
-        return FilteredState(
-            error=eqx.tree_at(lambda s: s.integral, z, self.initial_integral), output=z, law=None
-        )
+        # the base's rest state, with the error integral seeded (the held start)
+        state = super().init()
+        return eqx.tree_at(lambda s: s.error.integral, state, self.initial_integral)
 
-    def step(
-        self, state: FilteredState, obs: Observation
-    ) -> tuple[Float[Array, "2"], FilteredState]:
-        ef: ErrorFilterState = error_filter_update(
-            state.error, obs.error, self.dt, self.tau_d, self.i_max
-        )
-        raw = jnp.stack([ef.previous, ef.integral, ef.derivative], axis=-1)  # (2, 3)
+    def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
+        del output, obs
+        raw = jnp.stack([error.previous, error.integral, error.derivative], axis=-1)  # (2, 3)
         x = raw[:, jnp.asarray(self.feature_index)] / self.input_scales[None, :]
-        u = self.current_limit * jax.vmap(self.mlp)(x)[:, 0]
-        u = jnp.clip(u, -self.current_limit, self.current_limit)
-        return u, FilteredState(error=ef, output=state.output, law=None)
+        return self.current_limit * jax.vmap(self.mlp)(x)[:, 0], law_state
