@@ -61,3 +61,11 @@ def first_ticks(result, n: int):
     if not 0 < n <= np.shape(result.time)[0]:
         raise ValueError(f"cannot cut {np.shape(result.time)[0]} ticks to {n}")
     return jax.tree.map(lambda a: a[:n] if np.ndim(a) else a, result)
+
+
+def host_silence_s(runtime: dict) -> float:
+    """The longest a rig or HIL run's host went without sending a frame, s, from its
+    `runtime` report (bounded below by the longest tick period and the longest tick's work:
+    the tick that finds the watchdog tripped ends the run, so only its cost shows a stall)."""
+    keys = ("tick_period_max_s", "tick_cost_max_s")
+    return max([0.0] + [runtime[k] for k in keys if runtime.get(k) is not None])

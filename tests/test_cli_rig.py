@@ -8,13 +8,14 @@ import re
 import cv2
 import numpy as np
 import pytest
-from helpers import camera_matrix
+from helpers import camera_matrix, host_silence_s
 
 from softwrist import load_trajectory
 from softwrist.cli import main as _standalone
 from softwrist.cli.rig import parse_reference
 from softwrist.hil import hil_available
 from softwrist_rig.controller import load_weights, random_spec, save_weights
+from softwrist_rig.protocol import WATCHDOG_MS
 
 
 @pytest.fixture(scope="module")
@@ -243,7 +244,9 @@ def test_rig_sim_cli(tmp_path, capsys):
         pytest.skip(
             f"host too loaded for real-time HIL: {rt['overruns']} of {rt['n_ticks']} overran"
         )
-    assert code == 0
+    if rt["stop_reason"] == "watchdog_tripped" and host_silence_s(rt) >= 0.8e-3 * WATCHDOG_MS:
+        pytest.skip(f"the host stalled past the firmware watchdog: {rt}")  # see test_hil
+    assert code == 0, rt
     assert rt["stop_reason"] == "duration" and "simulation" not in report
     assert report["rate_hz"] == 100.0 and report["hold_s"] == 0.5
     assert report["held_start"]["worst_bend_in_pre_roll_deg"] < 1.0

@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import host_silence_s
 
 from softwrist import Trajectory, episode_metrics
 from softwrist._export import controller_to_spec
@@ -30,6 +31,7 @@ from softwrist.hil import (
     tension_from_steps,
 )
 from softwrist_rig.controller import ControllerState, MLPController, random_spec
+from softwrist_rig.protocol import WATCHDOG_MS
 from softwrist_rig.stepper import TendonStepperMap
 
 NO_HIL = hil_available()
@@ -147,23 +149,40 @@ def test_wrong_rate_is_refused():
         run_hil(spec=tanh_pid_spec(dt=0.01), rate_hz=50.0)
 
 
-def _run_or_skip_when_overloaded(**kwargs) -> dict:
+def _run_or_skip_when_overloaded(attempts: int = 2, **kwargs) -> dict:
     """`run_hil`, skipped (not failed) when the host could not keep real time: real-time HIL on
-    an overloaded host measures the host, not the loop (simavr needs a free core). Skipped only
-    when more than 5 % of the ticks overran, never for one overrun that happens to coincide
-    with a divergence."""
-    try:
-        r = run_hil(**kwargs)
-    except HILDiverged as e:
-        if e.overruns > 0.05 * max(e.n_ticks, 1):
-            pytest.skip(f"host too loaded for real-time HIL: {e}")
-        raise
-    rt = r["runtime"]
-    if rt["overruns"] > 0.05 * rt["n_ticks"]:
-        pytest.skip(
-            f"host too loaded for real-time HIL: {rt['overruns']} of {rt['n_ticks']} ticks overran"
+    an overloaded host measures the host, not the loop (simavr needs a free core).
+
+    - Skipped when more than 5 % of the ticks overran, never for one overrun that happens to
+      coincide with a divergence.
+    - A run the firmware's watchdog ended is run again (up to `attempts` runs in all) only when
+      the host really went silent for 80 % of the watchdog's horizon (a stall of the test
+      machine: the firmware was right to halt); a trip without such a stall fails, since
+      then the firmware or the link is at fault. If every run stalled, the test is skipped.
+    """
+    stalls = []
+    for _ in range(attempts):
+        try:
+            r = run_hil(**kwargs)
+        except HILDiverged as e:
+            if e.overruns > 0.05 * max(e.n_ticks, 1):
+                pytest.skip(f"host too loaded for real-time HIL: {e}")
+            raise
+        rt = r["runtime"]
+        if rt["overruns"] > 0.05 * rt["n_ticks"]:
+            pytest.skip(
+                f"host too loaded for real-time HIL: {rt['overruns']} of {rt['n_ticks']} ticks "
+                "overran"
+            )
+        if rt["stop_reason"] != "watchdog_tripped":
+            return r
+        silent = host_silence_s(rt)
+        assert silent >= 0.8e-3 * WATCHDOG_MS, (
+            f"the watchdog tripped although the host never went {0.8 * WATCHDOG_MS:g} ms "
+            f"without a frame (longest {1e3 * silent:.1f} ms): {rt}"
         )
-    return r
+        stalls.append(f"tick {rt['n_ticks']}: {1e3 * silent:.0f} ms without a frame")
+    pytest.skip(f"the host stalled past the firmware watchdog in every run: {stalls}")
 
 
 @pytest.mark.firmware

@@ -20,6 +20,11 @@ Safety (rig/PROTOCOL.md, "Watchdog" and "Zero and limits"):
   before refuses the start too (``"tripped_before_start"``): only ``link.rearm()`` clears it.
 - The loop itself is the heartbeat: every tick sends SET_TARGETS, or STATUS when it holds.
   A stalled loop, or a camera read that blocks, goes silent and lets the firmware trip.
+- The loop runs with the objects that existed before it frozen out of Python's cycle
+  collector (:func:`frozen_heap`): a full collection of a large host process (a long test
+  session, a notebook) pauses every thread for longer than the watchdog's 100 ms (133 ms
+  measured after one HIL run in a fresh process) and tripped the firmware of a HIL run in CI;
+  frozen, a collection only traverses what the run itself allocated.
 - Every tick reads the status; a watchdog trip or position fault ends the run as
   ``"watchdog_tripped"`` / ``"position_fault"`` with the log kept.
 - A lost marker, a failed camera read or one slower than `camera_timeout_s` *holds*: no
@@ -37,9 +42,11 @@ own modules; their old names here are re-exported.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -67,6 +74,7 @@ __all__ = [
     "SyntheticCamera",
     "arc_tip_deflection",
     "benchmark_host_path",
+    "frozen_heap",
     "marker_pose_from_wrist",
 ]
 
@@ -194,6 +202,10 @@ class RigRuntime:
         Any other exception is re-raised after STOP (the partial record is in
         :attr:`last_result`).
         """
+        with frozen_heap():
+            return self._run(duration_s, max_ticks)
+
+    def _run(self, duration_s: float | None, max_ticks: int | None) -> RunResult:
         if duration_s is None and max_ticks is None:
             raise ValueError("give duration_s or max_ticks (a run must end by itself)")
         if max_ticks is not None:
@@ -379,6 +391,27 @@ class RigRuntime:
             return True
         except BaseException:
             return False
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Keep the objects that exist now out of Python's cycle collector while the block runs.
+
+    A real-time loop cannot afford the collector's full (generation 2) collection: it
+    traverses every tracked object with the GIL held, so in a large process it stops the
+    loop, the link's heartbeat thread and all, for longer than the firmware watchdog's
+    horizon. `gc.freeze` moves every tracked object to the permanent generation, which
+    collections skip; the cycles the block itself makes are still collected. On exit the
+    objects are handed back (`gc.unfreeze`) unless the caller had frozen some already, in which
+    case they stay frozen, as the caller wanted.
+    """
+    caller_froze = gc.get_freeze_count() > 0
+    gc.freeze()
+    try:
+        yield
+    finally:
+        if not caller_froze:
+            gc.unfreeze()
 
 
 _FIELDS = {

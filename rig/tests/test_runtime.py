@@ -536,3 +536,49 @@ def test_slow_camera_read_is_a_lost_frame(estimator, tracker, spec):
     arrays, header = rt.run(max_ticks=6)
     assert [k for k in range(6) if arrays["flags"][k] & FLAG_CAMERA_TIMEOUT] == [3]
     assert header["dropped_frames"] == 1 and np.isnan(arrays["error"][3, 0])
+
+
+def test_the_loop_runs_with_the_heap_frozen_out_of_the_cycle_collector(estimator, tracker, spec):
+    """A full collection would traverse every object of the host process with the GIL held
+    (longer than the watchdog in a large one): the run freezes what existed before it, still
+    collects the cycles it makes itself, and hands the objects back after, also when the run
+    raises; a caller's own freeze is left in place."""
+    import gc
+
+    assert gc.get_freeze_count() == 0
+    before = len(gc.get_objects())
+    seen = []
+    inner = camera_at(estimator, [0.1, 0.0])
+
+    class Probe:
+        def __init__(self, boom_at=None):
+            self.k, self.boom_at = 0, boom_at
+
+        def read(self):
+            self.k += 1
+            cycle = [None]
+            cycle[0] = cycle  # garbage made by the loop itself
+            del cycle
+            seen.append((gc.get_freeze_count(), gc.collect()))
+            if self.k == self.boom_at:
+                raise Boom("camera exploded")
+            return inner.read()
+
+    def runtime(camera):
+        return RigRuntime(NullLink(), camera, tracker, estimator, MLPController(spec),
+                          camera_timeout_s=CAMERA_TIMEOUT_S)  # fmt: skip
+
+    runtime(Probe()).run(max_ticks=3)
+    assert len(seen) == 3 and all(frozen >= 0.9 * before for frozen, _ in seen)
+    assert all(collected >= 1 for _, collected in seen)  # the run's own cycles still go
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(Boom):
+        runtime(Probe(boom_at=2)).run(max_ticks=3)
+    assert gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        mine = gc.get_freeze_count()
+        runtime(Probe()).run(max_ticks=2)
+        assert gc.get_freeze_count() >= 0.9 * mine  # still frozen (a few died by refcount)
+    finally:
+        gc.unfreeze()
