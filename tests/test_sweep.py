@@ -1,7 +1,8 @@
 """`softwrist sweep`: config validation, member == single simulate, sharded == unsharded,
 resume after kill -9, two processes, status per member, the command.
 
-Episodes are 0.2 s of the PID (cheap to compile); every in-process sweep uses chunks of 2 so the
+Episodes are 0.3 s of the PID (cheap to compile; the length of tests/test_simulate.py's, whose
+compiled single episode the member check reuses); every in-process sweep uses chunks of 2 so the
 compiled batch is shared between tests.
 """
 
@@ -32,7 +33,7 @@ from softwrist.sweep._run import STATUSES, score
 from softwrist.sweep._table import read_table
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-DURATION = 0.2
+DURATION = 0.3
 
 
 def _study(**parameters):
@@ -175,7 +176,7 @@ def test_sharded_equals_unsharded(tmp_path):
     env = _env(XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     subprocess.run([sys.executable, "-c", _sharded_script(out)], env=env, check=True, timeout=300)
     z = np.load(out)
-    assert z["two"].shape == (3, int(DURATION / 1e-3), 2)
+    assert z["two"].shape == (3, round(DURATION / 1e-3), 2)
     np.testing.assert_allclose(z["two"], z["one"], rtol=0, atol=1e-12)
 
 
