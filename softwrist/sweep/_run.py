@@ -189,7 +189,10 @@ def run_group_chunk(
     controller = make_controller(group.controller, params, dt=dt)
     ref, wrench = scenario_inputs(cfg, group.scenario, dt)
     base = make_scenario(ref, wrench=wrench, delay=group.delay)
-    size = len(devices) * math.ceil(len(members) / len(devices))
+    # the group's last chunk is padded to the size of its others (module docstring): one
+    # compiled batch for every chunk of the group
+    full = max([len(m) for g, m in plan.chunks if plan.groups[g] is group], default=0)
+    size = len(devices) * math.ceil(max(len(members), full) / len(devices))
     padded = np.concatenate([members, np.full(size - len(members), members[-1])])
     s = plan.samples
     si = plan.sample_of[padded]
