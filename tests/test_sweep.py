@@ -177,7 +177,9 @@ def test_sharded_equals_unsharded(tmp_path):
     subprocess.run([sys.executable, "-c", _sharded_script(out)], env=env, check=True, timeout=300)
     z = np.load(out)
     assert z["two"].shape == (3, round(DURATION / 1e-3), 2)
-    np.testing.assert_allclose(z["two"], z["one"], rtol=0, atol=1e-12)
+    # equal to rounding: the two layouts (2 members per device against 4 on one) vectorise the
+    # same float64 arithmetic differently (measured 7.2e-11 relative, 1.3e-12 m at most)
+    np.testing.assert_allclose(z["two"], z["one"], rtol=1e-9, atol=1e-15)
 
 
 # ------------------------------------------------------------------ resume and processes
@@ -211,6 +213,8 @@ def test_resume_after_interruption(tmp_path):
 
 _RUNNER = """
 import sys, time, json
+import jax
+jax.config.update("jax_enable_x64", True)  # as the softwrist command does at its start
 from softwrist.sweep import _command, parse_config
 data = json.loads(sys.argv[1])
 pause = float(sys.argv[3])
