@@ -65,10 +65,12 @@ def comparison_scenarios(
     duration: float = DEFAULT_DURATION,
     dt: float = 1e-3,
     disturbance_force: float = 2.0,
+    orientation_tau: float = 0.0,
 ):
     """The three scenarios of `SCENARIO_NAMES` (module docstring) as a batched `Scenario`
     (in that order). `stiffness_scale` multiplies the springs of all three (the "-30 %" one
-    gets `0.7 * stiffness_scale`)."""
+    gets `0.7 * stiffness_scale`); `orientation_tau` (s, 0 = off): the loops' correction of
+    their measurement by the marker's orientation (`Scenario.orientation_tau`)."""
     if direction not in DIRECTIONS:
         raise ValueError(f"direction must be one of {sorted(DIRECTIONS)}, got {direction!r}")
     if not (
@@ -82,9 +84,13 @@ def comparison_scenarios(
     push = pulse_wrench(n, dt, force=disturbance_force, direction=OPPOSITE[direction])
     return stack_scenarios(
         [
-            make_scenario(ref, stiffness_scale=stiffness_scale),
-            make_scenario(ref, stiffness_scale=0.7 * stiffness_scale),
-            make_scenario(ref, stiffness_scale=stiffness_scale, wrench=push),
+            make_scenario(ref, stiffness_scale=stiffness_scale, orientation_tau=orientation_tau),
+            make_scenario(
+                ref, stiffness_scale=0.7 * stiffness_scale, orientation_tau=orientation_tau
+            ),
+            make_scenario(
+                ref, stiffness_scale=stiffness_scale, wrench=push, orientation_tau=orientation_tau
+            ),
         ]
     )
 
@@ -98,6 +104,7 @@ def run_comparison(
     controllers: tuple[str, ...] = CONTROLLER_NAMES,
     params: WristParams | None = None,
     progress: bool = False,
+    orientation_tau: float = 0.0,
 ) -> dict[str, dict[str, dict[str, float | None]]]:
     """Run every controller on the three scenarios (one vmapped, jitted episode batch per
     controller). Deterministic (no noise in these scenarios). **Returns**
@@ -105,8 +112,9 @@ def run_comparison(
     `CONTROLLER_NAMES`, `METRIC_KEYS`."""
     params = WristParams() if params is None else params
     scen = comparison_scenarios(
-        direction, angle_deg, stiffness_scale=stiffness_scale, duration=duration
-    )
+        direction, angle_deg, stiffness_scale=stiffness_scale, duration=duration,
+        orientation_tau=orientation_tau,
+    )  # fmt: skip
     plane = DIRECTIONS[direction][0]
     out: dict[str, dict[str, dict[str, float | None]]] = {s: {} for s in SCENARIO_NAMES}
     names = controllers
@@ -136,6 +144,7 @@ _ROWS = (
     ("tracking_rmse_m", "tracking RMSE (m)", "exp"),
     ("settling_time_s", "settling time (s)", "time"),
     ("settling_time_own_final_s", "settling time, own final value (s)", "time"),
+    ("settling_time_angle_s", "settling time, bending angle (s)", "time"),
     ("rise_time_s", "rise time (s)", "time"),
     ("overshoot_pct", "overshoot (%)", "pct"),
     ("steady_state_error_m", "steady-state error (m)", "exp"),

@@ -7,6 +7,11 @@ of `softwrist._simulate`, m; `None` for records without it, e.g. a rig log), `se
 `settling_time_own_final_s` (the same 2 % band, but around the response's *own* final value, the
 mean of its last 5 %: MATLAB `stepinfo`'s default for data, and what the paper's settling times
 imply; a response that settles with an offset settles here but not in `settling_time_s`),
+`settling_time_angle_s` (the same 2 % band on the bending angle about the target angle, the
+step from the first sample's angle: what a user who asked for an angle sees; it differs from
+`settling_time_s` off the nominal springs, where the nominal deflection of the target is
+another angle, most of all for a loop that corrects its measurement by the marker's
+orientation, `Scenario.orientation_tau`),
 `rise_time_s` (10-90 %), `overshoot_pct`, `steady_state_error_m` (tip deflection) and
 `steady_state_error_rad` (bending angle; both `|reference - output|` averaged over the final 5 %
 of the record), `other_plane_peak_error_rad` and `other_plane_steady_state_error_rad` (the
@@ -40,6 +45,7 @@ METRIC_KEYS = (
     "tracking_rmse_m",
     "settling_time_s",
     "settling_time_own_final_s",
+    "settling_time_angle_s",
     "rise_time_s",
     "overshoot_pct",
     "steady_state_error_m",
@@ -126,6 +132,12 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
         )
     ref_ang = reference[:, plane]
     ss_rad = abs(float(np.mean(ref_ang[window]) - np.mean(ang[window])))
+    if abs(float(r[-1]) - float(y[0])) <= 1e-12 or abs(float(ref_ang[-1]) - float(ang[0])) <= 1e-12:
+        angle_settling = None  # no net step (see above)
+    else:
+        angle_settling = step_info(
+            t, ang, ref_ang, y_init=float(ang[0]), y_final=float(ref_ang[-1])
+        )["settling_time"]
     other = 1 - plane
     other_err = reference[:, other] - angles[:, other]
     if not np.all(np.isfinite(other_err)):
@@ -135,6 +147,7 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
         "tracking_rmse_m": _finite_or_none(info.get("tracking_rmse")),
         "settling_time_s": _finite_or_none(info["settling_time"]),
         "settling_time_own_final_s": _finite_or_none(own),
+        "settling_time_angle_s": _finite_or_none(angle_settling),
         "rise_time_s": _finite_or_none(info["rise_time"]),
         "overshoot_pct": _finite_or_none(info["overshoot"]),
         "steady_state_error_m": float(final),

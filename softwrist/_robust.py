@@ -124,10 +124,12 @@ def robust_scenarios(
     directions: Sequence[tuple[str, float]] = ROBUST_DIRECTIONS,
     duration: float = DEFAULT_DURATION,
     seed: int = 0,
+    orientation_tau: float = 0.0,
 ):
     """The held-out `cases` at one loop (a key of `ROBUST_LOOPS`) as one batched `Scenario`, in
     the order `[(case, direction) for direction in directions for case in cases]`; the noise
-    of member `i` is seeded `seed + i`. The cases must share their drift and their duration
+    of member `i` is seeded `seed + i`; `orientation_tau` (s, 0 = off) is the loops' correction
+    of their measurement by the marker's orientation (`Scenario.orientation_tau`). The cases must share their drift and their duration
     (`case.duration`, else `duration`): one batch (default: every held-out case but the drift,
     which [`run_robust`][] runs as its own batch). **Returns** `(scenarios, labels)` with
     `labels` a list of `(case name, direction)`."""
@@ -169,6 +171,7 @@ def robust_scenarios(
                     delay=delay,
                     seed=seed + len(members),
                     drift=case.drift,
+                    orientation_tau=orientation_tau,
                 )
             )
             labels.append((case.name, direction))
@@ -185,12 +188,14 @@ def run_robust(
     directions: Sequence[tuple[str, float]] = ROBUST_DIRECTIONS,
     make: Callable[[str, WristParams, float], Any] | None = None,
     progress: bool = False,
+    orientation_tau: float = 0.0,
 ) -> dict[str, dict[str, Any]]:
     """Every controller on the held-out set at every loop (one vmapped batch per controller
     and loop). Controllers are designed on the nominal `params` (default `WristParams()`) and
     built by `make(name, params, dt)` (default `make_controller`); one that cannot be built for
     a loop (`ValueError`, e.g. a network shipped for another `dt`) is recorded as
-    `{"available": False, "reason": ...}`.
+    `{"available": False, "reason": ...}`. `orientation_tau` (s; 0 = off): every loop corrects
+    its deflection measurement by the marker's orientation (`Scenario.orientation_tau`).
 
     **Returns** `{loop: {controller: {"available": True, "cases": [{"case", "direction",
     **episode_metrics}]}}}`.
@@ -214,7 +219,13 @@ def run_robust(
     for loop, name in jobs:
         if loop not in batches:
             batches[loop] = [
-                robust_scenarios(loop, cases=g, directions=directions, duration=duration)
+                robust_scenarios(
+                    loop,
+                    cases=g,
+                    directions=directions,
+                    duration=duration,
+                    orientation_tau=orientation_tau,
+                )
                 for g in groups.values()
             ]
         try:
@@ -259,10 +270,12 @@ def _both_planes(row: dict[str, Any]) -> float | None:
 
 
 def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Worst and median settling time (s), steady-state error (rad: the bending angle; m: the
-    disc-5 deflection the controllers regulate) and RMSE (m) per loop and
-    controller of [`run_robust`][]'s results, the number of diverged episodes and the failing
-    cases of each criterion (`ROBUST_CRITERIA`). The steady-state error in rad is the larger of
+    """Worst and median settling time (s; of the deflection the controllers regulate, and of
+    the bending angle), steady-state error (rad: the bending angle; m: the disc-5 deflection)
+    and RMSE (m) per loop and controller of [`run_robust`][]'s results, the number of diverged
+    episodes and the failing cases of each criterion (`ROBUST_CRITERIA`). Settling is judged
+    on the bending angle (`settling_time_angle_s`): the target is an angle, and off the nominal
+    springs a loop can settle its deflection at another angle. The steady-state error in rad is the larger of
     the two planes' (`steady_state_error_rad` and `other_plane_steady_state_error_rad`): a hand
     left sagging in the plane not stepped fails the criterion too. A metric that is `None` in
     some episode (never settled, diverged) makes its worst `None` ("never")."""
@@ -275,13 +288,14 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
                 continue
             rows = entry["cases"]
             ts = [r["settling_time_s"] for r in rows]
+            ts_angle = [r["settling_time_angle_s"] for r in rows]
             ss = [_both_planes(r) for r in rows]
             ss_m = [r["steady_state_error_m"] for r in rows]
             rmse = [r["rmse_m"] for r in rows]
             label = lambda r: f"{r['case']}/{r['direction']}"
             diverged = [label(r) for r in rows if r["status"] != "successful"]
-            slow = [label(r) for r in rows
-                    if r["settling_time_s"] is None or r["settling_time_s"] > crit["max_settling_time_s"]]  # fmt: skip
+            slow = [label(r) for r, t in zip(rows, ts_angle)
+                    if t is None or t > crit["max_settling_time_s"]]  # fmt: skip
             off = [label(r) for r, e in zip(rows, ss)
                    if e is None or e > crit["max_steady_state_error_rad"]]  # fmt: skip
             summary.setdefault(loop, {})[name] = {
@@ -289,6 +303,7 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
                 "episodes": len(rows),
                 "diverged": len(diverged),
                 "settling_time_s": {"worst": _worst(ts), "median": _median(ts)},
+                "settling_time_angle_s": {"worst": _worst(ts_angle), "median": _median(ts_angle)},
                 "steady_state_error_rad": {"worst": _worst(ss), "median": _median(ss)},
                 "steady_state_error_m": {"worst": _worst(ss_m), "median": _median(ss_m)},
                 "rmse_m": {"worst": _worst(rmse), "median": _median(rmse)},
@@ -382,18 +397,20 @@ def format_robust(summary: dict[str, dict[str, Any]]) -> str:
     for loop, per in summary.items():
         lines += [f"### loop `{loop}`", ""]
         lines.append(
-            "| controller | diverged | settling worst / median (s) | ss error worst / median "
-            "(rad) | ss error worst / median (m) | RMSE worst / median (m) | meets all |"
+            "| controller | diverged | settling, angle worst / median (s) | settling, deflection "
+            "worst / median (s) | ss error worst / median (rad) | ss error worst / median (m) | "
+            "RMSE worst / median (m) | meets all |"
         )
-        lines.append("|---|---|---|---|---|---|---|")
+        lines.append("|---|---|---|---|---|---|---|---|")
         for name, s in per.items():
             if not s["available"]:
-                lines.append(f"| {name} | n/a: {s['reason']} | | | | | |")
+                lines.append(f"| {name} | n/a: {s['reason']} | | | | | | |")
                 continue
             t, e, r = s["settling_time_s"], s["steady_state_error_rad"], s["rmse_m"]
-            em = s["steady_state_error_m"]
+            em, ta = s["steady_state_error_m"], s["settling_time_angle_s"]
             lines.append(
-                f"| {name} | {s['diverged']}/{s['episodes']} | {f(t['worst'], 't')} / "
+                f"| {name} | {s['diverged']}/{s['episodes']} | {f(ta['worst'], 't')} / "
+                f"{f(ta['median'], 't')} | {f(t['worst'], 't')} / "
                 f"{f(t['median'], 't')} | {f(e['worst'], 'e')} / {f(e['median'], 'e')} | "
                 f"{f(em['worst'], 'e')} / {f(em['median'], 'e')} | "
                 f"{f(r['worst'], 'e')} / {f(r['median'], 'e')} | "

@@ -42,6 +42,20 @@ the frequencies (`omega sqrt(s)`) and modal damping (`alpha + beta s omega^2`) c
 episode keeps the initial plant's modal coordinates, input and output maps, and switches the
 exact per-mode discretisation at `DRIFT_SEGMENTS` equal segments of the episode (piecewise
 constant, each at the factor of its midpoint: 0.15 % steps for 30 % over 200 segments).
+
+**Orientation correction** (`Scenario.orientation_tau` > 0, off by default). The loops
+regulate disc 5's deflection towards the deflection the *nominal* statics give the target
+angle. Off the nominal springs that deflection is another angle (e.g. the hand's weight shears
+weaker springs further, and the loop bends the wrist to make up the deflection). The marker
+gives disc 5's orientation as well (the rig's `WristPoseEstimator`), so the loop can correct
+its measurement: with `y` and `theta` the deflection and angles seen (same delay; angle noise
+`noise_std / L`, `L` the wrist's length), `r` the nominal deflection of the target angles
+`theta_r` and `J` its Jacobian there, the mismatch `m = y - r - J (theta - theta_r)` (what the
+nominal statics get wrong about the present shape, to first order about the target) is
+low-passed with time constant `tau` and subtracted, `y_c = y - LP(m)`. At high frequency the
+controllers see `y` (their designed loop); at steady state `y_c = r` means `J (theta - theta_r)
+= 0`: the target angle, on any springs, with no model of them. The correction starts settled
+at the initial rest. The rig's runtime does not do this yet.
 """
 
 from __future__ import annotations
@@ -269,6 +283,9 @@ class Scenario(eqx.Module):
       before `t = 0` (not recorded; see [`HOLD_S`][]).
     - `drift` (static float in [0, 1)): the fraction of every spring's stiffness lost, linearly,
       by the end of the episode (module docstring, "Stiffness drift"); 0 = none.
+    - `orientation_tau` (static float) s: the time constant with which the loop corrects its
+      deflection measurement by the marker's orientation (module docstring, "Orientation
+      correction"); 0 = off, the controllers see the deflection alone.
     """
 
     reference: Float[Array, "T 2"]
@@ -283,6 +300,7 @@ class Scenario(eqx.Module):
     delay: int = eqx.field(static=True)
     hold: float = eqx.field(static=True, default=0.0)
     drift: float = eqx.field(static=True, default=0.0)
+    orientation_tau: float = eqx.field(static=True, default=0.0)
 
 
 def make_scenario(
@@ -299,6 +317,7 @@ def make_scenario(
     seed: int = 0,
     hold: float | None = None,
     drift: float = 0.0,
+    orientation_tau: float = 0.0,
 ) -> Scenario:
     """Validate and pack a [`Scenario`][] (see its fields; `seed` gives the noise key; `hold`
     (s) defaults to [`HOLD_S`][])."""
@@ -312,6 +331,16 @@ def make_scenario(
         raise ValueError(f"drift must be a fraction in [0, 1) of the stiffness, got {drift!r}")
     if not (isinstance(hold, (int, float)) and math.isfinite(hold) and hold >= 0):
         raise ValueError(f"hold must be a finite number of seconds >= 0, got {hold!r}")
+    if (
+        isinstance(orientation_tau, bool)
+        or not isinstance(orientation_tau, (int, float))
+        or not math.isfinite(orientation_tau)
+        or orientation_tau < 0
+    ):
+        raise ValueError(
+            f"orientation_tau must be a finite number of seconds >= 0 (0 = off), got "
+            f"{orientation_tau!r}"
+        )
     ref = np.asarray(reference, dtype=float)
     if ref.ndim != 2 or ref.shape[1] != 2 or ref.shape[0] < 2:
         raise ValueError(f"reference must have shape (T >= 2, 2) (rad), got {ref.shape}")
@@ -346,6 +375,7 @@ def make_scenario(
         delay=int(delay),
         hold=float(hold),
         drift=float(drift),
+        orientation_tau=float(orientation_tau),
     )
 
 
@@ -522,11 +552,14 @@ def _simulate(
     # reference_deflection per tick, with the cheap tip map (the disc orientations are not needed)
     nominal_plant = WristPlant(nominal, dt=dt)
     nominal_map, nominal_length = _output_map(nominal_plant), jnp.asarray(nominal.disc_spacing)
-    r = jax.vmap(
-        lambda a: _tip_from_outputs(
+
+    def nominal_deflection(a):  # = reference_deflection(nominal, a), with the cheap tip map
+        return _tip_from_outputs(
             nominal_map @ nominal_plant.static_state(currents_for(nominal, a)).q, nominal_length
         )
-    )(r_ang)  # (T, 2) m
+
+    r = jax.vmap(nominal_deflection)(r_ang)  # (T, 2) m
+    tau = scenario.orientation_tau
 
     # reference model, run ahead of the loop (it does not depend on the plant)
     phi, gam = _reference_model_matrices(scenario.prefilter_omega, scenario.prefilter_zeta, dt)
@@ -559,6 +592,9 @@ def _simulate(
     obs_rate = jnp.where(use, ym_rate, r_rate)
     obs_acc = jnp.where(use, ym_acc, r_acc)
     noise = scenario.noise_std * jax.random.normal(scenario.key, (n, 2), dtype=r.dtype)
+    # the marker's orientation noise, the deflection noise over the wrist's length (as
+    # softwrist.identify's measured logs)
+    wrist_length = jnp.sum(nominal_length)
 
     slots = scenario.delay + 1
     limit = plant_params.current_limit
@@ -591,18 +627,31 @@ def _simulate(
         row = jnp.where(k < n_pre, 0, 1 + jnp.clip((k - n_pre) // seg_len, 0, n_seg - 1))
         return jax.tree.map(lambda a: a[row], drift_discs)
 
+    blend = 1.0 - math.exp(-dt / tau) if tau > 0 else 0.0
+
     def tick(carry, inputs):
-        state, cstate, buf, k = carry
-        ref, rate, acc, ang, wrench, nz = inputs
+        state, cstate, buf, k, z = carry
+        ref, rate, acc, ang, wrench, nz, r_raw, jac = inputs
         # the tick's only output products: one (27, 25) map gives the tip deflection (the
         # controller's measurement) and disc 5's rotations (recorded; angles after the loop)
         y = jnp.sum(out_map * state.q[None, :], axis=1)  # = out_map @ q (see _fast_step)
         tip = _tip_from_outputs(y, length)
+        sample = tip + nz[:2]
+        if tau > 0:  # and the marker's orientation, with its own noise, through the same delay
+            sample = jnp.concatenate([sample, angles_from_rotations(y[25:27]) + nz[2:]])
         if slots == 1:
-            measured = tip + nz
+            seen = sample
         else:
-            buf = buf.at[k % slots].set(tip + nz)
-            measured = buf[(k + 1) % slots]  # the sample of tick k - delay
+            buf = buf.at[k % slots].set(sample)
+            seen = buf[(k + 1) % slots]  # the sample of tick k - delay
+        measured = seen[:2]
+        if tau > 0:
+            # what the nominal statics get wrong here: the deflection seen against the one the
+            # nominal model gives the orientation seen (to first order about the target);
+            # low-passed and taken off, so the loop regulates the orientation at low frequency
+            mismatch = measured - r_raw - jac @ (seen[2:] - ang)
+            z = z + blend * (mismatch - z)
+            measured = measured - z
         obs = Observation(
             reference=ref,
             reference_rate=rate,
@@ -624,22 +673,45 @@ def _simulate(
             return _fast_step(plant, gains, s, t_cmd, wrench, disc)
 
         state = jax.lax.fori_loop(0, substeps, sub, state) if substeps > 1 else sub(0, state)
-        return (state, cstate, buf, k + 1), record
+        return (state, cstate, buf, k + 1, z), record
 
-    y_start = plant.observe(s0).tip_deflection
-    xs = (obs_ref, obs_rate, obs_acc, r_ang, scenario.wrench, noise)
+    start = plant.observe(s0)
+    y_start = start.tip_deflection
+    if tau > 0:
+        # the sensitivity of the nominal deflection to the orientation at each tick's target
+        jac = jax.vmap(jax.jacfwd(nominal_deflection))(r_ang)  # (T, 2, 2) m/rad
+        noise = jnp.concatenate(
+            [noise, scenario.noise_std / wrist_length
+             * jax.random.normal(jax.random.fold_in(scenario.key, 2), (n, 2), dtype=r.dtype)], 1,
+        )  # fmt: skip
+    else:  # unused placeholders (no work, no arrays of the episode's length kept)
+        jac = jnp.zeros((n, 0), dtype=r.dtype)
+    xs = (obs_ref, obs_rate, obs_acc, r_ang, scenario.wrench, noise,
+          r if tau > 0 else jnp.zeros((n, 0), dtype=r.dtype), jac)  # fmt: skip
+    width = noise.shape[1]
     if n_pre:
         noise_pre = scenario.noise_std * jax.random.normal(
             jax.random.fold_in(scenario.key, 1), (n_pre, 2), dtype=r.dtype
         )
+        if tau > 0:
+            noise_pre = jnp.concatenate(
+                [noise_pre, scenario.noise_std / wrist_length
+                 * jax.random.normal(jax.random.fold_in(scenario.key, 3), (n_pre, 2), dtype=r.dtype)], 1,
+            )  # fmt: skip
         zeros = jnp.zeros((n_pre, 2), dtype=r.dtype)
-        pre = (jnp.broadcast_to(r_straight, (n_pre, 2)), zeros, zeros, zeros,
-               jnp.zeros((n_pre, 4), dtype=r.dtype), noise_pre)  # fmt: skip
+        straight = jnp.broadcast_to(r_straight, (n_pre, 2))
+        pre = (straight, zeros, zeros, zeros, jnp.zeros((n_pre, 4), dtype=r.dtype), noise_pre,
+               straight if tau > 0 else jnp.zeros((n_pre, 0), dtype=r.dtype),
+               jnp.broadcast_to(jac[:1] if tau <= 0 else jax.jacfwd(nominal_deflection)(jnp.zeros(2, r.dtype)),
+                                (n_pre, *jac.shape[1:])))  # fmt: skip
         xs = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), pre, xs)
-        buf0 = jnp.broadcast_to(y_start + noise_pre[0], (slots, 2))
+    first = jnp.concatenate([y_start, start.angles]) if tau > 0 else y_start
+    buf0 = jnp.broadcast_to(first + xs[5][0], (slots, width))
+    if tau > 0:  # the correction starts where it would have settled at the initial rest
+        z0 = y_start - xs[6][0] - xs[7][0] @ (start.angles - xs[3][0])
     else:
-        buf0 = jnp.broadcast_to(y_start + noise[0], (slots, 2))
-    carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32))
+        z0 = jnp.zeros(2, dtype=r.dtype)
+    carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32), z0)
     _, rec = jax.lax.scan(tick, carry0, xs, unroll=_UNROLL)
     rec = rec[n_pre:]
     rot, tip, meas, u, currents, tensions = (
@@ -792,10 +864,11 @@ def stack_scenarios(scenarios: list[Scenario]) -> Scenario:
     shapes = {s.reference.shape for s in scenarios}
     holds = {s.hold for s in scenarios}
     drifts = {s.drift for s in scenarios}
-    if len(delays) != 1 or len(shapes) != 1 or len(holds) != 1 or len(drifts) != 1:
+    taus = {s.orientation_tau for s in scenarios}
+    if any(len(v) != 1 for v in (delays, shapes, holds, drifts, taus)):
         raise ValueError(
-            f"scenarios must share delay, hold, drift and length; got delays {delays}, holds "
-            f"{holds}, drifts {drifts}, shapes {shapes}"
+            f"scenarios must share delay, hold, drift, orientation_tau and length; got delays "
+            f"{delays}, holds {holds}, drifts {drifts}, orientation_tau {taus}, shapes {shapes}"
         )
     return jax.tree.map(lambda *x: jnp.stack(x), *scenarios)
 

@@ -118,3 +118,30 @@ def test_own_final_settling_counts_an_offset_response_as_settled():
     # own band: |y - final| <= 2 % of |final|, i.e. 0.009 e^{-3 t} <= 0.02 final + (0.009 - final)
     want = -np.log((0.02 * final + (0.009 - final)) / 0.009) / 3
     assert m["settling_time_own_final_s"] == pytest.approx(want, rel=2e-3)
+
+
+def test_angle_settling_is_measured_on_the_bending_angle():
+    """`settling_time_angle_s`: the 2 % band on the angle about the target angle. A response
+    whose angle reaches the target while its deflection ends 10 % off the reference deflection
+    (a loop that regulates the orientation off the nominal springs) settles in angle only."""
+    t = np.linspace(0.0, 5.0, 5001)
+    target = 0.5  # rad
+    ang = target * (1 - np.exp(-2 * t))
+    r = np.full_like(t, 0.01)
+    y = 0.009 * (1 - np.exp(-2 * t))  # ends 10 % short: never settled in deflection
+    z = np.zeros((t.size, 2))
+    res = SimulationResult(
+        time=t, reference=np.stack([np.full_like(t, target), 0 * t], -1),
+        reference_deflection=np.stack([r, 0 * t], -1), reference_model=z,
+        angles=np.stack([ang, 0 * t], -1), tip_deflection=np.stack([y, 0 * t], -1),
+        measurement=z, plane_current=z, currents=np.zeros((t.size, 4)), tensions=np.zeros((t.size, 4)),
+        status=RESULTS.successful,
+    )  # fmt: skip
+    m = episode_metrics(res, 0)
+    assert m["settling_time_s"] is None
+    # |target - ang| = target e^{-2 t} <= 0.02 target  ->  t = ln(50) / 2
+    assert m["settling_time_angle_s"] == pytest.approx(np.log(50) / 2, rel=1e-3)
+    # no net step: undefined, as the other settling times
+    flat = res.__class__(**{**res.__dict__, "reference": np.zeros((t.size, 2)),
+                            "angles": np.zeros((t.size, 2))})  # fmt: skip
+    assert episode_metrics(flat, 0)["settling_time_angle_s"] is None

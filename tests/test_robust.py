@@ -62,7 +62,9 @@ def test_robust_run_and_summary_small():
     assert s["episodes"] == COMPARE_WIDTH and s["diverged"] == 0
     # the summary's worst is the (one) episode's metric, and the criteria are applied to it
     assert s["settling_time_s"]["worst"] == rows[0]["settling_time_s"]
-    ok = (rows[0]["settling_time_s"] is not None and rows[0]["settling_time_s"] <= 3.0
+    # settling is judged on the bending angle (the target), the deflection's is reported
+    assert s["settling_time_angle_s"]["worst"] == rows[0]["settling_time_angle_s"]
+    ok = (rows[0]["settling_time_angle_s"] is not None and rows[0]["settling_time_angle_s"] <= 3.0
           and rows[0]["steady_state_error_rad"] <= 1e-3)  # fmt: skip
     assert s["meets_all"] == ok
     json.dumps(summ, allow_nan=False)
@@ -172,3 +174,11 @@ def test_adaptation_effect_ratios_and_divergence():
     assert rows["drift_30pct_20s"]["adaptive_status"] == "diverged"
     text = R.format_adaptation(eff)
     assert "| scale_0.5 | ulnar | 0.5 | 0.25 |" in text and "diverged / successful" in text
+
+
+def test_robust_scenarios_carry_the_orientation_correction():
+    scen, labels = R.robust_scenarios("rig", orientation_tau=0.5)
+    assert scen.orientation_tau == 0.5 and len(labels) == scen.reference.shape[0]
+    assert R.robust_scenarios("rig")[0].orientation_tau == 0.0  # off by default
+    with pytest.raises(ValueError, match="orientation_tau"):
+        R.robust_scenarios("1kHz", orientation_tau=-1.0)

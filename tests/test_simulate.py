@@ -248,3 +248,44 @@ def test_smc_mrac_hold_the_idle_plane_on_a_step(name):
     m = sw.episode_metrics(res, 0)
     assert m["other_plane_peak_error_rad"] == pytest.approx(float(np.max(idle)), rel=1e-9)
     assert m["other_plane_steady_state_error_rad"] < math.radians(0.3)
+
+
+def test_orientation_correction_reaches_the_target_angle_off_the_nominal_springs():
+    """`Scenario.orientation_tau`: the loop corrects its deflection measurement by the marker's
+    orientation (low-passed mismatch against the nominal statics). The 1 kHz PID, 30 deg
+    extension (against gravity), 3 ticks of delay, tau 0.5 s, 5 s:
+
+    - nominal springs: the correction stays at rounding (the nominal statics are right there):
+      the angle within 1e-5 rad, the controller's measurement the deflection to 1e-6 m;
+    - springs at 0.5: without the correction this loop ends 0.11 rad off the angle (the
+      nominal deflection of 30 deg is another angle there; measured 2026-12-15, robust record).
+      With it the angle ends within 1e-3 rad (measured 2.1e-4 rad), while the deflection ends
+      more than 2 mm off the nominal reference deflection (measured 4.5 mm): the loop regulates
+      the orientation, not the nominal deflection."""
+    p = sw.WristParams()
+    c = sw.controllers.make_controller("pid", p, dt=1e-3)
+    ref = step_reference("extension", 30.0, duration=5.0, dt=1e-3)
+    batch = stack_scenarios([
+        make_scenario(ref, stiffness_scale=s, delay=3, orientation_tau=0.5) for s in (1.0, 0.5)
+    ])  # fmt: skip
+    res = simulate_many(p, c, batch)
+    last = slice(-250, None)
+    nominal, weak = res.member(0), res.member(1)
+    for r in (nominal, weak):
+        assert str(S.status_names(r.status)) == "successful"
+    err = lambda r: np.abs(np.mean(r.reference[last, 1] - r.angles[last, 1]))
+    assert err(nominal) < 1e-5
+    np.testing.assert_allclose(nominal.measurement[-1], nominal.tip_deflection[-4], atol=1e-6)
+    assert err(weak) < 1e-3
+    assert np.abs(np.mean(weak.reference_deflection[last, 1] - weak.tip_deflection[last, 1])) > 2e-3
+    m = sw.episode_metrics(weak, 1)
+    assert m["settling_time_angle_s"] is not None and m["settling_time_angle_s"] < 5.0
+
+
+def test_orientation_tau_is_validated():
+    ref = step_reference("ulnar", 10.0, duration=0.1, dt=1e-3)
+    for bad in (-0.1, float("nan"), float("inf"), True, "0.5"):
+        with pytest.raises(ValueError, match="orientation_tau must be a finite number of seconds"):
+            make_scenario(ref, orientation_tau=bad)
+    with pytest.raises(ValueError, match="orientation_tau"):
+        stack_scenarios([make_scenario(ref), make_scenario(ref, orientation_tau=0.5)])

@@ -44,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
     results = run_comparison(
         args.direction, args.angle, stiffness_scale=args.stiffness_scale,
         duration=args.duration, progress=not args.json and sys.stderr.isatty(),
+        orientation_tau=args.orientation_tau,
     )  # fmt: skip
     if args.json:
         print_json(results)
@@ -69,13 +70,18 @@ def _run_robust(args: argparse.Namespace) -> int:
 
     loops = tuple(ROBUST_LOOPS) if args.loop == "both" else (args.loop,)
     results = run_robust(
-        loops=loops, duration=args.duration, progress=not args.json and sys.stderr.isatty()
-    )
+        loops=loops, duration=args.duration, progress=not args.json and sys.stderr.isatty(),
+        orientation_tau=args.orientation_tau,
+    )  # fmt: skip
     summary = robust_summary(results)
     effect = adaptation_effect(results)
     if args.json:
-        print_json({"summary": summary, "adaptation": effect, "episodes": results})
+        print_json({"orientation_tau_s": args.orientation_tau, "summary": summary,
+                    "adaptation": effect, "episodes": results})  # fmt: skip
     else:
+        if args.orientation_tau > 0:
+            print(f"Every loop corrects its measurement by the marker's orientation "
+                  f"(orientation_tau = {args.orientation_tau:g} s).\n")  # fmt: skip
         print(format_robust(summary))
         print(format_adaptation(effect))
     return 0

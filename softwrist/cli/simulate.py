@@ -38,6 +38,10 @@ def add_episode_arguments(p: argparse.ArgumentParser) -> None:
                    help="factor on every spring's stiffness, in (0, 100] (default 1)")  # fmt: skip
     p.add_argument("--duration", type=bounded("--duration", 0.0, MAX_DURATION_S, lo_open=True), default=5.0,
                    help=f"episode length, s, in (0, {MAX_DURATION_S:g}] (default 5)")  # fmt: skip
+    p.add_argument("--orientation-tau", type=bounded("--orientation-tau", 0.0, 10.0), default=0.0, metavar="S",
+                   help="the loop corrects its deflection measurement by the marker's orientation, "
+                   "low-passed with this time constant, s, in [0, 10] (softwrist.Scenario's "
+                   "orientation_tau; default 0: off, the paper's deflection loop)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
@@ -176,7 +180,7 @@ def _run_closed_loop(args) -> int:
     scen = make_scenario(
         ref, wrench=wrench, stiffness_scale=args.stiffness_scale, payload=args.payload,
         noise_std=RIG_NOISE_STD if args.rig else 0.0, delay=RIG_DELAY_TICKS if args.rig else 0,
-        prefilter=args.prefilter, seed=args.seed,
+        prefilter=args.prefilter, seed=args.seed, orientation_tau=args.orientation_tau,
     )  # fmt: skip
     if args.controller.startswith("nn") and args.rig:
         raise CLIError(
@@ -196,7 +200,8 @@ def _run_closed_loop(args) -> int:
             "controller": args.controller, "direction": direction, "angle_deg": args.angle,
             "motion": args.motion, "stiffness_scale": args.stiffness_scale,
             "disturbance_N": args.disturbance, "payload_kg": args.payload, "rig": args.rig,
-            "prefilter": args.prefilter, "seed": args.seed, "dt_s": dt, "metrics": metrics,
+            "prefilter": args.prefilter, "seed": args.seed, "dt_s": dt,
+            "orientation_tau_s": args.orientation_tau, "metrics": metrics,
         }  # fmt: skip
         save_trajectory(
             args.save, Trajectory.from_simulation(res, metadata=meta), allow_nonfinite=True

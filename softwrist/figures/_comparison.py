@@ -104,7 +104,8 @@ def rate_comparison(
             stiffness_scale=batch.stiffness_scale, payload=batch.payload,
             noise_std=jnp.full((b,), noise), prefilter=batch.prefilter,
             prefilter_omega=batch.prefilter_omega, prefilter_zeta=batch.prefilter_zeta,
-            key=batch.key, delay=delay, hold=batch.hold,
+            key=batch.key, delay=delay, hold=batch.hold, drift=batch.drift,
+            orientation_tau=batch.orientation_tau,
         )  # fmt: skip
     keep = [SCENARIO_NAMES.index(s) for s in scenarios]
     plane = DIRECTIONS[direction][0]

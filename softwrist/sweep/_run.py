@@ -146,7 +146,7 @@ def _batched_scenario(base: Scenario, scale, payload, noise, keys) -> tuple[Scen
         **{**fields, "stiffness_scale": scale, "payload": payload, "noise_std": noise, "key": keys}
     )
     axes = Scenario(**{**dict.fromkeys(fields), "delay": base.delay, "hold": base.hold,
-                       "drift": base.drift, "stiffness_scale": 0, "payload": 0, "noise_std": 0,
+                       "drift": base.drift, "orientation_tau": base.orientation_tau, "stiffness_scale": 0, "payload": 0, "noise_std": 0,
                        "key": 0})  # fmt: skip
     return batched, axes
 
