@@ -86,6 +86,18 @@ print(sw.format_robust(summary))
 print(sw.format_adaptation(sw.adaptation_effect(robust)))
 
 # %% [markdown]
+# The same set with the loops correcting their deflection measurement by the marker's
+# orientation (`orientation_tau` 0.5 s, `sw.Scenario`): at steady state they then hold the
+# target angle on any springs (docs/controllers.md, "Orientation correction"). Full size only
+# (a new compile per controller and loop).
+
+# %%
+if not quick:
+    corrected = sw.robust_summary(sw.run_robust(params=params, duration=duration,
+                                                orientation_tau=0.5))  # fmt: skip
+    print(sw.format_robust(corrected))
+
+# %% [markdown]
 # ## Design margins (`softwrist design`)
 # Peak sensitivity Ms, gain and phase margins, delay margin and the slowest closed-loop pole
 # on the full modal model (all bending modes, motor lag, the loop's delay). At full size every

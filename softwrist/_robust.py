@@ -423,17 +423,19 @@ def format_robust(summary: dict[str, dict[str, Any]]) -> str:
 def robust_rows(summary: dict[str, dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
     """[`robust_summary`][] as `(header, rows)` for a table (one row per loop and controller;
     `None` = never settled / diverged / unavailable)."""
-    header = ["loop", "controller", "diverged", "settling worst (s)", "settling median (s)",
-              "ss error worst (rad)", "ss error median (rad)", "ss error worst (m)",
-              "ss error median (m)", "meets all"]  # fmt: skip
+    header = ["loop", "controller", "diverged", "angle settling worst (s)",
+              "angle settling median (s)", "deflection settling worst (s)",
+              "deflection settling median (s)", "ss error worst (rad)", "ss error median (rad)",
+              "ss error worst (m)", "ss error median (m)", "meets all"]  # fmt: skip
     rows: list[list[Any]] = []
     for loop, per in summary.items():
         for name, s in per.items():
             if not s["available"]:
-                rows.append([loop, name, "n/a", None, None, None, None, None, None, "n/a"])
+                rows.append([loop, name, "n/a", *[None] * 8, "n/a"])
                 continue
-            t, e, m = s["settling_time_s"], s["steady_state_error_rad"], s["steady_state_error_m"]
-            rows.append([loop, name, f"{s['diverged']}/{s['episodes']}", t["worst"], t["median"],
-                         e["worst"], e["median"], m["worst"], m["median"],
-                         "yes" if s["meets_all"] else "no"])  # fmt: skip
+            ta, t = s["settling_time_angle_s"], s["settling_time_s"]
+            e, m = s["steady_state_error_rad"], s["steady_state_error_m"]
+            rows.append([loop, name, f"{s['diverged']}/{s['episodes']}", ta["worst"],
+                         ta["median"], t["worst"], t["median"], e["worst"], e["median"],
+                         m["worst"], m["median"], "yes" if s["meets_all"] else "no"])  # fmt: skip
     return header, rows

@@ -91,6 +91,7 @@ _RIG_UNITS = {
     "targets": "steps",
     "tick_cost": "s",
     "control_dt": "s",
+    "orientation_correction": "m",
 }
 _RIG_EXTRAS = (*_RIG_UNITS, "target_valid", "flags")
 _HEADER_MEMBER = "header"

@@ -216,7 +216,16 @@ def test_rig_sim_cli_defaults_are_run_hils(monkeypatch, capsys):
     assert _standalone(["rig", "sim"]) == 1
     assert "stop here" in capsys.readouterr().err
     defaults = {k: p.default for k, p in inspect.signature(hil._run.run_hil).parameters.items()}
-    for key in ("duration", "angle_deg", "direction", "rate_hz", "hold", "baud", "tracker"):
+    for key in (
+        "duration",
+        "angle_deg",
+        "direction",
+        "rate_hz",
+        "hold",
+        "baud",
+        "tracker",
+        "orientation_tau",
+    ):
         assert seen[key] == defaults[key], key
 
 

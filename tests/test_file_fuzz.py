@@ -2,6 +2,7 @@
 "Files and arguments"): 2,000 seeded mutations of each file type, 0 escapes allowed."""
 
 import numpy as np
+import pytest
 
 import softwrist as sw
 from softwrist.controllers import load_neuro_controller, save_neuro_controller
@@ -54,6 +55,9 @@ def test_trajectory_log_mutations_raise_only_value_error(tmp_path):
     assert refused > 0.5 * n  # most mutations are caught (CRC, header, shapes); none escape
 
 
+# numpy parses each stored array's .npy header with ast.literal_eval: a fuzzed header holding a
+# backslash warns (invalid escape sequence) before numpy refuses it as a ValueError
+@pytest.mark.filterwarnings("ignore:invalid escape sequence:DeprecationWarning")
 def test_neuro_weight_file_mutations_raise_only_value_error(tmp_path):
     save_neuro_controller(tmp_path / "good.eqx", load_neuro_controller())
     refused, n = _fuzz(

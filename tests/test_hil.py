@@ -218,10 +218,14 @@ def test_hil_step_settles(tmp_path):
     assert traj.header["source"] == "hil"
     meta = traj.header["metadata"]
     assert meta["plant_start"] == "static" and meta["hold_s"] == HIL_HOLD_S
-    # the log holds the pre-roll: straight reference before the step, then the step
-    t = traj.time
+    # the log holds the pre-roll: straight reference before the step, then the step. By tick:
+    # the log's time is the plant's (simavr's clock), which falls behind the host's when simavr
+    # is short of a core (CI: the step at 0.94 s of plant time), while the host schedules the step
+    k0 = rt["n_ticks"] - rt["scored_ticks"]
+    assert k0 in (99, 100), rt  # the first tick with the host's clock at hold (1 s, 100 Hz)
     ref = traj.extras["reference_deflection"][:, 0]
-    assert np.all(traj.reference[t < HIL_HOLD_S - 0.05] == 0) and ref[-1] > 0.02
+    assert np.all(traj.reference[:k0] == 0) and np.all(traj.reference[k0:, 0] > 0.5), rt
+    assert ref[-1] > 0.02
     # the firmware really moved: it held the wrist from the first tick and followed the targets
     pos, tgt = traj.extras["step_positions"], traj.extras["step_targets"]
     np.testing.assert_array_equal(pos[0], r["held_start"]["step_targets"])

@@ -120,6 +120,11 @@ class RigRuntime:
       when the port opens) refuses the start.
     - `camera_timeout_s`: a ``camera.read()`` slower than this (s; default 0.08 s, 80 % of
       the firmware watchdog) counts as a lost frame.
+    - `orientation_tau`: s; > 0 corrects the deflection measurement by the marker's
+      orientation, low-passed with this time constant (:class:`_OrientationCorrection`), so
+      the loop holds the target angle on springs that differ from the reference map's model;
+      default 0 (off: the controller sees the deflection alone). The correction is logged
+      per tick (``orientation_correction``, m).
     - `controller_state`: the controller's state at the first tick (a
       :class:`~softwrist_rig.controller.ControllerState`; default ``controller.init()``, at
       rest).  A bumpless start gives it the integral that already commands the current
@@ -142,6 +147,7 @@ class RigRuntime:
         max_consecutive_losses: int = 10,
         zero_confirmed: bool = False,
         camera_timeout_s: float | None = None,
+        orientation_tau: float = 0.0,
         controller_state: ControllerState | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
@@ -186,6 +192,16 @@ class RigRuntime:
         self.reference = (lambda t: np.zeros(2)) if reference is None else reference
         self.reference_deflection = reference_deflection
         self.max_consecutive_losses = int(max_consecutive_losses)
+        if isinstance(orientation_tau, bool) or not (
+            isinstance(orientation_tau, (int, float))
+            and math.isfinite(orientation_tau)
+            and orientation_tau >= 0
+        ):
+            raise ValueError(
+                f"orientation_tau must be a finite number of seconds >= 0 (0 = off), got "
+                f"{orientation_tau!r}"
+            )
+        self.orientation_tau = float(orientation_tau)
         self.clock = clock
         self.sleep = sleep
         #: The partial record of the last run that ended in an exception (for post-mortems).
@@ -237,10 +253,12 @@ class RigRuntime:
         header["position_window"] = [list(w) for w in self.stepper.position_window()]
         header["zero_confirmed"] = self.zero_confirmed
         header["camera_timeout_s"] = self.camera_timeout_s
+        header["orientation_tau_s"] = self.orientation_tau
         cstate = self.controller.init() if self.controller_state is None else self.controller_state
         previous = None
         losses = 0
         t_ctrl = None  # clock at the last controller update
+        correction = _OrientationCorrection(self.reference_deflection, self.orientation_tau)
         last = {"u": np.zeros(2), "i": np.zeros(4), "t": np.zeros(4), "s": None}
         t0 = self.clock()
         next_tick = t0
@@ -278,11 +296,11 @@ class RigRuntime:
                     ws = self.pose_estimator.estimate(pose)
                     angles = np.asarray(ws.angles_rad, np.float64)
                     tip = np.asarray(ws.tip_displacement_m, np.float64)[1:3]
-                    err = ref_defl - tip
                     # Measured time since the last update: a dropout of N ticks integrates
                     # over (N + 1) dt and takes the slope over it (not N + 1 times the slope).
                     h = None if t_ctrl is None else max(now - t_ctrl, 0.5 * self.dt)
                     t_ctrl = now
+                    err = ref_defl - correction.corrected(tip, angles, ref, ref_defl, h)
                     u, cstate = self.controller.step(cstate, err, h)
                     control_dt = math.nan if h is None else h
                     u = np.asarray(u, np.float64)
@@ -313,6 +331,7 @@ class RigRuntime:
                     target_valid=last["s"] is not None,
                     flags=flags,
                     control_dt=control_dt,
+                    orientation_correction=correction.value,
                     positions=status.positions,
                     firmware_flags=int(status.flags),
                     tick_cost=self.clock() - now,
@@ -414,6 +433,53 @@ def frozen_heap() -> Iterator[None]:
             gc.unfreeze()
 
 
+class _OrientationCorrection:
+    """The loop's correction of its deflection measurement by the marker's orientation
+    (`RigRuntime(orientation_tau=...)`; the rig's form of `softwrist.Scenario.orientation_tau`).
+
+    With `tip` and `angles` the disc-5 deflection (m) and bending angles (rad) seen,
+    `ref_defl = reference_deflection(ref)` and `J` its Jacobian at the target `ref` (central
+    differences, 1e-4 rad, kept while the target stays), the mismatch `tip - ref_defl -
+    J (angles - ref)` (what the reference map gets wrong about the present shape, to first
+    order about the target) is low-passed with time constant `tau` over the measured
+    interval and subtracted from `tip`. It starts at the first sample's mismatch (settled).
+    `value` is the correction now (m, (2,); zero while off)."""
+
+    _STEP = 1e-4  # rad
+
+    def __init__(self, reference_deflection: Callable[[np.ndarray], np.ndarray], tau: float):
+        self.reference_deflection, self.tau = reference_deflection, tau
+        self.value = np.zeros(2)
+        self._started = False
+        self._jac_at: np.ndarray | None = None
+        self._jac = np.zeros((2, 2))
+
+    def _jacobian(self, ref: np.ndarray) -> np.ndarray:
+        if self._jac_at is None or not np.array_equal(ref, self._jac_at):
+            cols = []
+            for j in range(2):
+                e = np.zeros(2)
+                e[j] = self._STEP
+                hi = np.asarray(self.reference_deflection(ref + e), np.float64).reshape(2)
+                lo = np.asarray(self.reference_deflection(ref - e), np.float64).reshape(2)
+                cols.append((hi - lo) / (2 * self._STEP))
+            self._jac, self._jac_at = np.stack(cols, 1), ref.copy()
+        return self._jac
+
+    def corrected(self, tip, angles, ref, ref_defl, interval: float | None) -> np.ndarray:
+        """The deflection the controller is given this tick (m, (2,))."""
+        if self.tau <= 0:
+            return tip
+        mismatch = tip - ref_defl - self._jacobian(ref) @ (angles - ref)
+        if not self._started or interval is None:
+            self.value, self._started = mismatch, True
+        else:
+            self.value = self.value + (1.0 - math.exp(-interval / self.tau)) * (
+                mismatch - self.value
+            )
+        return tip - self.value
+
+
 _FIELDS = {
     "time": ((), np.float64),
     "reference": ((2,), np.float64),
@@ -431,6 +497,7 @@ _FIELDS = {
     "positions": ((4,), np.int64),
     "firmware_flags": ((), np.uint8),
     "tick_cost": ((), np.float64),
+    "orientation_correction": ((2,), np.float64),
 }
 
 

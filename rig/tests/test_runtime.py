@@ -582,3 +582,47 @@ def test_the_loop_runs_with_the_heap_frozen_out_of_the_cycle_collector(estimator
         assert gc.get_freeze_count() >= 0.9 * mine  # still frozen (a few died by refcount)
     finally:
         gc.unfreeze()
+
+
+def test_orientation_correction_replays_and_removes_a_biased_reference_map(
+    estimator, tracker, spec
+):
+    """`orientation_tau`: the deflection given to the controller is the camera's, corrected by
+    the low-passed mismatch against the reference map's deflection of the orientation seen
+    (first order about the target). Replayed from the log tick by tick, and with a reference
+    map biased by 2 mm the controller's error no longer holds the bias: it is the orientation
+    error through the map's Jacobian (the loop then holds the angle, not the biased
+    deflection). Off (the default), the error is the plain deflection error, bias included."""
+    bias = np.array([2e-3, -1e-3])
+    biased = lambda a: arc_tip_deflection(a) + bias  # noqa: E731
+    ref = np.array([0.2, -0.1])
+    seen = np.array([0.15, -0.05])  # the wrist is elsewhere: a non-zero orientation error
+
+    def run(tau):
+        rt = RigRuntime(NullLink(), camera_at(estimator, seen), tracker, estimator,
+                        MLPController(spec), reference=lambda t: ref, reference_deflection=biased,
+                        camera_timeout_s=CAMERA_TIMEOUT_S, orientation_tau=tau)  # fmt: skip
+        return rt.run(max_ticks=6)
+
+    arrays, header = run(0.05)
+    assert header["orientation_tau_s"] == 0.05
+    eps = 1e-4
+    jac = np.stack([(biased(ref + e) - biased(ref - e)) / (2 * eps) for e in np.eye(2) * eps], 1)
+    tip, ang, rd = arrays["tip_deflection"], arrays["angles"], arrays["reference_deflection"]
+    corr, h = arrays["orientation_correction"], arrays["control_dt"]
+    mismatch = tip - rd - (ang - ref) @ jac.T
+    want = mismatch[0].copy()
+    for k in range(6):
+        if k:
+            want = want + (1 - math.exp(-h[k] / 0.05)) * (mismatch[k] - want)
+        np.testing.assert_allclose(corr[k], want, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(arrays["error"][k], rd[k] - (tip[k] - corr[k]), atol=1e-15)
+    # the first tick starts settled: its error is the orientation error through the Jacobian
+    np.testing.assert_allclose(arrays["error"][0], jac @ (ref - ang[0]), atol=1e-12)
+    off, header_off = run(0.0)
+    assert header_off["orientation_tau_s"] == 0.0 and np.all(off["orientation_correction"] == 0)
+    np.testing.assert_allclose(off["error"], off["reference_deflection"] - off["tip_deflection"])
+    for bad in (-1.0, float("nan"), True):
+        with pytest.raises(ValueError, match="orientation_tau must be a finite number"):
+            RigRuntime(NullLink(), None, tracker, estimator, MLPController(spec),
+                       orientation_tau=bad)  # fmt: skip

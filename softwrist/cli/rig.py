@@ -33,6 +33,13 @@ DIRECTION_NAMES = tuple(_PLANE)
 _positive = finite_positive
 
 
+_ORIENTATION_HELP = (
+    "s, in [0, 10]: correct the deflection measurement by the marker's orientation, low-passed "
+    "with this time constant, so the loop holds the target angle on springs unlike the model "
+    "(softwrist_rig.runtime.RigRuntime's orientation_tau; default 0: off)"
+)
+
+
 def _camera(text):
     if text == "synthetic":
         return text
@@ -211,6 +218,8 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--confirm-zero", action="store_true",
                    help="confirm that every tendon is just slack now: the firmware takes this pose as "
                    "its zero (without it, a rig that has not been zeroed since reset refuses to start)")  # fmt: skip
+    p.add_argument("--orientation-tau", type=bounded("--orientation-tau", 0.0, 10.0), default=0.0,
+                   metavar="S", help=_ORIENTATION_HELP)  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run_rig_run)
 
@@ -284,6 +293,8 @@ def register(sub) -> argparse.ArgumentParser:
     s.add_argument("--tracker", choices=("default", "subpix", "roi", "roi-subpix"), default="roi")
     s.add_argument("--log", metavar="FILE", help="write the trajectory log (.npz, source 'hil')")
     s.add_argument("--no-compare", action="store_true", help="skip the pure simulation")
+    s.add_argument("--orientation-tau", type=bounded("--orientation-tau", 0.0, 10.0), default=0.0,
+                   metavar="S", help=_ORIENTATION_HELP)  # fmt: skip
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=run_rig_sim)
     return rig
@@ -373,6 +384,7 @@ def run_rig_run(args) -> int:
         runtime = RigRuntime(
             link, camera, tracker, estimator, MLPController(spec), stepper, rate_hz=rate,
             reference=ref, reference_deflection=ref_defl, zero_confirmed=args.confirm_zero,
+            orientation_tau=args.orientation_tau,
         )  # fmt: skip
         try:
             arrays, header = runtime.run(duration_s=args.duration)
@@ -459,7 +471,7 @@ def run_rig_sim(args) -> int:
             duration=args.duration, angle_deg=args.angle, direction=args.direction,
             weights=args.weights, rate_hz=rate, calibration=args.calibration,
             tracker=args.tracker, log=args.log, compare=not args.no_compare, hold=hold,
-            baud=args.baud,
+            baud=args.baud, orientation_tau=args.orientation_tau,
         )  # fmt: skip
     except (HILUnavailable, HILDiverged) as e:
         return _fail("softwrist rig sim", str(e), 1)

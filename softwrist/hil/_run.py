@@ -173,6 +173,7 @@ def run_hil(
     push_force: float = 0.0,
     hold: float = HIL_HOLD_S,
     baud: int = DEFAULT_BAUDRATE,
+    orientation_tau: float = 0.0,
 ) -> dict[str, Any]:
     """Closed-loop step (or one of the paper's motions) in hardware-in-the-loop (module
     docstring), and the same controller and reference in the pure JAX simulation
@@ -189,7 +190,10 @@ def run_hil(
     [`scene`][]); `log`: write a trajectory log (source "hil", the pre-roll included: the step
     is at `hold` s there); `params`: the plant; `seed`: camera noise; `compare`: also run the
     pure simulation; `hold` (s, >= 0): the held pre-roll before t = 0 (module docstring, "Held
-    start"); `baud`: the firmware's UART rate (default 1 Mbaud; `115200` builds the slow link).
+    start"); `baud`: the firmware's UART rate (default 1 Mbaud; `115200` builds the slow link);
+    `orientation_tau` (s; 0 = off): the runtime corrects its deflection measurement by the
+    marker's orientation (`softwrist_rig.runtime.RigRuntime`), and the pure simulation alike
+    (`Scenario.orientation_tau`).
 
     **Returns** a JSON-able dict: `hil` and `simulation` metrics (see [`step_metrics`][]) of the
     scored part, `held_start` (the held plane currents, the controller's starting integral, the
@@ -316,6 +320,7 @@ def run_hil(
         runtime = RigRuntime(
             link, camera, trk, estimator, MLPController(spec), stepper, rate_hz=rate_hz,
             reference=ref_fn, reference_deflection=ref_defl_fn, controller_state=cstate0,
+            orientation_tau=orientation_tau,
         )  # fmt: skip
         try:
             arrays, header = runtime.run(duration_s=hold + duration)
@@ -381,7 +386,11 @@ def run_hil(
         "controller_sha256": spec.sha256, "controller_metadata": spec.metadata, "tracker": tracker,
         "held_start": held,
         "runtime": {**{k_: header[k_] for k_ in timing}, "scored_ticks": n - k0,
-                    "plant_time_s": float(plant_truth["time"][-1])},
+                    "plant_time_s": float(plant_truth["time"][-1]),
+                    # how far the emulated world (simavr's clock, which the plant follows) fell
+                    # behind the host's over the run: simavr short of a core runs slow
+                    "plant_behind_host_s": float((arrays["time"][n - 1] - arrays["time"][0])
+                                                 - (plant_truth["time"][n - 1] - plant_truth["time"][0]))},
     }  # fmt: skip
     meta = {**{k_: v for k_, v in report.items() if k_ != "runtime"}, "plant_start": "static",
             "tendon_model": "tension = clip(k_s (x - offset), 0, T_max), x = dir (p - zero)/steps_per_mm"}  # fmt: skip
@@ -395,8 +404,9 @@ def run_hil(
             else None
         )
         report["simulation"] = _pure_simulation(
-            params, spec, ref_angles, plane, wrench, hold=hold, initial_integral=integral0
-        )
+            params, spec, ref_angles, plane, wrench, hold=hold, initial_integral=integral0,
+            orientation_tau=orientation_tau,
+        )  # fmt: skip
     if log is not None:
         save_trajectory(log, record, allow_nonfinite=True)
         report["log"] = str(Path(log))
@@ -447,6 +457,7 @@ def _pure_simulation(
     *,
     hold: float = HIL_HOLD_S,
     initial_integral=None,
+    orientation_tau: float = 0.0,
 ) -> dict:
     """The same controller (as [`SpecController`][], from the same `initial_integral`),
     reference, pre-roll `hold` (s) and disturbance `wrench` ((T, 4) per control tick, or none)
@@ -455,9 +466,9 @@ def _pure_simulation(
     ctrl = SpecController(spec, initial_integral)
     substeps = max(1, round(spec.dt / PLANT_DT))
     scenario = (
-        make_scenario(ref_angles, hold=hold)
+        make_scenario(ref_angles, hold=hold, orientation_tau=orientation_tau)
         if wrench is None
-        else make_scenario(ref_angles, wrench=wrench, hold=hold)
+        else make_scenario(ref_angles, wrench=wrench, hold=hold, orientation_tau=orientation_tau)
     )
     r = simulate(params, ctrl, scenario, substeps=substeps, throw=False)
     return _metrics(Trajectory.from_simulation(r), plane)
