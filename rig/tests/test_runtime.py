@@ -594,7 +594,7 @@ def test_orientation_correction_replays_and_removes_a_biased_reference_map(
     error through the map's Jacobian (the loop then holds the angle, not the biased
     deflection). Off (the default), the error is the plain deflection error, bias included."""
     bias = np.array([2e-3, -1e-3])
-    biased = lambda a: arc_tip_deflection(a) + bias  # noqa: E731
+    biased = lambda a: arc_tip_deflection(a) + bias
     ref = np.array([0.2, -0.1])
     seen = np.array([0.15, -0.05])  # the wrist is elsewhere: a non-zero orientation error
 
