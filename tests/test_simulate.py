@@ -140,13 +140,22 @@ def test_reference_deflection_and_recorded_currents():
     )
 
 
-def test_disable_jit_smoke_and_substeps():
+@pytest.mark.slow
+def test_disable_jit_smoke():
     # 5 ticks un-jitted against the start of the (cached) jitted episode; also a short pre-roll
-    # (a 2 s one would be 2000 un-jitted ticks)
+    # (a 2 s one would be 2000 un-jitted ticks). Slow: un-jitted, every primitive of the plant's
+    # construction (beam, modes, exact discretisation) and of the loop compiles on its own, ~750
+    # programs of ~35 ms each, 40 s of the fast suite's 10 min on CI (the plant's own un-jitted
+    # check, tests/test_plant.py::test_jit_vmap_and_disable_jit, stays in the fast suite).
+    pid = PID(P)
     with jax.disable_jit():
-        a = _simulate(P, PID(P), make_scenario(step_reference(duration=0.005), hold=0.003), 1, None)
+        a = _simulate(P, pid, make_scenario(step_reference(duration=0.005), hold=0.003), 1, None)
     b = simulate(P, PID(P), make_scenario(step_reference(duration=DUR), hold=0.003))
     np.testing.assert_allclose(a.tip_deflection, b.tip_deflection[:5], atol=1e-14)
+
+
+def test_substeps_change_nothing():
+    b = simulate(P, PID(P), make_scenario(step_reference(duration=DUR), hold=0.003))
     c = simulate(P, PID(P), make_scenario(step_reference(duration=DUR), hold=0.003), substeps=4)
     # the plant is exact for held currents, so substeps change nothing
     np.testing.assert_allclose(c.tip_deflection, b.tip_deflection, atol=1e-12)
