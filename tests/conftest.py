@@ -34,9 +34,20 @@ jax.config.update("jax_compilation_cache_dir", COMPILATION_CACHE_DIR)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", float(COMPILATION_CACHE_MIN_SECS))
 
 
+# matplotlib's configuration and font cache likewise in a folder of the session's own (the
+# notebooks' kernels and the CLI's subprocesses inherit it), not in ~/.cache/matplotlib: the
+# suite writes nothing outside the repo and its temporary folders, and a font cache that another
+# (since deleted) environment left there cannot make every figure warn of missing fonts.
+_OWN_MPL = os.environ.get("MPLCONFIGDIR") is None
+if _OWN_MPL:
+    os.environ["MPLCONFIGDIR"] = tempfile.mkdtemp(prefix="softwrist-tests-matplotlib-")
+
+
 def pytest_unconfigure(config):
     if _OWN_CACHE:
         shutil.rmtree(COMPILATION_CACHE_DIR, ignore_errors=True)
+    if _OWN_MPL:
+        shutil.rmtree(os.environ["MPLCONFIGDIR"], ignore_errors=True)
 
 
 # --- memory maps -----------------------------------------------------------------------------
