@@ -182,3 +182,23 @@ def test_robust_scenarios_carry_the_orientation_correction():
     assert R.robust_scenarios("rig")[0].orientation_tau == 0.0  # off by default
     with pytest.raises(ValueError, match="orientation_tau"):
         R.robust_scenarios("1kHz", orientation_tau=-1.0)
+
+
+def test_lqg_integral_reaches_the_holding_current_of_a_heavier_hand():
+    """The LQG's anti-windup is conditional integration, not a clamp at `current_limit / |K_i|`:
+    that clamp held the 30 deg extension step with a 0.3 kg payload at 0.87 A, short of the
+    1.17 A it needs (measured 2026-12-15: 0.48 rad off). Now the deflection settles and the
+    command is the static holding current (`currents_for` on the heavier wrist)."""
+    p = sw.WristParams()
+    ctrl = sw.make_controller("lqg", p)
+    # the batch shape of tests/test_controllers.py's closed loops, whose LQG program it reuses
+    ref = sw.step_reference("extension", 30.0, duration=LOOP_DURATION, dt=1e-3)
+    res = simulate_padded(p, ctrl, [sw.make_scenario(ref, payload=0.3)], LOOP_WIDTH).member(0)
+    m = sw.episode_metrics(res, 1)
+    assert m["settling_time_s"] is not None and m["settling_time_s"] < 3.0, m
+    heavy = p.replace(hand_mass=p.hand_mass + 0.3)
+    # the deflection reached is another angle on the heavier wrist (the nominal reference map):
+    # the current that holds the angle actually reached
+    need = np.asarray(sw.currents_for(heavy, np.asarray(res.angles)[-1]))
+    np.testing.assert_allclose(np.asarray(res.currents)[-1], need, rtol=2e-3, atol=1e-3)
+    assert np.max(np.asarray(res.currents)[-1]) > 1.0  # beyond the old clamp's 0.87 A

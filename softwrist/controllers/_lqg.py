@@ -84,14 +84,20 @@ class LQG(AbstractController):
     beyond disc 5; `output="deflection"` for disc 5 as `softwrist.simulate` measures it):
 
         x_{k|k}   = x_{k|k-1} + M (y_k - C x_{k|k-1})                      (Kalman update)
-        i_k       = clip(i_{k-1} + dt (y_d,k - y_k), +-i_max)               (integral action)
+        i_k       = i_{k-1} + dt (y_d,k - y_k), held where it would deepen a saturation
+                    (integral action; conditional integration, within +-i_max)
         u_k       = sat( - K_x x_{k|k} - K_i i_k )    [+ nu y_d + K_x nx y_d with feedforward]
         x_{k+1|k} = A x_{k|k} + B u_k                                       (prediction)
 
     with the gains of [`lqg_matrices`][]. The prediction uses the *saturated* current, so the
-    observer stays right when the motors saturate; the integral is clamped at
-    `i_max = current_limit / |K_i|` (it can command the full current alone, no more). Gravity
-    and the pretension are constant loads the model leaves out: the integral takes them up.
+    observer stays right when the motors saturate. Anti-windup is conditional integration: the
+    integral holds on a tick whose command (with the integral's update) is saturated and whose
+    error would drive it further out. A clamp at `current_limit / |K_i|` (the integral alone
+    commanding the full current), the law before, held the extension steps with a 0.3 kg payload
+    and on 1.5x springs at 0.87 and 0.83 A, short of the 1.17 and 0.95 A they need (the state
+    feedback's steady-state share opposes the integral's), 0.48 and 0.12 rad off; `i_max` is
+    now only a guard against a runaway observer, at 10 times that. Gravity and the pretension
+    are constant loads the model leaves out: the integral takes them up.
 
     **Feed-forward off by default** (`feedforward=False`): the static reference feed-forward
     `x_ss = nx y_d`, `u_ss = nu y_d` of [`lqg_matrices`][] gave, on a 30 deg step of the marker
@@ -150,7 +156,7 @@ class LQG(AbstractController):
         self.nu = jnp.asarray(use * mats["nu"][0])
         self.current_limit = jnp.asarray(params.current_limit, dtype=float)
         ki = abs(float(mats["k"][0, n]))
-        self.i_max = jnp.asarray(float(params.current_limit) / ki if ki > 0 else math.inf)
+        self.i_max = jnp.asarray(10.0 * float(params.current_limit) / ki if ki > 0 else math.inf)
 
     def init(self) -> LQGState:
         return LQGState(x=jnp.zeros((2, self.a.shape[0])), integral=jnp.zeros(2))
@@ -159,9 +165,15 @@ class LQG(AbstractController):
         y, yd = obs.measurement, obs.reference
         innov = y - state.x @ self.c
         x = state.x + innov[:, None] * self.m[None, :]
-        integral = jnp.clip(state.integral + self.dt * (yd - y), -self.i_max, self.i_max)
+        err = yd - y
         dx = x - yd[:, None] * self.nx[None, :]
-        u = self.nu * yd - dx @ self.kx - self.ki * integral
-        u = jnp.clip(u, -self.current_limit, self.current_limit)
+        u_state = self.nu * yd - dx @ self.kx
+        grown = jnp.clip(state.integral + self.dt * err, -self.i_max, self.i_max)
+        u_raw = u_state - self.ki * grown
+        deeper = (jnp.abs(u_raw) > self.current_limit) & (
+            jnp.sign(-self.ki * err) == jnp.sign(u_raw)
+        )
+        integral = jnp.where(deeper, state.integral, grown)
+        u = jnp.clip(u_state - self.ki * integral, -self.current_limit, self.current_limit)
         x_next = x @ self.a.T + u[:, None] * self.b[None, :]
         return u, LQGState(x=x_next, integral=integral)
