@@ -125,6 +125,9 @@ class RigRuntime:
       the loop holds the target angle on springs that differ from the reference map's model;
       default 0 (off: the controller sees the deflection alone). The correction is logged
       per tick (``orientation_correction``, m).
+    - `reference_jacobian`: ``(2,) rad -> (2, 2) m/rad``, the Jacobian of
+      `reference_deflection` for the correction; default central differences of it (four calls
+      of the map on each new target: give this where the map is not cheap).
     - `controller_state`: the controller's state at the first tick (a
       :class:`~softwrist_rig.controller.ControllerState`; default ``controller.init()``, at
       rest).  A bumpless start gives it the integral that already commands the current
@@ -148,6 +151,7 @@ class RigRuntime:
         zero_confirmed: bool = False,
         camera_timeout_s: float | None = None,
         orientation_tau: float = 0.0,
+        reference_jacobian: Callable[[np.ndarray], np.ndarray] | None = None,
         controller_state: ControllerState | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
@@ -202,6 +206,7 @@ class RigRuntime:
                 f"{orientation_tau!r}"
             )
         self.orientation_tau = float(orientation_tau)
+        self.reference_jacobian = reference_jacobian
         self.clock = clock
         self.sleep = sleep
         #: The partial record of the last run that ended in an exception (for post-mortems).
@@ -258,7 +263,9 @@ class RigRuntime:
         previous = None
         losses = 0
         t_ctrl = None  # clock at the last controller update
-        correction = _OrientationCorrection(self.reference_deflection, self.orientation_tau)
+        correction = _OrientationCorrection(
+            self.reference_deflection, self.orientation_tau, self.reference_jacobian
+        )
         last = {"u": np.zeros(2), "i": np.zeros(4), "t": np.zeros(4), "s": None}
         t0 = self.clock()
         next_tick = t0
@@ -447,8 +454,13 @@ class _OrientationCorrection:
 
     _STEP = 1e-4  # rad
 
-    def __init__(self, reference_deflection: Callable[[np.ndarray], np.ndarray], tau: float):
-        self.reference_deflection, self.tau = reference_deflection, tau
+    def __init__(
+        self,
+        reference_deflection: Callable[[np.ndarray], np.ndarray],
+        tau: float,
+        jacobian: Callable[[np.ndarray], np.ndarray] | None = None,
+    ):
+        self.reference_deflection, self.tau, self.jacobian = reference_deflection, tau, jacobian
         self.value = np.zeros(2)
         self._started = False
         self._jac_at: np.ndarray | None = None
@@ -456,6 +468,10 @@ class _OrientationCorrection:
 
     def _jacobian(self, ref: np.ndarray) -> np.ndarray:
         if self._jac_at is None or not np.array_equal(ref, self._jac_at):
+            if self.jacobian is not None:
+                jac = np.asarray(self.jacobian(ref), np.float64).reshape(2, 2)
+                self._jac, self._jac_at = jac, ref.copy()
+                return jac
             cols = []
             for j in range(2):
                 e = np.zeros(2)

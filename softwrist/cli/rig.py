@@ -473,7 +473,7 @@ def run_rig_sim(args) -> int:
             tracker=args.tracker, log=args.log, compare=not args.no_compare, hold=hold,
             baud=args.baud, orientation_tau=args.orientation_tau,
         )  # fmt: skip
-    except (HILUnavailable, HILDiverged) as e:
+    except (HILUnavailable, HILDiverged, RuntimeError) as e:  # RuntimeError: a run cut short
         return _fail("softwrist rig sim", str(e), 1)
     except (OSError, ValueError) as e:
         return _fail("softwrist rig sim", str(e))

@@ -243,6 +243,14 @@ def run_hil(
     rows = np.unique(np.concatenate([ref_angles, np.zeros((1, 2))]), axis=0) + 0.0
     defl = np.asarray(jax.vmap(lambda a: reference_deflection(params, a))(jnp.asarray(rows)))
     ref_defl_table = {r.tobytes(): d for r, d in zip(rows, defl)}
+    # and its Jacobian there, for the orientation correction (a lookup too: computed per tick,
+    # the map's eager JAX would stall the loop past the watchdog)
+    jac_table = {}
+    if orientation_tau > 0:
+        jac = np.asarray(
+            jax.vmap(jax.jacfwd(lambda a: reference_deflection(params, a)))(jnp.asarray(rows))
+        )
+        jac_table = {r.tobytes(): j for r, j in zip(rows, jac)}
 
     def ref_fn(t: float) -> np.ndarray:
         # the straight pose during the pre-roll, then the reference of the control tick that
@@ -256,6 +264,14 @@ def run_hil(
         if hit is not None:
             return hit
         return np.asarray(reference_deflection(params, jnp.asarray(angles)))  # not expected
+
+    def ref_jac_fn(angles: np.ndarray) -> np.ndarray:
+        hit = jac_table.get((np.asarray(angles, np.float64) + 0.0).tobytes())
+        if hit is not None:
+            return hit
+        return np.asarray(
+            jax.jacfwd(lambda a: reference_deflection(params, a))(jnp.asarray(angles))
+        )
 
     k, d, truth, trk = scene(calibration, tracker)
     push = OPPOSITE_DIRECTIONS[direction]
@@ -320,7 +336,7 @@ def run_hil(
         runtime = RigRuntime(
             link, camera, trk, estimator, MLPController(spec), stepper, rate_hz=rate_hz,
             reference=ref_fn, reference_deflection=ref_defl_fn, controller_state=cstate0,
-            orientation_tau=orientation_tau,
+            orientation_tau=orientation_tau, reference_jacobian=ref_jac_fn,
         )  # fmt: skip
         try:
             arrays, header = runtime.run(duration_s=hold + duration)
