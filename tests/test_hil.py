@@ -230,3 +230,24 @@ def test_hil_step_settles(tmp_path):
     pos, tgt = traj.extras["step_positions"], traj.extras["step_targets"]
     np.testing.assert_array_equal(pos[0], r["held_start"]["step_targets"])
     assert np.max(np.abs(pos[-1] - tgt[-1])) <= 5 and np.max(pos[:, 0]) > 400
+
+
+@pytest.mark.firmware
+@pytest.mark.skipif(NO_HIL is not None, reason=f"firmware emulator unavailable: {NO_HIL}")
+def test_hil_with_the_orientation_correction_keeps_real_time(tmp_path):
+    """`run_hil(orientation_tau=...)`: the runtime corrects its measurement by the marker's
+    orientation with the Jacobian of the HIL's reference map from a table made before the clock
+    runs. Computed during the loop, it stalled the first tick past the watchdog (found
+    2026-12-15). A short run (0.5 s pre-roll, 1 s of the step, no pure simulation) runs to its
+    end with the correction logged; on the nominal plant the correction stays at the camera's
+    noise level (measured ~6e-5 m at most)."""
+    log = tmp_path / "hil.npz"
+    r = _run_or_skip_when_overloaded(log=str(log), duration=1.0, hold=0.5, compare=False,
+                                     orientation_tau=0.5)  # fmt: skip
+    rt = r["runtime"]
+    assert rt["stop_reason"] == "duration", rt
+    traj = load_trajectory(log)
+    assert traj.header["metadata"]["runtime"]["orientation_tau_s"] == 0.5
+    corr = traj.extras["orientation_correction"]
+    assert corr.shape == (rt["n_ticks"], 2) and np.all(np.isfinite(corr))
+    assert np.max(np.abs(corr)) < 1e-3 and np.any(corr != 0)
