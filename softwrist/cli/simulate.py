@@ -193,7 +193,8 @@ def _run_closed_loop(args) -> int:
         from ..identify import save_measured_log
 
         meta = {"controller": args.controller, "direction": direction, "angle_deg": args.angle, "motion": args.motion,
-                "stiffness_scale": args.stiffness_scale, "dt_s": dt, "metrics": metrics}  # fmt: skip
+                "stiffness_scale": args.stiffness_scale, "dt_s": dt,
+                "orientation_tau_s": args.orientation_tau, "metrics": metrics}  # fmt: skip
         save_measured_log(args.save, res, args.noise_std, args.seed, params=params, metadata=meta)
     elif args.save:
         meta = {
