@@ -117,7 +117,8 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
     def rms(e):
         return float(np.sqrt(np.mean(e**2)))
 
-    if abs(float(r[-1]) - float(y[0])) <= 1e-12:
+    no_step = abs(float(r[-1]) - float(y[0])) <= 1e-12
+    if no_step:
         # no net step (a there-and-back motion): the step metrics are undefined
         info: dict[str, Any] = {"rmse": rms(r - y), "tracking_rmse": None if ym is None else rms(ym - y),
                 "settling_time": None, "rise_time": None, "overshoot": None}  # fmt: skip
@@ -132,7 +133,7 @@ def episode_metrics(record: SimulationResult | Trajectory, plane: int) -> dict[s
         )
     ref_ang = reference[:, plane]
     ss_rad = abs(float(np.mean(ref_ang[window]) - np.mean(ang[window])))
-    if abs(float(r[-1]) - float(y[0])) <= 1e-12 or abs(float(ref_ang[-1]) - float(ang[0])) <= 1e-12:
+    if no_step or abs(float(ref_ang[-1]) - float(ang[0])) <= 1e-12:
         angle_settling = None  # no net step (see above)
     else:
         angle_settling = step_info(

@@ -677,33 +677,37 @@ def _simulate(
 
     start = plant.observe(s0)
     y_start = start.tip_deflection
+
+    def angle_noise(fold: int, m: int):
+        return (
+            scenario.noise_std
+            / wrist_length
+            * jax.random.normal(jax.random.fold_in(scenario.key, fold), (m, 2), dtype=r.dtype)
+        )
+
     if tau > 0:
         # the sensitivity of the nominal deflection to the orientation at each tick's target
         jac = jax.vmap(jax.jacfwd(nominal_deflection))(r_ang)  # (T, 2, 2) m/rad
-        noise = jnp.concatenate(
-            [noise, scenario.noise_std / wrist_length
-             * jax.random.normal(jax.random.fold_in(scenario.key, 2), (n, 2), dtype=r.dtype)], 1,
-        )  # fmt: skip
+        noise = jnp.concatenate([noise, angle_noise(2, n)], 1)
+        r_raw = r
     else:  # unused placeholders (no work, no arrays of the episode's length kept)
-        jac = jnp.zeros((n, 0), dtype=r.dtype)
-    xs = (obs_ref, obs_rate, obs_acc, r_ang, scenario.wrench, noise,
-          r if tau > 0 else jnp.zeros((n, 0), dtype=r.dtype), jac)  # fmt: skip
+        jac = r_raw = jnp.zeros((n, 0), dtype=r.dtype)
+    xs = (obs_ref, obs_rate, obs_acc, r_ang, scenario.wrench, noise, r_raw, jac)
     width = noise.shape[1]
     if n_pre:
         noise_pre = scenario.noise_std * jax.random.normal(
             jax.random.fold_in(scenario.key, 1), (n_pre, 2), dtype=r.dtype
         )
-        if tau > 0:
-            noise_pre = jnp.concatenate(
-                [noise_pre, scenario.noise_std / wrist_length
-                 * jax.random.normal(jax.random.fold_in(scenario.key, 3), (n_pre, 2), dtype=r.dtype)], 1,
-            )  # fmt: skip
         zeros = jnp.zeros((n_pre, 2), dtype=r.dtype)
         straight = jnp.broadcast_to(r_straight, (n_pre, 2))
+        if tau > 0:  # the straight pose's deflection and sensitivity
+            noise_pre = jnp.concatenate([noise_pre, angle_noise(3, n_pre)], 1)
+            jac_straight = jax.jacfwd(nominal_deflection)(jnp.zeros(2, r.dtype))
+            pre_corr = (straight, jnp.broadcast_to(jac_straight, (n_pre, 2, 2)))
+        else:
+            pre_corr = (jnp.zeros((n_pre, 0), dtype=r.dtype),) * 2
         pre = (straight, zeros, zeros, zeros, jnp.zeros((n_pre, 4), dtype=r.dtype), noise_pre,
-               straight if tau > 0 else jnp.zeros((n_pre, 0), dtype=r.dtype),
-               jnp.broadcast_to(jac[:1] if tau <= 0 else jax.jacfwd(nominal_deflection)(jnp.zeros(2, r.dtype)),
-                                (n_pre, *jac.shape[1:])))  # fmt: skip
+               *pre_corr)  # fmt: skip
         xs = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), pre, xs)
     first = jnp.concatenate([y_start, start.angles]) if tau > 0 else y_start
     buf0 = jnp.broadcast_to(first + xs[5][0], (slots, width))

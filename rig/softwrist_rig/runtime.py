@@ -460,26 +460,26 @@ class _OrientationCorrection:
         tau: float,
         jacobian: Callable[[np.ndarray], np.ndarray] | None = None,
     ):
-        self.reference_deflection, self.tau, self.jacobian = reference_deflection, tau, jacobian
+        self.reference_deflection, self.tau = reference_deflection, tau
+        self.jacobian = self._central_differences if jacobian is None else jacobian
         self.value = np.zeros(2)
         self._started = False
         self._jac_at: np.ndarray | None = None
         self._jac = np.zeros((2, 2))
 
+    def _central_differences(self, ref: np.ndarray) -> np.ndarray:
+        cols = []
+        for e in np.eye(2) * self._STEP:
+            hi = np.asarray(self.reference_deflection(ref + e), np.float64).reshape(2)
+            lo = np.asarray(self.reference_deflection(ref - e), np.float64).reshape(2)
+            cols.append((hi - lo) / (2 * self._STEP))
+        return np.stack(cols, 1)
+
     def _jacobian(self, ref: np.ndarray) -> np.ndarray:
+        """The Jacobian at `ref`, kept while the target stays."""
         if self._jac_at is None or not np.array_equal(ref, self._jac_at):
-            if self.jacobian is not None:
-                jac = np.asarray(self.jacobian(ref), np.float64).reshape(2, 2)
-                self._jac, self._jac_at = jac, ref.copy()
-                return jac
-            cols = []
-            for j in range(2):
-                e = np.zeros(2)
-                e[j] = self._STEP
-                hi = np.asarray(self.reference_deflection(ref + e), np.float64).reshape(2)
-                lo = np.asarray(self.reference_deflection(ref - e), np.float64).reshape(2)
-                cols.append((hi - lo) / (2 * self._STEP))
-            self._jac, self._jac_at = np.stack(cols, 1), ref.copy()
+            self._jac = np.asarray(self.jacobian(ref), np.float64).reshape(2, 2)
+            self._jac_at = ref.copy()
         return self._jac
 
     def corrected(self, tip, angles, ref, ref_defl, interval: float | None) -> np.ndarray:

@@ -33,11 +33,14 @@ DIRECTION_NAMES = tuple(_PLANE)
 _positive = finite_positive
 
 
-_ORIENTATION_HELP = (
-    "s, in [0, 10]: correct the deflection measurement by the marker's orientation, low-passed "
-    "with this time constant, so the loop holds the target angle on springs unlike the model "
-    "(softwrist_rig.runtime.RigRuntime's orientation_tau; default 0: off)"
-)
+def _add_orientation_tau(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--orientation-tau", type=bounded("--orientation-tau", 0.0, 10.0), default=0.0,
+        metavar="S", help="s, in [0, 10]: correct the deflection measurement by the marker's "
+        "orientation, low-passed with this time constant, so the loop holds the target angle on "
+        "springs unlike the model (softwrist_rig.runtime.RigRuntime's orientation_tau; default "
+        "0: off)",
+    )  # fmt: skip
 
 
 def _camera(text):
@@ -218,8 +221,7 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--confirm-zero", action="store_true",
                    help="confirm that every tendon is just slack now: the firmware takes this pose as "
                    "its zero (without it, a rig that has not been zeroed since reset refuses to start)")  # fmt: skip
-    p.add_argument("--orientation-tau", type=bounded("--orientation-tau", 0.0, 10.0), default=0.0,
-                   metavar="S", help=_ORIENTATION_HELP)  # fmt: skip
+    _add_orientation_tau(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run_rig_run)
 
@@ -293,8 +295,7 @@ def register(sub) -> argparse.ArgumentParser:
     s.add_argument("--tracker", choices=("default", "subpix", "roi", "roi-subpix"), default="roi")
     s.add_argument("--log", metavar="FILE", help="write the trajectory log (.npz, source 'hil')")
     s.add_argument("--no-compare", action="store_true", help="skip the pure simulation")
-    s.add_argument("--orientation-tau", type=bounded("--orientation-tau", 0.0, 10.0), default=0.0,
-                   metavar="S", help=_ORIENTATION_HELP)  # fmt: skip
+    _add_orientation_tau(s)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=run_rig_sim)
     return rig
@@ -461,7 +462,7 @@ def run_rig_calibrate(args) -> int:
 
 
 def run_rig_sim(args) -> int:
-    from ..hil import HIL_HOLD_S, HIL_RATE_HZ, HILDiverged, HILUnavailable, run_hil
+    from ..hil import HIL_HOLD_S, HIL_RATE_HZ, run_hil
 
     writable_output(args.log, "--log")
     rate = HIL_RATE_HZ if args.rate is None else args.rate
@@ -473,7 +474,7 @@ def run_rig_sim(args) -> int:
             tracker=args.tracker, log=args.log, compare=not args.no_compare, hold=hold,
             baud=args.baud, orientation_tau=args.orientation_tau,
         )  # fmt: skip
-    except (HILUnavailable, HILDiverged, RuntimeError) as e:  # RuntimeError: a run cut short
+    except RuntimeError as e:  # HILUnavailable, HILDiverged, and a run cut short
         return _fail("softwrist rig sim", str(e), 1)
     except (OSError, ValueError) as e:
         return _fail("softwrist rig sim", str(e))
