@@ -203,7 +203,12 @@ def test_hil_step_settles(tmp_path):
     rt, h, sim = r["runtime"], r["hil"], r["simulation"]
     assert r["rate_hz"] == 100.0 and r["hold_s"] == HIL_HOLD_S and r["duration_s"] == 6.0
     assert rt["stop_reason"] == "duration" and rt["stop_sent"] and rt["dropped_frames"] == 0
-    assert rt["n_ticks"] == 700 and rt["scored_ticks"] in (600, 601)
+    # the step's first tick is the first with the host's clock at hold (1 s at 100 Hz): tick 100,
+    # earlier only where the pre-roll overran (an overrun skips the missed periods; the skip
+    # rule above allows 35 overruns: seen once, 11 ticks earlier)
+    k0 = rt["n_ticks"] - rt["scored_ticks"]
+    assert rt["n_ticks"] == 700 and k0 <= 100, rt
+    assert k0 >= 99 or rt["overruns"] > 0, rt
     assert r["wall_s"] < 60.0
     # the held start: the wrist did not drop at the start nor before the step
     assert r["held_start"]["worst_bend_in_pre_roll_deg"] < 1.0
@@ -221,8 +226,6 @@ def test_hil_step_settles(tmp_path):
     # the log holds the pre-roll: straight reference before the step, then the step. By tick:
     # the log's time is the plant's (simavr's clock), which falls behind the host's when simavr
     # is short of a core (CI: the step at 0.94 s of plant time), while the host schedules the step
-    k0 = rt["n_ticks"] - rt["scored_ticks"]
-    assert k0 in (99, 100), rt  # the first tick with the host's clock at hold (1 s, 100 Hz)
     ref = traj.extras["reference_deflection"][:, 0]
     assert np.all(traj.reference[:k0] == 0) and np.all(traj.reference[k0:, 0] > 0.5), rt
     assert ref[-1] > 0.02
