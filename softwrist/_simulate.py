@@ -61,6 +61,7 @@ at the initial rest. The rig's runtime does not do this yet.
 from __future__ import annotations
 
 import math
+from typing import final
 
 import equinox as eqx
 import jax
@@ -71,8 +72,16 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._conventions import DIRECTIONS, direction_plane
 from ._params import WristParams
-from ._plant import WristPlant, _discretise, _sinc, angles_from_rotations, currents_for
-from ._tendon import plane_to_motor, tension_from_current
+from ._plant import (
+    WristPlant,
+    _discretise,
+    _sinc,
+    angles_from_rotations,
+    currents_for,
+    rotations_from_angles,
+    static_compliance,
+)
+from ._tendon import motor_from_plane_moment, plane_to_motor, tension_from_current
 from .controllers.base import AbstractController, Observation
 
 __all__ = [
@@ -533,29 +542,65 @@ def _fast_step(plant: WristPlant, gains: Float[Array, "25 8"], state, t_cmd, wre
     return type(state)(q=q_new, v=v_new, tension=tension, time=state.time + plant.dt)
 
 
+@final
+class _EpisodePlants(eqx.Module):
+    """What an episode needs of its two wrists, built before the loop's program (see
+    `_episode_plants`): the simulated `plant` (the scenario's springs and payload, at the plant
+    step), the `nominal` plant whose statics give the reference deflection (at the tick), the
+    nominal statics' compliance and gravity rotation (`static_compliance`: `currents_for` of
+    the nominal wrist without rebuilding it) and the currents that hold the simulated wrist
+    straight (`currents_for(plant params, 0)`)."""
+
+    plant: WristPlant
+    nominal: WristPlant
+    nominal_compliance: Array
+    nominal_theta_g: Array
+    held_straight: Array
+
+
+def _episode_plants(
+    params, stiffness_scale, payload, nominal_params, dt, substeps
+) -> _EpisodePlants:
+    """The plants of one episode. Built in a program of their own (`_plants_jit`) when
+    `simulate` is called from Python: it is the same program for every controller and every
+    episode length, so it compiles once a session, and the episode's program (one per
+    controller) no longer carries two plant constructions (~2 s of compile each time)."""
+    nominal = params if nominal_params is None else nominal_params
+    plant_params = params.replace(
+        spring_stiffness=params.spring_stiffness * stiffness_scale,
+        hand_mass=params.hand_mass + payload,
+    )
+    compliance, theta_g = static_compliance(nominal)
+    return _EpisodePlants(
+        plant=WristPlant(plant_params, dt=dt / substeps),
+        nominal=WristPlant(nominal, dt=dt),
+        nominal_compliance=compliance,
+        nominal_theta_g=theta_g,
+        held_straight=currents_for(plant_params, jnp.zeros(2)),
+    )
+
+
 def _simulate(
-    params: WristParams,
+    plants: _EpisodePlants,
     controller: AbstractController,
     scenario: Scenario,
     substeps: int,
-    nominal_params: WristParams | None,
 ) -> SimulationResult:
     dt = controller.dt
-    nominal = params if nominal_params is None else nominal_params
-    plant_params = params.replace(
-        spring_stiffness=params.spring_stiffness * scenario.stiffness_scale,
-        hand_mass=params.hand_mass + scenario.payload,
-    )
-    plant = WristPlant(plant_params, dt=dt / substeps)
+    plant, nominal_plant = plants.plant, plants.nominal
+    plant_params, nominal = plant.params, nominal_plant.params
     n = scenario.reference.shape[0]
     r_ang = scenario.reference
     # reference_deflection per tick, with the cheap tip map (the disc orientations are not needed)
-    nominal_plant = WristPlant(nominal, dt=dt)
     nominal_map, nominal_length = _output_map(nominal_plant), jnp.asarray(nominal.disc_spacing)
+
+    def nominal_currents(a):  # = currents_for(nominal, a), from the compliance built before
+        moments = (rotations_from_angles(a) - plants.nominal_theta_g) / plants.nominal_compliance
+        return motor_from_plane_moment(nominal, moments)
 
     def nominal_deflection(a):  # = reference_deflection(nominal, a), with the cheap tip map
         return _tip_from_outputs(
-            nominal_map @ nominal_plant.static_state(currents_for(nominal, a)).q, nominal_length
+            nominal_map @ nominal_plant.static_state(nominal_currents(a)).q, nominal_length
         )
 
     r = jax.vmap(nominal_deflection)(r_ang)  # (T, 2) m
@@ -568,11 +613,8 @@ def _simulate(
     # `scenario.hold` s before t = 0 (the pre-roll, not recorded): a rig is held before a step,
     # not dropped with slack tendons, and the controllers' integrators take up the load there.
     n_pre = round(scenario.hold / dt)
-    s0 = plant.static_state(currents_for(plant_params, jnp.zeros(2)))
-    r_straight = _tip_from_outputs(
-        nominal_map @ nominal_plant.static_state(currents_for(nominal, jnp.zeros(2))).q,
-        nominal_length,
-    )
+    s0 = plant.static_state(plants.held_straight)
+    r_straight = nominal_deflection(jnp.zeros(2, dtype=r_ang.dtype))
     y0 = plant.observe(s0).tip_deflection if n_pre == 0 else r_straight
 
     def ref_model(x, rk):  # x: (2 states, 2 planes)
@@ -776,28 +818,55 @@ def _check_args(params, controller, scenario, substeps):
 
 
 def _one(params, controller, scenario, substeps, nominal_params):
-    return _simulate(params, controller, scenario, substeps, nominal_params)
+    """One episode in one program (the path inside someone else's trace)."""
+    plants = _episode_plants(params, scenario.stiffness_scale, scenario.payload, nominal_params,
+                             controller.dt, substeps)  # fmt: skip
+    return _simulate(plants, controller, scenario, substeps)
 
 
 def _many(params, controller, scenarios, substeps, nominal_params):
-    return jax.vmap(lambda s: _simulate(params, controller, s, substeps, nominal_params))(scenarios)
+    return jax.vmap(lambda s: _one(params, controller, s, substeps, nominal_params))(scenarios)
+
+
+def _one_built(plants, controller, scenario, substeps):
+    return _simulate(plants, controller, scenario, substeps)
+
+
+def _many_built(plants, controller, scenarios, substeps):
+    return jax.vmap(lambda p, s: _simulate(p, controller, s, substeps))(plants, scenarios)
+
+
+def _plants_many(params, stiffness_scale, payload, nominal_params, dt, substeps):
+    return jax.vmap(lambda k, m: _episode_plants(params, k, m, nominal_params, dt, substeps))(
+        stiffness_scale, payload
+    )
 
 
 # JAX accepts compiler options on top-level jits only: the optioned entry points serve calls
-# from Python, the plain ones calls from inside another jit/grad/vmap (which take the outer
-# jit's options).
-_simulate_jit = eqx.filter_jit(_one, compiler_options=COMPILER_OPTIONS)
-_simulate_many_jit = eqx.filter_jit(_many, compiler_options=COMPILER_OPTIONS)
+# from Python (the plants built in a program of their own first, `_episode_plants`), the plain
+# ones calls from inside another jit/grad/vmap (which take the outer jit's options, and build
+# the plants inline).
+_simulate_jit = eqx.filter_jit(_one_built, compiler_options=COMPILER_OPTIONS)
+_simulate_many_jit = eqx.filter_jit(_many_built, compiler_options=COMPILER_OPTIONS)
+_plants_jit = eqx.filter_jit(_episode_plants)
+_plants_many_jit = eqx.filter_jit(_plants_many)
 _simulate_jit_nested = eqx.filter_jit(_one)
 _simulate_many_jit_nested = eqx.filter_jit(_many)
 
 
-def _dispatch(top, nested, *args):
+def _dispatch(many, params, controller, scenario, substeps, nominal_params):
+    args = (params, controller, scenario, substeps, nominal_params)
+    nested = _simulate_many_jit_nested if many else _simulate_jit_nested
     if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args)):
         return nested(*args)
+    build, top = (_plants_many_jit, _simulate_many_jit) if many else (_plants_jit, _simulate_jit)
+    plants = build(params, scenario.stiffness_scale, scenario.payload, nominal_params,
+                   controller.dt, substeps)  # fmt: skip
+    if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(plants)):
+        return nested(*args)  # inside a trace with only closed-over (concrete) arguments
     try:
-        return top(*args)
-    except ValueError as e:  # inside a trace with only closed-over (concrete) arguments
+        return top(plants, controller, scenario, substeps)
+    except ValueError as e:
         if "compiler_options" not in str(e):
             raise
         return nested(*args)
@@ -831,9 +900,7 @@ def simulate(
     `delay`) use [`simulate_many`][] or `jax.vmap` over `scenario` yourself.
     """
     _check_args(params, controller, scenario, substeps)
-    result = _dispatch(
-        _simulate_jit, _simulate_jit_nested, params, controller, scenario, substeps, nominal_params
-    )
+    result = _dispatch(False, params, controller, scenario, substeps, nominal_params)
     if throw:
         _raise_on_failure(result)
     return result
@@ -853,8 +920,7 @@ def simulate_many(
     Failures are values: each member's `status` says how it ended (`throw=True` raises if any
     member failed). **Returns:** a [`SimulationResult`][] whose leaves have a leading batch axis."""
     _check_args(params, controller, scenarios, substeps)
-    result = _dispatch(_simulate_many_jit, _simulate_many_jit_nested, params, controller, scenarios, substeps,
-                       nominal_params)  # fmt: skip
+    result = _dispatch(True, params, controller, scenarios, substeps, nominal_params)
     if throw:
         _raise_on_failure(result)
     return result
