@@ -572,7 +572,7 @@ def marker_loop(
     import jax
     import jax.numpy as jnp
 
-    from ._plant import WristPlant, currents_for
+    from ._plant import build_plant, currents_for
     from ._tendon import plane_to_motor
     from .controllers import SlidingMode
     from .controllers.base import Observation
@@ -581,7 +581,7 @@ def marker_loop(
         raise ValueError(f"output must be 'marker' or 'deflection', got {output!r}")
     field = "marker_deflection" if output == "marker" else "tip_deflection"
     dt = controller.dt
-    plant = WristPlant(params, dt=dt)
+    plant = build_plant(params, dt)
     n_hold, n = round(hold / dt), round((hold + duration) / dt)
     target = jnp.zeros(2).at[plane].set(angle)
     s_hold = plant.static_state(currents_for(params, jnp.zeros(2)))

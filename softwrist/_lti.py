@@ -119,12 +119,12 @@ def plane_model(
     include the motor lag state (the current-driven mode); without it `m = g u` acts at
     once (a tension-driven input, as in the position-driven mode once the stepper has moved).
     """
-    from ._plant import WristPlant  # one floor below in the import order
+    from ._plant import build_plant  # one floor below in the import order
     from ._tendon import plane_moment_per_amp
 
     if output not in _OUTPUTS:
         raise ValueError(f"output must be one of {_OUTPUTS}, got {output!r}")
-    plant = WristPlant(params, dt=1e-3)
+    plant = build_plant(params)
     omega = np.asarray(plant.bend.omega, dtype=float)
     damping = np.asarray(plant.bend.damping, dtype=float)
     phi = np.asarray(plant.bend.shapes, dtype=float)  # (10 dof, 10 modes)

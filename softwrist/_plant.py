@@ -33,6 +33,7 @@ import math
 
 import equinox as eqx
 import jax
+import jax.core
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
@@ -662,6 +663,24 @@ def _hand_wrench_forces(params: WristParams, wrench) -> Float[Array, "2 10"]:
     return f
 
 
+@eqx.filter_jit
+def _plant_program(params: WristParams, dt: float) -> WristPlant:
+    return WristPlant(params, dt=dt)
+
+
+def build_plant(params: WristParams, dt: float = 1e-3) -> WristPlant:
+    """`WristPlant(params, dt=dt)`, built in one compiled program when called outside a trace.
+
+    Constructed eagerly, a plant costs ~0.25 s of op-by-op dispatch (the FEM assembly, the two
+    eigen-decompositions, the discretisation); the program compiles once a session (~1.5 s) and
+    then builds one in ~1 ms. Design-time code that builds plants over and over (the output
+    zeros' bisection, the loop designs, the figures) calls this. Inside a trace (jit, grad,
+    vmap) it is the plain constructor, so gradients and batching are unchanged."""
+    if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(params)):
+        return WristPlant(params, dt=dt)
+    return _plant_program(params, float(dt))
+
+
 def static_compliance(params: WristParams, wrench: Float[ArrayLike, "4"] | None = None):
     """Static linear response of disc 5's rotation (rad) per plane moment (N m), and the
     rotation (2,) that gravity alone (plus the optional constant hand `wrench`, as in
@@ -700,7 +719,7 @@ def currents_for(
 def gravity_sag(params: WristParams) -> Float[Array, "2"]:
     """Bending angles (rad, planes 0 and 1) of the uncontrolled wrist (tendons slack) under
     gravity and the hand: the static sag."""
-    plant = WristPlant(params, dt=1e-3)
+    plant = build_plant(params)
     return plant.observe(plant.static_state(jnp.zeros(4))).angles
 
 

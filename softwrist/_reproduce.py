@@ -251,7 +251,7 @@ def _model(ctx: dict, size: dict) -> dict:
     import jax.numpy as jnp
 
     from . import figures as F
-    from ._plant import WristPlant
+    from ._plant import WristPlant, build_plant
     from ._simulate import MOTIONS, make_scenario, motion_reference
     from ._tendon import plane_to_motor
     from .controllers import make_controller
@@ -266,7 +266,7 @@ def _model(ctx: dict, size: dict) -> dict:
             pos, _ = F.static_shapes(params, angles)
             shapes[name] = list(zip(degs, pos))
         bar.update(1)
-        plant = WristPlant(params)
+        plant = build_plant(params)
         n = round(size["duration"] / plant.dt)
 
         @jax.jit

@@ -77,6 +77,7 @@ from ._plant import (
     _discretise,
     _sinc,
     angles_from_rotations,
+    build_plant,
     currents_for,
     rotations_from_angles,
     static_compliance,
@@ -454,7 +455,7 @@ def reference_deflection(params: WristParams, angles: Float[ArrayLike, "2"]) -> 
     """Reference tip deflection (m, (2,)) for target bending angles (rad, (2,)): disc 5's
     deflection in the static equilibrium of the plant with `params` under
     `currents_for(params, angles)` (inverse statics, gravity compensated)."""
-    plant = WristPlant(params)
+    plant = build_plant(params)
     return plant.observe(
         plant.static_state(currents_for(params, jnp.asarray(angles)))
     ).tip_deflection

@@ -244,6 +244,9 @@ def test_vmap_jit_and_no_recompile():
     assert _large_deflection._static_shape._cached._cache_size() == size
 
 
+# un-jitted, every primitive of the Newton solve compiles on its own: 14-18 s of the fast
+# suite, so slow; the plant's own un-jitted check (tests/test_plant.py) stays fast
+@pytest.mark.slow
 def test_disable_jit_smoke():
     beam = _silicone_rod()
     ei = beam.youngs_modulus * beam.second_moment

@@ -40,7 +40,9 @@ def test_outputs_are_declared(name):
     assert sorted(names) == sorted(output_files(name))
 
 
-@pytest.mark.parametrize("plant_start", ["rest", "static"])
+# "rest" (older logs) is the same reconstruction from another start: slow, to keep the fast suite
+# in its budget; "static" is the start of every log `rig sim` writes now
+@pytest.mark.parametrize("plant_start", [pytest.param("rest", marks=pytest.mark.slow), "static"])
 def test_hil_log_data_reconstructs_the_bridge_input_exactly(plant_start):
     """What notebook 06 relies on: a HIL-like log (the bridge's plant advanced on an irregular
     firmware clock, tension linear over each advance) identified through `hil_log_data` gives

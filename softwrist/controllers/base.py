@@ -255,9 +255,9 @@ class SecondOrderModel(eqx.Module):
 def nominal_model(params: WristParams, angle: float = math.radians(30.0)) -> SecondOrderModel:
     """[`SecondOrderModel`][] of the plant with `params` around a bend of `angle` (rad) in plane
     0 (the planes are identical for the axisymmetric springs)."""
-    from .._plant import WristPlant, currents_for  # plant sits one floor below
+    from .._plant import build_plant, currents_for  # plant sits one floor below
 
-    plant = WristPlant(params, dt=1e-3)
+    plant = build_plant(params)
     angles = jnp.stack([jnp.asarray(angle, dtype=float), jnp.zeros(())])
     state = plant.static_state(currents_for(params, angles))
     defl = plant.observe(state).tip_deflection[0]

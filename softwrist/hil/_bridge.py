@@ -28,7 +28,7 @@ from jaxtyping import Array, Float
 from softwrist_rig.stepper import TendonStepperMap
 
 from .._params import WristParams
-from .._plant import WristOutputs, WristPlant, WristState
+from .._plant import WristOutputs, WristPlant, WristState, build_plant
 
 __all__ = ["PLANT_DT", "BridgeState", "EmulatedWrist", "tension_from_steps"]
 
@@ -72,7 +72,7 @@ class EmulatedWrist(eqx.Module):
     wrench: Float[Array, "N 4"]
 
     def __init__(self, params: WristParams, wrench=None):
-        self.plant = WristPlant(params, dt=PLANT_DT)
+        self.plant = build_plant(params, PLANT_DT)
         w = jnp.zeros((1, 4)) if wrench is None else jnp.asarray(wrench, dtype=float)
         if w.ndim != 2 or w.shape[1] != 4 or w.shape[0] < 1:
             raise ValueError(f"wrench must have shape (N, 4), got {w.shape}")

@@ -42,7 +42,7 @@ import numpy as np
 import optimistix as optx
 
 from .._params import WristParams
-from .._plant import WristPlant
+from .._plant import WristPlant, build_plant
 from .._simulate import COMPILER_OPTIONS
 from ._logs import LogData
 
@@ -296,7 +296,7 @@ def identifiability(logs: list[LogData], ident: Identification) -> dict:
     springs = [n for n in bad if n.startswith("spring_")]
     planes = _excited_planes(logs)
     if springs:
-        f = [round(float(x), 2) for x in WristPlant(ident.params).natural_frequencies()[0][:3]]
+        f = [round(float(x), 2) for x in build_plant(ident.params).natural_frequencies()[0][:3]]
         advice.append(
             "one tip marker sees the springs in series: statically only two weighted sums of their "
             "compliances (tip angle and deflection); separating the springs needs the shapes of the "
