@@ -7,6 +7,12 @@
   end through the plant (`softwrist.training.train_e2e`) -> `<out>/nn_e2e.eqx`, checkpointing to
   `<out>/e2e_checkpoint.eqx` (a killed run resumes from it; deleted on success).
 
+`--rig` trains the variant for the rig's loop (`RIG_DT` = 10 ms): the data set comes from the
+rig loop's shipped PID design (`make_controller("pid", dt=RIG_DT)`, every tick kept), and every
+end-to-end episode has the rig's 3 ticks of delay and 0.2 mm of marker noise; the files are
+`nn_lm_rig.eqx`, `nn_e2e_rig.eqx` (`--out softwrist/data` overwrites the shipped ones, which
+`make_controller("nn_e2e", dt=RIG_DT)` loads).
+
 `--quick` shrinks everything for CI (8 episodes of 3 s, the data set of `softwrist reproduce
 --quick`; 50 LM epochs, 300 Adam epochs, 10 e2e steps of 4 short episodes). `--json` prints `{"method", "R_all", "R_train", "R_val", "R_test", "epochs",
 "seconds", "weights"}` (and for e2e `"loss_first"`, `"loss_last"`, `"metrics_before"`,
@@ -17,6 +23,7 @@ default `--out` is the current directory; `--out softwrist/data` overwrites the 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -64,6 +71,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--save-dataset", action="store_true", help="also write <out>/pid_dataset.npz/.json"
     )
     parser.add_argument(
+        "--rig",
+        action="store_true",
+        help="train for the rig's loop (RIG_DT = 10 ms): the data from the rig loop's shipped PID "
+        "design, end to end with its 3 ticks of delay and 0.2 mm of noise; writes "
+        "nn_lm_rig.eqx / nn_e2e_rig.eqx",
+    )
+    parser.add_argument(
         "--params",
         metavar="FILE",
         default=None,
@@ -78,12 +92,35 @@ def _bar(total, desc, enabled):
     return tqdm(total=total, desc=desc, disable=not enabled, leave=False, file=sys.stderr)
 
 
-def _nominal_metrics(controller, params):
+def _nominal_metrics(controller, params, loop):
     from .._episode import episode_metrics
     from .._simulate import make_scenario, simulate, step_reference
 
-    res = simulate(params, controller, make_scenario(step_reference("ulnar", 30.0)), throw=False)
+    ref = step_reference("ulnar", 30.0, dt=controller.dt)
+    res = simulate(params, controller, make_scenario(ref, **loop["measurement"]), throw=False)
     return episode_metrics(res, 0)
+
+
+def _loop(rig: bool, params) -> dict:
+    """The loop a network is trained for: its period, the data set's PID and stride, the
+    measurement (delay, noise) of its end-to-end episodes and the file suffix."""
+    from .._simulate import RIG_DELAY_TICKS, RIG_DT, RIG_NOISE_STD
+    from ..controllers import make_controller
+
+    if not rig:
+        return {"dt": 1e-3, "pid": None, "stride": 10, "measurement": {}, "e2e": {}, "suffix": ""}
+    # stride 1 at 100 Hz keeps as many samples per episode as stride 10 at 1 kHz. End to end:
+    # 6 s episodes (3 s do not show the slow tail that the 3-tick delay leaves) tracking a
+    # slower reference model (3 rad/s, 2 % in ~1.9 s; 5 rad/s drove the network to ring),
+    # chosen on the nominal step (benchmarks/training.md, "Rig-rate networks")
+    return {
+        "dt": RIG_DT,
+        "pid": make_controller("pid", params, dt=RIG_DT),
+        "stride": 1,
+        "measurement": {"delay": RIG_DELAY_TICKS, "noise_std": RIG_NOISE_STD},
+        "e2e": {"duration": 6.0, "reference_omega": 3.0},
+        "suffix": "_rig",
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -104,8 +141,12 @@ def run(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
     os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
+    loop = _loop(args.rig, params)
+    suffix = loop["suffix"]
+    out_params["dt"] = loop["dt"]
     # quick: reproduce --quick's data set size (one compiled closed loop for both)
     ds_kw = {"n_episodes": 8, "duration": 3.0} if args.quick else {}
+    ds_kw.update(dt=loop["dt"], pid=loop["pid"], stride=loop["stride"])
     lm_kw = {"max_epochs": 50} if args.quick else {}
     out: dict = {"method": args.method, "features": args.features, **out_params}
 
@@ -132,18 +173,21 @@ def run(args: argparse.Namespace) -> int:
         name = "nn_lm.eqx" if args.method == "lm" else "nn_adam.eqx"
         if args.features == "error":
             name = name.replace(".eqx", "_error.eqx")
+        name = name.replace(".eqx", f"{suffix}.eqx")
         path = os.path.join(args.out, name)
         save_neuro_controller(path, ctrl, note=f"softwrist train --method {args.method} --features {args.features} "
-                              f"--seed {args.seed}{' --quick' if args.quick else ''}; R_all = {out['R_all']:.6f}")  # fmt: skip
+                              f"--seed {args.seed}{' --rig' if args.rig else ''}{' --quick' if args.quick else ''}; R_all = {out['R_all']:.6f}")  # fmt: skip
     else:
-        lm_path = os.path.join(args.out, "nn_lm.eqx")
+        lm_path = os.path.join(args.out, f"nn_lm{suffix}.eqx")
         if os.path.exists(lm_path):
             start = load_neuro_controller(lm_path)
             out["start"] = lm_path
         else:
             start = supervised("lm")
             save_neuro_controller(
-                lm_path, start, note=f"softwrist train --method lm --seed {args.seed}"
+                lm_path,
+                start,
+                note=f"softwrist train --method lm --seed {args.seed}{' --rig' if args.rig else ''}",
             )
             out["start"] = "trained"
         cfg = (
@@ -151,12 +195,16 @@ def run(args: argparse.Namespace) -> int:
             if args.quick
             else E2EConfig(seed=args.seed, steps=300)
         )
+        if args.rig:  # the rig's measurement in every training episode
+            cfg = dataclasses.replace(
+                cfg, **loop["measurement"], **({} if args.quick else loop["e2e"])
+            )
         if args.steps is not None:
             cfg = E2EConfig(
                 **{**cfg.to_json(), "amplitude_deg": cfg.amplitude_deg, "steps": args.steps}
             )
-        ckpt = os.path.join(args.out, "e2e_checkpoint.eqx")
-        out["metrics_before"] = _nominal_metrics(start, params)
+        ckpt = os.path.join(args.out, f"e2e_checkpoint{suffix}.eqx")
+        out["metrics_before"] = _nominal_metrics(start, params, loop)
         with _bar(cfg.steps, "e2e", bar_on) as bar:
 
             def cb(rec):
@@ -165,13 +213,13 @@ def run(args: argparse.Namespace) -> int:
                 bar.refresh()
 
             ctrl, hist = train_e2e(start, params, config=cfg, checkpoint=ckpt, progress=cb)
-        path = os.path.join(args.out, "nn_e2e.eqx")
+        path = os.path.join(args.out, f"nn_e2e{suffix}.eqx")
         save_neuro_controller(path, ctrl, note=f"softwrist train --method e2e --seed {args.seed}"
-                              f"{' --quick' if args.quick else ''}; {cfg.steps} steps from {out['start']}")  # fmt: skip
+                              f"{' --rig' if args.rig else ''}{' --quick' if args.quick else ''}; {cfg.steps} steps from {out['start']}")  # fmt: skip
         os.remove(ckpt)
         out.setdefault("R_all", None)  # LM weights loaded, not trained here
         out.update(loss_first=float(hist.loss[0]), loss_last=float(hist.loss[-1]), epochs=cfg.steps,
-                   resumed_from=hist.resumed_from, metrics_after=_nominal_metrics(ctrl, params))  # fmt: skip
+                   resumed_from=hist.resumed_from, metrics_after=_nominal_metrics(ctrl, params, loop))  # fmt: skip
     out["seconds"] = time.perf_counter() - t0
     out["weights"] = path
     if args.json:

@@ -43,6 +43,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ._designs import RIG_DT
 from ._neuro import NeuroController
 from .base import (
     AbstractFilteredController,
@@ -157,19 +158,33 @@ class AdaptiveNeuroController(AbstractFilteredController):
 
 
 #: The shipped trained networks (`softwrist/data/<name>.eqx`, `save_neuro_controller` format),
-#: reproduced by `softwrist train --method lm|e2e --out softwrist/data`.
+#: reproduced by `softwrist train --method lm|e2e --out softwrist/data`; each also for the
+#: rig's loop (`<name>_rig.eqx`, dt = `RIG_DT`, `softwrist train --method lm|e2e --rig`).
 SHIPPED_NETWORKS = ("nn_lm", "nn_e2e")
+#: control period (s) -> file suffix of the shipped variant for that loop
+SHIPPED_LOOPS = {1e-3: "", RIG_DT: "_rig"}
 
 
-def load_shipped_network(name: str, params=None) -> NeuroController:
+def load_shipped_network(name: str, params=None, dt: float = 1e-3) -> NeuroController:
     """The shipped trained [`NeuroController`][] `name` (`"nn_lm"`: PID data + LM; `"nn_e2e"`:
-    then end to end through the plant). `params` as in `load_neuro_controller`."""
+    then end to end through the plant) for the loop of period `dt` (s): 1 ms (default) or the
+    rig's `RIG_DT` (trained with its 3 ticks of delay and 0.2 mm of noise). `params` as in
+    `load_neuro_controller`. **Raises** `ValueError` for another name or `dt`."""
     from importlib import resources
 
     from ._neuro import load_neuro_controller
 
     if name not in SHIPPED_NETWORKS:
         raise ValueError(f"name must be one of {SHIPPED_NETWORKS}, got {name!r}")
-    ref = resources.files("softwrist").joinpath("data", f"{name}.eqx")
+    suffix = next((v for k, v in SHIPPED_LOOPS.items() if abs(dt - k) <= 1e-9 * k), None)
+    if suffix is None:
+        raise ValueError(
+            f"the shipped {name} networks run at dt in {sorted(SHIPPED_LOOPS)} s, not {dt} s "
+            "(softwrist train makes one for another loop)"
+        )
+    ref = resources.files("softwrist").joinpath("data", f"{name}{suffix}.eqx")
     with resources.as_file(ref) as path:
-        return load_neuro_controller(path, params)
+        nn = load_neuro_controller(path, params)
+    if abs(nn.dt - dt) > 1e-9 * dt:
+        raise ValueError(f"the shipped {name}{suffix}.eqx runs at dt = {nn.dt} s, not {dt} s")
+    return nn

@@ -53,6 +53,7 @@ RIG_DELAY_TICKS = 3
 HIL_DELAY_TICKS = 2
 
 __all__ = [
+    "ADAPTIVE_DESIGNS",
     "HIL_DELAY_TICKS",
     "HIL_PID_DESIGNS",
     "LQG_DESIGNS",
@@ -89,6 +90,16 @@ SMC_DESIGNS: dict[float, dict[str, float]] = {
     RIG_DT: dict(lam=1.293072491101266, eta=1.0279284192968465, k=1.9432149681544912,
                  tau_d=0.9999135084371128, i_max=5.65304227161833),
 }  # fmt: skip
+
+#: dt (s) -> the online adaptation's settings (`AdaptiveNeuroController`: gain `gamma` 1/s,
+#: reference model `omega` rad/s) on the shipped network of that loop. At the rig's loop the
+#: 1 kHz settings (gamma 1, omega 5) diverged in 12 of the 14 held-out episodes (3 ticks of
+#: delay); gamma 0.3 in 4, gamma 0.1 in none (measured 2026-12-15, `compare --robust --loop
+#: rig`). omega 3 is the reference model the rig network was trained to follow.
+ADAPTIVE_DESIGNS: dict[float, dict[str, float]] = {
+    1e-3: dict(gamma=1.0, omega=5.0),
+    RIG_DT: dict(gamma=0.1, omega=3.0),
+}
 
 
 def design_for(table: dict, dt: float) -> dict | None:

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 from .._params import WristParams
 from ._adaptive import AdaptiveNeuroController, load_shipped_network
-from ._designs import LQG_DESIGNS, PID_DESIGNS, SMC_DESIGNS, design_for
+from ._designs import ADAPTIVE_DESIGNS, LQG_DESIGNS, PID_DESIGNS, SMC_DESIGNS, design_for
 from ._lqg import LQG
 from ._model_based import ModelBased
 from ._mrac import MRAC
@@ -51,10 +51,10 @@ def register_controller(
 
 def _shipped(name: str, adaptive: bool = False):
     def make(params: WristParams, dt: float) -> AbstractController:
-        nn = load_shipped_network(name, params)
-        if nn.dt != dt:
-            raise ValueError(f"the shipped {name} network runs at dt = {nn.dt} s, not {dt} s")
-        return AdaptiveNeuroController(nn) if adaptive else nn
+        nn = load_shipped_network(name, params, dt)
+        if not adaptive:
+            return nn
+        return AdaptiveNeuroController(nn, **(design_for(ADAPTIVE_DESIGNS, dt) or {}))
 
     return make
 

@@ -142,6 +142,7 @@ def make_pid_dataset(
     payload_max: float = 0.2,
     disturbance_prob: float = 0.25,
     params: WristParams | None = None,
+    pid: PID | None = None,
 ) -> PIDDataset:
     """Run the PID over `n_episodes` random episodes (module docstring) and log the pairs.
 
@@ -149,7 +150,9 @@ def make_pid_dataset(
     (s per episode, >= 1.5), `dt` (controller period, s), `stride` (keep every `stride`-th tick),
     `amplitude_min`/`amplitude_max` (deg), `stiffness_spread` (fraction, in [0, 0.9)),
     `payload_max` (kg), `disturbance_prob` (in [0, 1]), `params` (nominal wrist, default
-    `WristParams()`).
+    `WristParams()`), `pid` (the PID that makes the data, with `pid.dt == dt`; default
+    `PID(params, dt=dt)`, the pole-placement design of the paper's structure; the rig-rate
+    networks use the rig loop's shipped design, `make_controller("pid", dt=RIG_DT)`).
 
     **Returns:** a [`PIDDataset`][] of `N = n_episodes * ceil((T - offset) / stride)` samples,
     `T = duration / dt`. One jitted, vmapped closed-loop batch (about 15 s to compile on a 2-core
@@ -166,6 +169,10 @@ def make_pid_dataset(
     payload_max = _check_float("payload_max", payload_max, 0.0, 5.0)
     disturbance_prob = _check_float("disturbance_prob", disturbance_prob, 0.0, 1.0)
     params = WristParams() if params is None else params
+    if pid is not None and not isinstance(pid, PID):
+        raise ValueError(f"pid must be a softwrist.controllers.PID, got {type(pid).__name__}")
+    if pid is not None and abs(pid.dt - dt) > 1e-12 * dt:
+        raise ValueError(f"pid runs at dt = {pid.dt} s, but the data set is made at dt = {dt} s")
     rng = np.random.default_rng(seed)
     directions = list(DIRECTIONS)
     n = round(duration / dt)
@@ -196,7 +203,7 @@ def make_pid_dataset(
             "payload_kg": payload, "disturbance_start_s": push_at if push else None,
             "frequency_hz": freq if kind == "sinusoid" else None, "offset": offset,
         })  # fmt: skip
-    pid = PID(params, dt=dt)
+    pid = PID(params, dt=dt) if pid is None else pid
     res = simulate_many(params, pid, stack_scenarios(scenarios))
     planes = np.array([DIRECTIONS[d["direction"]][0] for d in draws])
     rows = np.arange(n_episodes)
