@@ -36,8 +36,9 @@ print("rates:", list(sw.figures.RATES), "| controllers:", controllers)
 
 # %% [markdown]
 # ## Table 2 at both rates
-# A controller that cannot run at a rate (the shipped networks are trained for 1 kHz) is
-# listed as `unavailable` with the reason.
+# Every shipped controller has a variant for both rates (the networks: `softwrist train` and
+# `softwrist train --rig`); one that cannot run at a rate is listed as `unavailable` with the
+# reason.
 
 # %%
 tables = {

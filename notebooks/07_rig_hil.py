@@ -22,7 +22,8 @@
 #
 # The plant is the default (credible) wrist: gravity on, a 0.35 kg hand. The controller is the
 # 100 Hz tanh-PID made for this loop (`softwrist.hil.tanh_pid_spec`: the full-model loop-shaped
-# design for 100 Hz with 2 ticks of delay; the 1 kHz networks are not stable at 100 Hz). Each
+# design for 100 Hz with 2 ticks of delay; the 1 kHz networks are not stable at 100 Hz, and
+# the rig-rate network can be exported with `softwrist export --dt 0.01`). Each
 # run starts held (`run_hil`'s held start: the firmware at the holding positions, the plant in
 # their equilibrium, the controller's integral where it commands the holding current) and holds
 # the straight pose for `hil.HIL_HOLD_S` (1 s, shown at negative times) before the motion starts

@@ -207,3 +207,17 @@ def test_train_on_identified_params(tmp_path, capsys):
     assert (tmp_path / "nn_lm.eqx").stat().st_size > 0
     assert main([*args, "--params", str(tmp_path / "missing.json")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_train_rig_writes_the_rig_loop_network(tmp_path, capsys):
+    # --rig: the data set at the rig's 10 ms from its loop's PID design (every tick kept), the
+    # network for that period, named apart from the 1 kHz one
+    from softwrist.controllers import load_neuro_controller
+
+    args = ["train", "--method", "lm", "--rig", "--quick", "--json", "--out", str(tmp_path)]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    # --quick: 8 episodes of 3 s at 100 Hz, all 300 ticks each
+    assert out["dt"] == 0.01 and out["n_samples"] == 8 * 300 and out["R_all"] > 0.99
+    net = load_neuro_controller(tmp_path / "nn_lm_rig.eqx")
+    assert net.dt == 0.01 and not (tmp_path / "nn_lm.eqx").exists()

@@ -87,3 +87,12 @@ def test_save_load_roundtrip(small, tmp_path):
 def test_bad_arguments(kw):
     with pytest.raises(ValueError):
         make_pid_dataset(**kw)
+
+
+def test_pid_of_another_loop_or_type_is_refused():
+    from softwrist import make_controller
+
+    with pytest.raises(ValueError, match="dt = 0.01"):
+        make_pid_dataset(pid=make_controller("pid", dt=0.01))  # the data set's dt is 1 ms
+    with pytest.raises(ValueError, match="PID"):
+        make_pid_dataset(pid=make_controller("lqg"))

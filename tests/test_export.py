@@ -209,3 +209,22 @@ def test_export_header_compiles_and_matches(tmp_path):
                                                       timeout=30).stdout.split()])  # fmt: skip
     u64, _, _ = numpy_run(MLPController(load_weights(path)), np.stack([errors, errors], 1))
     assert np.max(np.abs(out - u64[:, 0])) < FLOAT32_TOL_A
+
+
+def test_export_without_weights_takes_the_network_of_the_loop(tmp_path, capsys):
+    """`export --dt 0.01` without --weights writes the network trained for the rig's loop, not
+    the 1 kHz one re-timed; other periods re-time the 1 kHz network."""
+    from softwrist.cli import main
+    from softwrist.controllers import load_shipped_network
+    from softwrist_rig.controller import load_weights
+
+    rig, retimed = tmp_path / "rig.json", tmp_path / "retimed.json"
+    assert main(["export", "--format", "json", "--out", str(rig), "--dt", "0.01"]) == 0
+    assert main(["export", "--format", "json", "--out", str(retimed), "--dt", "0.005"]) == 0
+    capsys.readouterr()
+    spec, spec_retimed = load_weights(str(rig)), load_weights(str(retimed))
+    assert spec.dt == 0.01 and spec_retimed.dt == 0.005
+    nn_rig, nn = load_shipped_network("nn_lm", dt=0.01), load_shipped_network("nn_lm")
+    np.testing.assert_array_equal(spec.weights[0], np.asarray(nn_rig.mlp.layers[0].weight))
+    np.testing.assert_array_equal(spec_retimed.weights[0], np.asarray(nn.mlp.layers[0].weight))
+    assert spec.metadata["weights"] == "shipped:nn_lm_rig.eqx"

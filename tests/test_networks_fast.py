@@ -44,3 +44,42 @@ def test_adaptation_shows_at_minus_30pct(results):
     assert adapt["tracking_rmse_m"] < 0.65 * fixed["tracking_rmse_m"]
     assert adapt["steady_state_error_m"] < 0.5 * fixed["steady_state_error_m"]
     assert adapt["settling_time_s"] < fixed["settling_time_s"]
+
+
+# --- the rig-rate variants (softwrist/data/*_rig.eqx, `softwrist train --rig`) ---------------
+# measured 2026-12-15, default credible wrist, the rig loop (100 Hz, 3 ticks of delay, 0.2 mm
+# noise), 30 deg ulnar / extension, 5 s: nn_e2e settles (2 % band on the deflection) in 3.90 /
+# 4.41 s with 4e-6 / 3e-5 m left; nn_adaptive (gamma 0.1) 3.14 / 3.83 s, 1.8e-5 / 8e-6 m. The
+# rig PID and nn_lm (its copy) do not settle in 5 s (2.1e-3 / 3.3e-3 m left); the LQG 1.48 s.
+@pytest.mark.parametrize(
+    "name, direction, settling, ss",
+    [
+        ("nn_e2e", "ulnar", 4.3, 2e-5),
+        ("nn_e2e", "extension", 4.8, 1e-4),
+        ("nn_adaptive", "ulnar", 3.5, 1e-4),
+        ("nn_adaptive", "extension", 4.2, 5e-5),
+    ],
+)
+def test_rig_loop_networks_settle(name, direction, settling, ss):
+    import softwrist as sw
+    from softwrist._simulate import RIG_DT
+
+    params = WristParams()
+    ctrl = sw.make_controller(name, params, dt=RIG_DT)
+    assert ctrl.dt == RIG_DT
+    ref = sw.step_reference(direction, 30.0, dt=RIG_DT)
+    res = sw.simulate(params, ctrl, sw.rig_scenario(ref))
+    m = sw.episode_metrics(res, sw.DIRECTIONS[direction][0])
+    assert m["settling_time_s"] is not None and m["settling_time_s"] < settling
+    assert m["steady_state_error_m"] < ss
+
+
+def test_shipped_networks_by_loop():
+    from softwrist.controllers import load_shipped_network
+    from softwrist.controllers._designs import RIG_DT
+
+    for name in ("nn_lm", "nn_e2e"):
+        assert load_shipped_network(name).dt == 1e-3
+        assert load_shipped_network(name, dt=RIG_DT).dt == RIG_DT
+        with pytest.raises(ValueError, match="dt"):
+            load_shipped_network(name, dt=0.005)

@@ -49,9 +49,16 @@ def test_held_out_cases_lie_outside_the_training_set():
 def test_robust_run_and_summary_small():
     # one case, three times: a batch of the comparison's width and length (tests/helpers.py),
     # so the closed loops compiled for Table 2 (`softwrist reproduce`) run it
+    # a controller that cannot be built for a loop is reported as unavailable there, with why
+    # (every shipped one now has both loops: this one refuses the rig's)
+    def make(name, p, dt):
+        if name == "nn_lm" and dt != 1e-3:
+            raise ValueError(f"no network for dt = {dt} s")
+        return sw.make_controller(name, p, dt=dt)
+
     case = R.HeldOutCase("scale_0.5", stiffness_scale=(0.5,) * 5)
     res = R.run_robust(("pid", "nn_lm"), loops=("1kHz", "rig"), cases=(case,) * COMPARE_WIDTH,
-                       directions=(("ulnar", 20.0),), duration=COMPARE_DURATION)  # fmt: skip
+                       directions=(("ulnar", 20.0),), duration=COMPARE_DURATION, make=make)  # fmt: skip
     assert res["rig"]["nn_lm"]["available"] is False
     assert "dt" in res["rig"]["nn_lm"]["reason"]
     rows = res["1kHz"]["pid"]["cases"]
