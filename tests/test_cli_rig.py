@@ -276,3 +276,41 @@ def test_rig_sim_cli(tmp_path, capsys):
     assert report["hil"]["settling_time_angle_s"] < 3.3
     assert abs(report["hil"]["final_angle_deg"] - 30.0) < 0.6  # the 2 % band
     assert load_trajectory(log).header["source"] == "hil"
+
+
+def test_rig_run_plan_dry_run_sends_the_schedule(tmp_path, capsys, weights_100hz):
+    """`rig run --plan`: the excitation plan (made for the loop's 10 ms) runs open loop, its
+    length is the default duration, its plane currents are the logged commands, and the log
+    says it was a plan; bad combinations are one-line errors before any work."""
+    from softwrist.identify import excitation_plan, save_plan
+
+    plan_file = tmp_path / "plan.npz"
+    plan = excitation_plan(dt=0.01, chirp_s=0.3, f_high=10.0, hold=0.1)
+    save_plan(plan_file, plan)
+    log = tmp_path / "run.npz"
+    argv = ["rig", "run", "--plan", str(plan_file), "--dry-run", "--camera", "synthetic",
+            "--log", str(log), "--json"]  # fmt: skip
+    assert _standalone(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["stop_reason"] == "duration"
+    traj = load_trajectory(log)
+    n = len(plan["time"])  # 0.9 s + 0.8 s of steps at 100 Hz
+    assert n - 3 <= traj.time.shape[0] <= n
+    k = np.minimum(np.floor(traj.time / 0.01 + 1e-9).astype(int), n - 1)
+    np.testing.assert_allclose(traj.extras["plane_command"], plan["plane_current"][k])
+    meta = traj.header["metadata"]
+    assert meta["plan"] == str(plan_file) and meta["controller_sha256"] is None
+    assert meta["runtime"]["open_loop_plan"] is True
+    save_plan(tmp_path / "plan_1khz.npz", excitation_plan(chirp_s=0.3, hold=0.1))
+    for extra, message in [
+        (["--plan", str(plan_file), "--weights", str(weights_100hz)], "one of them"),
+        ([], "one of them"),
+        (
+            ["--plan", str(tmp_path / "plan_1khz.npz"), "--rate", "100"],
+            "softwrist excite --dt 0.01",
+        ),
+        (["--plan", str(tmp_path / "missing.npz")], "missing.npz"),
+    ]:
+        assert _standalone(["rig", "run", "--dry-run", "--camera", "synthetic", *extra]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err

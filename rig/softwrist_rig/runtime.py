@@ -107,7 +107,7 @@ class RigRuntime:
     - `tracker`: :class:`~softwrist_rig.tracking.MarkerTracker` (``estimate(image, previous)``).
     - `pose_estimator`: :class:`~softwrist_rig.tracking.WristPoseEstimator`.
     - `controller`: :class:`~softwrist_rig.controller.MLPController`; its ``spec.dt`` must be
-      ``1 / rate_hz``.
+      ``1 / rate_hz``. None only with a `plan` (an open-loop run).
     - `stepper`: :class:`~softwrist_rig.stepper.TendonStepperMap` (current -> step targets).
     - `rate_hz`: loop rate, Hz.
     - `reference`: ``t (s since start) -> (2,)`` reference bend angles in rad; default zero.
@@ -132,6 +132,12 @@ class RigRuntime:
       :class:`~softwrist_rig.controller.ControllerState`; default ``controller.init()``, at
       rest).  A bumpless start gives it the integral that already commands the current
       holding the wrist, so the first targets do not drop it.
+    - `plan`: ``t (s since start) -> (2,)`` signed plane currents (A), an open-loop schedule
+      (an excitation plan of ``softwrist excite``) sent in place of the controller's command;
+      default None (closed loop). The marker is still tracked and logged, and a lost marker
+      still STOPs the run after `max_consecutive_losses` ticks, but a lost frame no longer
+      holds the motors: the schedule is the known input an identification needs. A
+      controller given with a plan is not stepped.
     - `clock`, `sleep`: time source (s) and sleep function, injectable for tests.
     """
 
@@ -141,7 +147,7 @@ class RigRuntime:
         camera,
         tracker,
         pose_estimator,
-        controller: MLPController,
+        controller: MLPController | None,
         stepper: TendonStepperMap | None = None,
         *,
         rate_hz: float = 100.0,
@@ -153,13 +159,16 @@ class RigRuntime:
         orientation_tau: float = 0.0,
         reference_jacobian: Callable[[np.ndarray], np.ndarray] | None = None,
         controller_state: ControllerState | None = None,
+        plan: Callable[[float], np.ndarray] | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
     ):
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
         dt = 1.0 / rate_hz
-        if abs(controller.spec.dt - dt) > 1e-9 * dt:
+        if controller is None and plan is None:
+            raise ValueError("give a controller (closed loop) or a plan (open loop)")
+        if controller is not None and abs(controller.spec.dt - dt) > 1e-9 * dt:
             raise ValueError(
                 f"controller was trained for dt = {controller.spec.dt} s but the loop runs at "
                 f"{rate_hz} Hz (dt = {dt} s); its integral and derivative features would be wrong"
@@ -207,6 +216,9 @@ class RigRuntime:
             )
         self.orientation_tau = float(orientation_tau)
         self.reference_jacobian = reference_jacobian
+        if plan is not None and not callable(plan):
+            raise ValueError(f"plan must be a callable t -> (2,) plane currents, got {plan!r}")
+        self.plan = plan
         self.clock = clock
         self.sleep = sleep
         #: The partial record of the last run that ended in an exception (for post-mortems).
@@ -238,9 +250,11 @@ class RigRuntime:
         header = {
             "rate_hz": self.rate_hz,
             "dt": self.dt,
-            "controller_sha256": self.controller.spec.sha256,
-            "controller_features": list(self.controller.spec.features),
-            "controller_dtype": str(self.controller.dtype),
+            "controller_sha256": None if self.controller is None else self.controller.spec.sha256,
+            "controller_features": None
+            if self.controller is None
+            else list(self.controller.spec.features),
+            "controller_dtype": None if self.controller is None else str(self.controller.dtype),
             "stepper": self.stepper.to_dict(),
             "max_consecutive_losses": self.max_consecutive_losses,
             "dry_run": isinstance(self.link, NullLink),
@@ -259,7 +273,10 @@ class RigRuntime:
         header["zero_confirmed"] = self.zero_confirmed
         header["camera_timeout_s"] = self.camera_timeout_s
         header["orientation_tau_s"] = self.orientation_tau
-        cstate = self.controller.init() if self.controller_state is None else self.controller_state
+        header["open_loop_plan"] = self.plan is not None
+        cstate = self.controller_state
+        if cstate is None and self.controller is not None:
+            cstate = self.controller.init()
         previous = None
         losses = 0
         t_ctrl = None  # clock at the last controller update
@@ -292,11 +309,13 @@ class RigRuntime:
                 pose = self.tracker.estimate(image, previous) if ok else None
                 angles = tip = err = np.full(2, np.nan)
                 control_dt = math.nan
+                u = None  # the plane command to send this tick (None: hold)
+                if self.plan is not None:  # open loop: the schedule is sent whatever is seen
+                    u = np.asarray(self.plan(t), np.float64).reshape(2)
                 if not ok or pose is None:
                     if not flags & FLAG_CAMERA_TIMEOUT:
                         flags |= FLAG_MARKER_LOST if ok else FLAG_CAMERA_FAILED
                     losses += 1
-                    status = self.link.status()  # the held tick still feeds the watchdog
                 else:
                     losses = 0
                     previous = pose
@@ -308,9 +327,13 @@ class RigRuntime:
                     h = None if t_ctrl is None else max(now - t_ctrl, 0.5 * self.dt)
                     t_ctrl = now
                     err = ref_defl - correction.corrected(tip, angles, ref, ref_defl, h)
-                    u, cstate = self.controller.step(cstate, err, h)
+                    if self.controller is not None and self.plan is None:
+                        u, cstate = self.controller.step(cstate, err, h)
+                        u = np.asarray(u, np.float64)
                     control_dt = math.nan if h is None else h
-                    u = np.asarray(u, np.float64)
+                if u is None:
+                    status = self.link.status()  # the held tick still feeds the watchdog
+                else:
                     currents = plane_to_motor(u)
                     steps, tensions = self.stepper.current_to_steps(currents)
                     if self.stepper.saturated(currents):

@@ -626,3 +626,85 @@ def test_orientation_correction_replays_and_removes_a_biased_reference_map(
         with pytest.raises(ValueError, match="orientation_tau must be a finite number"):
             RigRuntime(NullLink(), None, tracker, estimator, MLPController(spec),
                        orientation_tau=bad)  # fmt: skip
+
+
+def _plan_file(path, u, dt=0.01, **header):
+    head = {"format": "softwrist-excitation", "version": 1, "dt": dt, **header}
+    text = json.dumps(head).encode()
+    n = len(u)
+    np.savez(path, time=dt * np.arange(n), plane_current=np.asarray(u, float),
+             currents=np.zeros((n, 4)), segment=np.zeros(n, np.int64),
+             header=np.frombuffer(text, np.uint8))  # fmt: skip
+
+
+def test_open_loop_plan_is_sent_on_every_tick_lost_marker_or_not(estimator, tracker, tmp_path):
+    """`RigRuntime(plan=...)`: the schedule's plane currents go out on every tick (a lost frame
+    does not hold them: they are the identification's known input), no controller is needed,
+    the marker is still logged, and losses still stop the run."""
+    from softwrist_rig.plan import load_plan
+
+    n = 12
+    u = np.stack([0.05 * np.arange(n), -0.02 * np.ones(n)], 1)  # plane currents, A
+    _plan_file(tmp_path / "plan.npz", u)
+    plan = load_plan(tmp_path / "plan.npz", dt=0.01, current_limit=1.5)
+    assert plan.duration_s == pytest.approx(0.12)
+    link = NullLink()
+    cam = camera_at(estimator, [0.1, 0.0], hidden={3, 4})
+    stepper = TendonStepperMap()
+    rt = RigRuntime(link, cam, tracker, estimator, None, stepper, plan=plan,
+                    camera_timeout_s=CAMERA_TIMEOUT_S, sleep=lambda s: None,
+                    clock=iter(np.arange(0.0, 100.0, 0.0025)).__next__)  # fmt: skip
+    arrays, header = rt.run(max_ticks=n)
+    assert header["stop_reason"] == "max_ticks" and header["open_loop_plan"] is True
+    assert header["controller_sha256"] is None
+    sent = link.commands("SET_TARGETS")
+    assert len(sent) == n  # the two lost frames sent their schedule too
+    t = arrays["time"]
+    want = np.array([plan(tk) for tk in t])
+    np.testing.assert_array_equal(arrays["plane_command"], want)
+    for k in range(n):
+        steps, _ = stepper.current_to_steps(plane_to_motor(want[k]))
+        np.testing.assert_array_equal(arrays["targets"][k], steps)
+    lost = (arrays["flags"] & FLAG_MARKER_LOST) != 0
+    assert list(np.flatnonzero(lost)) == [3, 4]
+    assert np.all(np.isnan(arrays["tip_deflection"][lost]))
+    assert np.all(np.isfinite(arrays["tip_deflection"][~lost]))
+    # and many losses in a row still STOP it
+    cam = camera_at(estimator, [0.1, 0.0], hidden=set(range(2, 100)))
+    rt = RigRuntime(link, cam, tracker, estimator, None, plan=plan, max_consecutive_losses=3,
+                    camera_timeout_s=CAMERA_TIMEOUT_S)  # fmt: skip
+    assert rt.run(max_ticks=n).header["stop_reason"] == "marker_lost"
+    with pytest.raises(ValueError, match="controller .* or a plan"):
+        RigRuntime(link, cam, tracker, estimator, None)
+
+
+def test_plan_loader_refuses_bad_files(tmp_path):
+    from softwrist_rig.plan import load_plan
+
+    good = np.zeros((5, 2))
+    _plan_file(tmp_path / "a.npz", good, dt=0.001)
+    with pytest.raises(ValueError, match="softwrist excite --dt 0.01"):
+        load_plan(tmp_path / "a.npz", dt=0.01)
+    _plan_file(tmp_path / "b.npz", good + 2.0)
+    with pytest.raises(ValueError, match="current limit"):
+        load_plan(tmp_path / "b.npz", current_limit=1.5)
+    _plan_file(tmp_path / "c.npz", np.full((5, 2), np.nan))
+    with pytest.raises(ValueError, match="NaN"):
+        load_plan(tmp_path / "c.npz")
+    _plan_file(tmp_path / "d.npz", good, format="softwrist-other")
+    with pytest.raises(ValueError, match="header"):
+        load_plan(tmp_path / "d.npz")
+    _plan_file(tmp_path / "e.npz", good, dt=-1.0)
+    with pytest.raises(ValueError, match="dt"):
+        load_plan(tmp_path / "e.npz")
+    raw = (tmp_path / "a.npz").read_bytes()
+    rng = np.random.default_rng(0)
+    for _i in range(300):  # corrupted bytes: a ValueError naming the file, nothing else
+        b = bytearray(raw)
+        for j in rng.integers(0, len(b), size=int(rng.integers(1, 8))):
+            b[j] = int(rng.integers(0, 256))
+        (tmp_path / "m.npz").write_bytes(bytes(b[: int(rng.integers(len(b) // 2, len(b) + 1))]))
+        try:
+            load_plan(tmp_path / "m.npz")
+        except ValueError as e:
+            assert "m.npz" in str(e)

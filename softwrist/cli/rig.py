@@ -162,8 +162,14 @@ def register(sub) -> argparse.ArgumentParser:
         "on Ctrl-C, a lost link, a lost marker (10 ticks), any error, and at the end.",
     )  # fmt: skip
     p.add_argument(
-        "--weights", metavar="FILE", required=True, help="softwrist-mlp file (json, npz or .h)"
+        "--weights", metavar="FILE", help="softwrist-mlp file (json, npz or .h); or --plan"
     )
+    p.add_argument(
+        "--plan", metavar="FILE",
+        help="run an excitation plan open loop instead of a controller (softwrist excite --dt "
+        "0.01 writes one for the 100 Hz loop): its plane currents are sent every tick, the "
+        "marker is logged for softwrist identify; --duration defaults to the plan's length",
+    )  # fmt: skip
     p.add_argument("--port", help="serial port of the rig (required unless --dry-run)")
     p.add_argument(
         "--dry-run", action="store_true", help="no serial port: record what would be sent"
@@ -184,8 +190,8 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument(
         "--duration",
         type=bounded("--duration", 0.0, 3600.0, lo_open=True),
-        default=5.0,
-        help="s, in (0, 3600] (default 5)",
+        default=None,
+        help="s, in (0, 3600] (default 5, or the --plan's length)",
     )
     p.add_argument("--log", metavar="FILE", help="write the trajectory log (.npz, source 'rig')")
     p.add_argument("--rig-config", metavar="FILE", help="rig config JSON (tendon_stepper section)")
@@ -271,6 +277,12 @@ def register(sub) -> argparse.ArgumentParser:
         "--weights", metavar="FILE", help="softwrist-mlp file (default: the 100 Hz tanh-PID)"
     )
     s.add_argument(
+        "--plan", metavar="FILE",
+        help="run an excitation plan open loop after the held pre-roll instead of a controller "
+        "(softwrist excite --dt 0.01 for the 100 Hz loop); --duration is the plan's length; the "
+        "--log is for softwrist identify",
+    )  # fmt: skip
+    s.add_argument(
         "--rate",
         type=bounded("--rate", 0.0, 1000.0, lo_open=True),
         default=None,
@@ -323,16 +335,25 @@ def run_rig_run(args) -> int:
         )
     if args.zero_frames < 1:
         return _fail(prog, f"--zero-frames must be >= 1, got {args.zero_frames}")
+    if (args.weights is None) == (args.plan is None):
+        return _fail(
+            prog, "give --weights FILE (closed loop) or --plan FILE (open loop), one of them"
+        )
     import cv2
 
     from softwrist_rig.controller import MLPController, load_weights
+    from softwrist_rig.plan import load_plan
     from softwrist_rig.runtime import NullLink, RigRuntime, SyntheticCamera
     from softwrist_rig.scene import DEFAULT_INTRINSICS, MARKER_OFFSET_M, ZERO_POSE, make_tracker
     from softwrist_rig.stepper import TendonStepperMap, load_rig_config
     from softwrist_rig.tracking import WristPoseEstimator
 
+    spec = plan = None
     try:
-        spec = load_weights(args.weights)
+        if args.plan is not None:
+            plan = load_plan(args.plan, dt=None if args.rate is None else 1.0 / args.rate)
+        else:
+            spec = load_weights(args.weights)
         stepper = load_rig_config(args.rig_config) if args.rig_config else TendonStepperMap()
         if args.calibration:
             from softwrist_rig.calibration import load_calibration
@@ -343,10 +364,21 @@ def run_rig_run(args) -> int:
             k, d = DEFAULT_INTRINSICS
     except (OSError, ValueError) as e:
         return _fail(prog, str(e))
-    rate = 1.0 / spec.dt if args.rate is None else args.rate
-    if abs(spec.dt * rate - 1.0) > 1e-9:
+    period = plan.dt if plan is not None else spec.dt  # pyright: ignore[reportOptionalMemberAccess]
+    rate = 1.0 / period if args.rate is None else args.rate
+    if spec is not None and abs(spec.dt * rate - 1.0) > 1e-9:
         return _fail(prog, f"--rate {rate:g} Hz does not match the weights' dt = {spec.dt:g} s "
                      f"({1 / spec.dt:g} Hz); re-export them with softwrist export --dt {1 / rate:g}")  # fmt: skip
+    if plan is not None:
+        from softwrist_rig.controller import plane_to_motor
+
+        peak = max(float(np.max(plane_to_motor(u))) for u in plan.plane_current)
+        if peak > stepper.current_limit:
+            return _fail(prog, f"--plan: a motor current of {peak:.3g} A exceeds the rig's "
+                         f"current limit {stepper.current_limit:g} A")  # fmt: skip
+    duration = args.duration
+    if duration is None:
+        duration = plan.duration_s if plan is not None else 5.0
     tracker = make_tracker(k, d, args.tracker, args.marker_length, args.marker_id)
     if args.camera == "synthetic":
         fixed = (ZERO_POSE.rvec, ZERO_POSE.tvec)  # a straight wrist that never moves
@@ -383,12 +415,12 @@ def run_rig_run(args) -> int:
                 return _fail(prog, f"cannot talk to the rig on {args.port}: {e}", 1)
             link.start_heartbeat()  # keeps the watchdog fed during the (short) set-up gaps
         runtime = RigRuntime(
-            link, camera, tracker, estimator, MLPController(spec), stepper, rate_hz=rate,
-            reference=ref, reference_deflection=ref_defl, zero_confirmed=args.confirm_zero,
-            orientation_tau=args.orientation_tau,
+            link, camera, tracker, estimator, None if spec is None else MLPController(spec),
+            stepper, rate_hz=rate, reference=ref, reference_deflection=ref_defl,
+            zero_confirmed=args.confirm_zero, orientation_tau=args.orientation_tau, plan=plan,
         )  # fmt: skip
         try:
-            arrays, header = runtime.run(duration_s=args.duration)
+            arrays, header = runtime.run(duration_s=duration)
         except BaseException:
             if args.log and runtime.last_result is not None:  # the partial record, for post-mortems
                 _save_rig_log(args.log, *runtime.last_result, _run_meta(args, spec, offset))
@@ -416,7 +448,8 @@ def run_rig_run(args) -> int:
 
 def _run_meta(args, spec, marker_offset) -> dict:
     return {
-        "command": "softwrist rig run", "weights": args.weights, "controller_sha256": spec.sha256,
+        "command": "softwrist rig run", "weights": args.weights, "plan": args.plan,
+        "controller_sha256": None if spec is None else spec.sha256,
         "camera": str(args.camera), "calibration": args.calibration, "reference": args.reference,
         "port": args.port, "tracker": args.tracker, "marker_offset_m": list(marker_offset),
     }  # fmt: skip
@@ -467,12 +500,22 @@ def run_rig_sim(args) -> int:
     writable_output(args.log, "--log")
     rate = HIL_RATE_HZ if args.rate is None else args.rate
     hold = HIL_HOLD_S if args.hold is None else args.hold
+    plan = None
+    if args.plan is not None:
+        if args.weights is not None:
+            return _fail("softwrist rig sim", "give --weights or --plan, not both")
+        from softwrist_rig.plan import load_plan
+
+        try:
+            plan = load_plan(args.plan, dt=1.0 / rate, current_limit=1.5)
+        except (OSError, ValueError) as e:
+            return _fail("softwrist rig sim", f"--plan: {e}")
     try:
         report = run_hil(
             duration=args.duration, angle_deg=args.angle, direction=args.direction,
             weights=args.weights, rate_hz=rate, calibration=args.calibration,
             tracker=args.tracker, log=args.log, compare=not args.no_compare, hold=hold,
-            baud=args.baud, orientation_tau=args.orientation_tau,
+            baud=args.baud, orientation_tau=args.orientation_tau, plan=plan,
         )  # fmt: skip
     except RuntimeError as e:  # HILUnavailable, HILDiverged, and a run cut short
         return _fail("softwrist rig sim", str(e), 1)
@@ -482,6 +525,12 @@ def run_rig_sim(args) -> int:
         print(json.dumps(report, default=str))
         return 0
     rt = report["runtime"]
+    if plan is not None:
+        print(f"HIL excitation plan, {plan.duration_s:g} s at {rate:g} Hz after a {hold:g} s held "
+              f"pre-roll (stop: {rt['stop_reason']}, {rt['dropped_frames']} frames lost, "
+              f"{rt['overruns']} of {rt['n_ticks']} ticks overran, wall {report['wall_s']:.1f} s)"
+              + (f"; log for softwrist identify: {args.log}" if args.log else ""))  # fmt: skip
+        return 0 if rt["stop_reason"] == "duration" else 1
     print(f"HIL step {args.angle:g} deg {args.direction}, {args.duration:g} s at {rate:g} Hz after a "
           f"{hold:g} s held pre-roll (stop: {rt['stop_reason']}, tick cost p50/p99/max "
           f"{1e3 * (rt['tick_cost_p50_s'] or 0):.1f}/{1e3 * (rt['tick_cost_p99_s'] or 0):.1f}/"

@@ -174,6 +174,7 @@ def run_hil(
     hold: float = HIL_HOLD_S,
     baud: int = DEFAULT_BAUDRATE,
     orientation_tau: float = 0.0,
+    plan=None,
 ) -> dict[str, Any]:
     """Closed-loop step (or one of the paper's motions) in hardware-in-the-loop (module
     docstring), and the same controller and reference in the pure JAX simulation
@@ -193,7 +194,12 @@ def run_hil(
     start"); `baud`: the firmware's UART rate (default 1 Mbaud; `115200` builds the slow link);
     `orientation_tau` (s; 0 = off): the runtime corrects its deflection measurement by the
     marker's orientation (`softwrist_rig.runtime.RigRuntime`), and the pure simulation alike
-    (`Scenario.orientation_tau`).
+    (`Scenario.orientation_tau`); `plan`: an excitation plan (`softwrist_rig.plan.PlanSchedule`,
+    made by `softwrist excite --dt` for this loop's period) run open loop after the held
+    pre-roll instead of the controller (the runtime's `plan`; the pre-roll sends its first
+    sample, the straight pose's holding current it rides on); `duration` is then the plan's
+    length, and no step metrics or pure simulation are made: the log is for `softwrist
+    identify` (`softwrist.identify.hil_log_data`).
 
     **Returns** a JSON-able dict: `hil` and `simulation` metrics (see [`step_metrics`][]) of the
     scored part, `held_start` (the held plane currents, the controller's starting integral, the
@@ -224,6 +230,13 @@ def run_hil(
     if isinstance(baud, bool) or not isinstance(baud, int) or not 9600 <= baud <= 2_000_000:
         raise ValueError(f"baud must be an integer in [9600, 2000000], got {baud!r}")
     params = WristParams() if params is None else params
+    if plan is not None:
+        if abs(plan.dt * rate_hz - 1.0) > 1e-9:
+            raise ValueError(
+                f"the plan is sampled every {plan.dt:g} s but the HIL runs at {rate_hz:g} Hz "
+                f"(make it with softwrist excite --dt {1 / rate_hz:g})"
+            )
+        duration, compare = plan.duration_s, False
     if spec is None:
         spec = (
             load_weights(weights) if weights is not None else tanh_pid_spec(params, 1.0 / rate_hz)
@@ -334,9 +347,11 @@ def run_hil(
             initial_tension=tension_from_steps(stepper, start_status.positions),
         )  # fmt: skip
         runtime = RigRuntime(
-            link, camera, trk, estimator, MLPController(spec), stepper, rate_hz=rate_hz,
-            reference=ref_fn, reference_deflection=ref_defl_fn, controller_state=cstate0,
-            orientation_tau=orientation_tau, reference_jacobian=ref_jac_fn,
+            link, camera, trk, estimator, None if plan is not None else MLPController(spec),
+            stepper, rate_hz=rate_hz, reference=ref_fn, reference_deflection=ref_defl_fn,
+            controller_state=cstate0, orientation_tau=orientation_tau,
+            reference_jacobian=ref_jac_fn,
+            plan=None if plan is None else (lambda t: plan(max(t - hold, 0.0))),
         )  # fmt: skip
         try:
             arrays, header = runtime.run(duration_s=hold + duration)
@@ -399,7 +414,10 @@ def run_hil(
     report: dict[str, Any] = {
         "direction": direction, "angle_deg": angle_deg, "duration_s": duration, "rate_hz": rate_hz,
         "baud": baud, "hold_s": hold, "motion": motion, "push_force_N": push_force,
-        "controller_sha256": spec.sha256, "controller_metadata": spec.metadata, "tracker": tracker,
+        "controller_sha256": None if plan is not None else spec.sha256,
+        "controller_metadata": None if plan is not None else spec.metadata, "tracker": tracker,
+        "plan": None if plan is None else {"dt": plan.dt, "duration_s": plan.duration_s,
+                                           "segments": plan.header.get("segments")},
         "held_start": held,
         "runtime": {**{k_: header[k_] for k_ in timing}, "scored_ticks": n - k0,
                     "plant_time_s": float(plant_truth["time"][-1]),
@@ -412,7 +430,10 @@ def run_hil(
             "tendon_model": "tension = clip(k_s (x - offset), 0, T_max), x = dir (p - zero)/steps_per_mm"}  # fmt: skip
     record = Trajectory.from_rig_run(arrays, header, source="hil", metadata=meta, truth=plant_truth,
                                      extras=extras, units=units)  # fmt: skip
-    report["hil"] = _metrics(_scored(arrays, header, plant_truth, k0), plane)
+    # a plan has no target to score against: its log is the result
+    report["hil"] = (
+        None if plan is not None else _metrics(_scored(arrays, header, plant_truth, k0), plane)
+    )
     if compare:
         wrench = (
             pulse_wrench(len(ref_angles), dt, force=push_force, direction=push)

@@ -3,8 +3,9 @@
 **Workflow** (calibrate -> excite -> identify -> train -> export -> run):
 
     softwrist rig calibrate ...                        # camera intrinsics and marker (rig docs)
-    softwrist excite --out plan.npz                    # multi-direction chirps and steps (24 s)
+    softwrist excite --out plan.npz --dt 0.01 --f-high 20   # chirps and steps for the 100 Hz loop
     softwrist rig run --plan plan.npz --log run.npz    # the rig plays the plan, logs the marker
+    softwrist rig sim --plan plan.npz --log hil.npz    # or the firmware in simavr (HIL log)
     softwrist identify run.npz --out identified.json --json          # global scale + damping
     softwrist identify run.npz --per-spring --json     # five springs, or why not (report)
     softwrist train --method e2e --params identified.json --out my_weights/
@@ -13,8 +14,8 @@
 For testing without hardware, `softwrist excite --out plan.npz --simulate run.npz
 --stiffness-scale 0.8 --noise-std 5e-4` writes the log a simulated wrist would give, and
 `softwrist simulate ... --noise-std M --save LOG` (writer: [`save_measured_log`][]) logs any
-simulated episode with camera-like noise. (`rig run --plan` and `train --params` are wired by
-the CLI; the functions they need are `load_plan` and `load_params_json`.)
+simulated episode with camera-like noise. (`rig run --plan` reads the plan with the rig's own
+`softwrist_rig.plan.load_plan`, which needs no JAX; `train --params` reads `load_params_json`.)
 
 See `_fit` (model, Levenberg-Marquardt, covariance, profile likelihood, identifiability),
 `_logs` (what a log must hold; the noisy-log writer behind `simulate --noise-std`), `_excite`

@@ -170,12 +170,16 @@ def hil_log_data(traj: Trajectory, path: str = "hil log", *, signal: str = "meas
 
 
 def read_logs(paths: list[str]) -> list[LogData]:
-    """Load and check logs (module docstring); all must share one rate."""
+    """Load and check logs (module docstring; `rig sim` logs through [`hil_log_data`][]); all
+    must share one rate."""
     if not paths:
         raise ValueError("LOG: give at least one trajectory log")
     out = []
     for p in paths:
-        d = log_data(load_trajectory(p), os.fspath(p))
+        traj = load_trajectory(p)
+        # a hardware-in-the-loop log (`rig sim --log`) is put on the plant's 1 ms grid first
+        read = hil_log_data if traj.header.get("source") == "hil" else log_data
+        d = read(traj, os.fspath(p))
         if out and abs(d.dt - out[0].dt) > 1e-9 * out[0].dt:
             raise ValueError(
                 f"{p}: time: rate {1 / d.dt:.6g} Hz differs from {out[0].path}'s {1 / out[0].dt:.6g} Hz"
