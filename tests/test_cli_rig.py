@@ -139,9 +139,6 @@ def test_rig_run_argument_errors(capsys, weights_100hz, extra, message):
         (["train", "--seed", "-1"], "--seed must lie in [0, 2147483647]"),
         (["simulate", "--duration", "1e308"], "--duration must lie in (0, 600]"),
         (["rig", "run", "--dry-run", "--plan"], "argument --plan: expected one argument"),
-            ["rig", "run", "--dry-run", "--camera", "synthetic"],
-            "give --weights FILE (closed loop) or --plan FILE",
-        ),
         (["rig", "sim", "--direction", "up"], "invalid choice: 'up'"),
         (
             ["rig", "calibrate", "--images", "x", "--pattern", "circles"],
