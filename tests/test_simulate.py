@@ -23,8 +23,9 @@ from softwrist._plant import WristPlant
 from softwrist._simulate import (
     COMPILER_OPTIONS,
     MOTIONS,
+    _episode_plants,
     _one,
-    _simulate,
+    _one_built,
     make_scenario,
     motion_reference,
     ramp_reference,
@@ -85,10 +86,12 @@ def test_bad_arguments(call):
 
 
 def test_no_recompile_for_new_gains_or_scenarios():
-    # the entry point `simulate` jits (`_one`, with its compiler options), so the one trace
-    # compiles the program of the other tests' DUR episodes
-    f = eqx.filter_jit(
-        eqx.debug.assert_max_traces(_one, max_traces=1), compiler_options=COMPILER_OPTIONS
+    # the two programs `simulate` runs when called from Python, as it jits them: the episode's
+    # plants (`_episode_plants`: one program for every controller, length and scenario) and the
+    # episode (`_one_built`, with its compiler options: one per controller structure and length)
+    build = eqx.filter_jit(eqx.debug.assert_max_traces(_episode_plants, max_traces=1))
+    run = eqx.filter_jit(
+        eqx.debug.assert_max_traces(_one_built, max_traces=1), compiler_options=COMPILER_OPTIONS
     )
     s1 = make_scenario(step_reference(duration=DUR))
     s2 = make_scenario(
@@ -98,9 +101,12 @@ def test_no_recompile_for_new_gains_or_scenarios():
         noise_std=1e-4,
         seed=3,
     )
-    f(P, PID(P), s1, 1, None)
-    f(P, PID(P, kp=5.0, ki=1.0, kd=1.0), s2, 1, None)
-    f(P.replace(hand_mass=np.asarray(0.4)), PID(P), s1, 1, None)
+    s3 = make_scenario(step_reference(duration=2 * DUR))  # another length: the same plants
+    cases = [(P, PID(P), s1), (P, PID(P, kp=5.0, ki=1.0, kd=1.0), s2),
+             (P.replace(hand_mass=np.asarray(0.4)), PID(P), s1)]  # fmt: skip
+    for params, ctrl, scen in cases:
+        run(build(params, scen.stiffness_scale, scen.payload, None, ctrl.dt, 1), ctrl, scen, 1)
+    build(P, s3.stiffness_scale, s3.payload, None, 1e-3, 1)
 
 
 def test_noise_deterministic_for_seed_and_delay():
@@ -149,7 +155,7 @@ def test_disable_jit_smoke():
     # check, tests/test_plant.py::test_jit_vmap_and_disable_jit, stays in the fast suite).
     pid = PID(P)
     with jax.disable_jit():
-        a = _simulate(P, pid, make_scenario(step_reference(duration=0.005), hold=0.003), 1, None)
+        a = _one(P, pid, make_scenario(step_reference(duration=0.005), hold=0.003), 1, None)
     b = simulate(P, PID(P), make_scenario(step_reference(duration=DUR), hold=0.003))
     np.testing.assert_allclose(a.tip_deflection, b.tip_deflection[:5], atol=1e-14)
 
