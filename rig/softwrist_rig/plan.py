@@ -57,7 +57,8 @@ def load_plan(
     """Read a plan file (module docstring).
 
     **Arguments:** `dt`: the loop period (s) the plan must have been made for (checked when
-    given); `current_limit`: A, every plane current must stay within it (checked when given).
+    given); `current_limit`: A, every motor current the plan's plane currents make must stay
+    within it (checked when given).
 
     **Raises** ``ValueError("<path>: <field>: <what is wrong>")`` for any file that is not such
     a plan: unreadable or corrupt zip, pickled members, missing or misshaped arrays, non-finite
@@ -92,9 +93,11 @@ def load_plan(
     u = u.astype(np.float64)
     if not np.all(np.isfinite(u)):
         raise ValueError(f"{path}: plane_current: NaN or inf")
-    if current_limit is not None and np.max(np.abs(u)) > current_limit:
+    # the busiest motor of a row carries |u_0| + |u_1| (`controller.plane_to_motor`)
+    peak = float(np.max(np.sum(np.abs(u), axis=1)))
+    if current_limit is not None and peak > current_limit:
         raise ValueError(
-            f"{path}: plane_current: {np.max(np.abs(u)):.3g} A exceeds the current limit "
+            f"{path}: plane_current: a motor current of {peak:.3g} A exceeds the current limit "
             f"{current_limit:g} A"
         )
     if dt is not None and abs(plan_dt - dt) > 1e-9 * dt:

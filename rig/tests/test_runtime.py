@@ -688,6 +688,10 @@ def test_plan_loader_refuses_bad_files(tmp_path):
     _plan_file(tmp_path / "b.npz", good + 2.0)
     with pytest.raises(ValueError, match="current limit"):
         load_plan(tmp_path / "b.npz", current_limit=1.5)
+    # 1 A in each plane is 2 A on the motor both planes pull (plane_to_motor)
+    _plan_file(tmp_path / "b2.npz", good + 1.0)
+    with pytest.raises(ValueError, match="motor current of 2 A"):
+        load_plan(tmp_path / "b2.npz", current_limit=1.5)
     _plan_file(tmp_path / "c.npz", np.full((5, 2), np.nan))
     with pytest.raises(ValueError, match="NaN"):
         load_plan(tmp_path / "c.npz")

@@ -50,23 +50,23 @@ def run(args) -> int:
 
     from .._export import export_controller
     from ..controllers import load_neuro_controller, load_shipped_network
+    from ..controllers._adaptive import SHIPPED_LOOPS
     from ..controllers._designs import RIG_DT
 
     writable_output(args.out, "--out")
 
-    shipped = None
-    if args.weights is None:
-        # the shipped network of the loop asked for (1 kHz or the rig's), else the 1 kHz one
-        # re-timed to --dt
-        shipped = "nn_lm_rig.eqx" if _is_rig_dt(args.dt) else "nn_lm.eqx"
+    # without --weights: the shipped network of the loop asked for (1 kHz or the rig's), else
+    # the 1 kHz one re-timed to --dt
+    loop_dt = RIG_DT if _is_rig_dt(args.dt) else 1e-3
     try:
-        if shipped is None:
+        if args.weights is not None:
             ctrl = load_neuro_controller(args.weights)
         else:
-            ctrl = load_shipped_network("nn_lm", dt=RIG_DT if _is_rig_dt(args.dt) else 1e-3)
+            ctrl = load_shipped_network("nn_lm", dt=loop_dt)
     except (OSError, ValueError) as e:
         raise CLIError(f"cannot read --weights: {e}") from None
-    meta = {"note": args.note, "weights": args.weights or f"shipped:{shipped}"}
+    source = f"shipped:nn_lm{SHIPPED_LOOPS[loop_dt]}.eqx"
+    meta = {"note": args.note, "weights": args.weights or source}
     try:
         path = export_controller(ctrl, args.out, args.format, dt=args.dt, metadata=meta)
     except (OSError, ValueError) as e:

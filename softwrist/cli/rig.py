@@ -350,11 +350,12 @@ def run_rig_run(args) -> int:
 
     spec = plan = None
     try:
+        stepper = load_rig_config(args.rig_config) if args.rig_config else TendonStepperMap()
         if args.plan is not None:
-            plan = load_plan(args.plan, dt=None if args.rate is None else 1.0 / args.rate)
+            plan = load_plan(args.plan, dt=None if args.rate is None else 1.0 / args.rate,
+                             current_limit=stepper.current_limit)  # fmt: skip
         else:
             spec = load_weights(args.weights)
-        stepper = load_rig_config(args.rig_config) if args.rig_config else TendonStepperMap()
         if args.calibration:
             from softwrist_rig.calibration import load_calibration
 
@@ -369,13 +370,6 @@ def run_rig_run(args) -> int:
     if spec is not None and abs(spec.dt * rate - 1.0) > 1e-9:
         return _fail(prog, f"--rate {rate:g} Hz does not match the weights' dt = {spec.dt:g} s "
                      f"({1 / spec.dt:g} Hz); re-export them with softwrist export --dt {1 / rate:g}")  # fmt: skip
-    if plan is not None:
-        from softwrist_rig.controller import plane_to_motor
-
-        peak = max(float(np.max(plane_to_motor(u))) for u in plan.plane_current)
-        if peak > stepper.current_limit:
-            return _fail(prog, f"--plan: a motor current of {peak:.3g} A exceeds the rig's "
-                         f"current limit {stepper.current_limit:g} A")  # fmt: skip
     duration = args.duration
     if duration is None:
         duration = plan.duration_s if plan is not None else 5.0
@@ -507,7 +501,7 @@ def run_rig_sim(args) -> int:
         from softwrist_rig.plan import load_plan
 
         try:
-            plan = load_plan(args.plan, dt=1.0 / rate, current_limit=1.5)
+            plan = load_plan(args.plan, dt=1.0 / rate)  # run_hil checks it against the plant
         except (OSError, ValueError) as e:
             return _fail("softwrist rig sim", f"--plan: {e}")
     try:

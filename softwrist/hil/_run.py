@@ -236,6 +236,12 @@ def run_hil(
                 f"the plan is sampled every {plan.dt:g} s but the HIL runs at {rate_hz:g} Hz "
                 f"(make it with softwrist excite --dt {1 / rate_hz:g})"
             )
+        peak = float(np.max(np.sum(np.abs(plan.plane_current), axis=1)))  # busiest motor
+        if peak > float(params.current_limit):
+            raise ValueError(
+                f"the plan asks a motor for {peak:.3g} A, over the current limit "
+                f"{float(params.current_limit):g} A"
+            )
         duration, compare = plan.duration_s, False
     if spec is None:
         spec = (
@@ -258,11 +264,10 @@ def run_hil(
     ref_defl_table = {r.tobytes(): d for r, d in zip(rows, defl)}
     # and its Jacobian there, for the orientation correction (a lookup too: computed per tick,
     # the map's eager JAX would stall the loop past the watchdog)
+    ref_jac = jax.jacfwd(lambda a: reference_deflection(params, a))
     jac_table = {}
     if orientation_tau > 0:
-        jac = np.asarray(
-            jax.vmap(jax.jacfwd(lambda a: reference_deflection(params, a)))(jnp.asarray(rows))
-        )
+        jac = np.asarray(jax.vmap(ref_jac)(jnp.asarray(rows)))
         jac_table = {r.tobytes(): j for r, j in zip(rows, jac)}
 
     def ref_fn(t: float) -> np.ndarray:
@@ -282,9 +287,7 @@ def run_hil(
         hit = jac_table.get((np.asarray(angles, np.float64) + 0.0).tobytes())
         if hit is not None:
             return hit
-        return np.asarray(
-            jax.jacfwd(lambda a: reference_deflection(params, a))(jnp.asarray(angles))
-        )
+        return np.asarray(ref_jac(jnp.asarray(angles)))  # not expected
 
     k, d, truth, trk = scene(calibration, tracker)
     push = OPPOSITE_DIRECTIONS[direction]
