@@ -283,6 +283,7 @@ def test_identify_hidden_scale_from_a_hil_excitation_run(tmp_path, capsys):
         pytest.skip(f"the host stalled past the firmware watchdog: {rt}")
     assert rt["stop_reason"] == "duration", rt
     assert report["hil"] is None and report["plan"]["duration_s"] == pytest.approx(6.2)
+    assert np.all(load_trajectory(log).reference == 0.0)  # no target: nothing to log as one
     capsys.readouterr()
     assert main(["identify", str(log), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

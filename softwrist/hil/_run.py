@@ -253,7 +253,9 @@ def run_hil(
             f"the controller was made for dt = {spec.dt} s but the HIL runs at {rate_hz} Hz; "
             f"export it for this rate (softwrist export --dt {dt:g}) or pass --rate {1 / spec.dt:g}"
         )
-    if motion is None:
+    if plan is not None:  # open loop: no target; the log's reference is the straight pose
+        ref_angles = np.zeros((max(round(duration / dt), 1), 2))
+    elif motion is None:
         ref_angles = step_reference(direction, angle_deg, duration=duration, dt=dt)  # (T, 2)
     else:
         ref_angles = motion_reference(motion, angle_deg, duration=duration, dt=dt)
