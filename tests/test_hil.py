@@ -101,6 +101,66 @@ def test_tanh_pid_is_the_pid_near_zero_and_settles_in_pure_simulation():
     assert np.max(np.abs(np.degrees(np.asarray(r.angles)[:5, 1]))) < 0.5
 
 
+def test_emulated_wrist_step_is_the_plant_advance():
+    """`EmulatedWrist.step`, the real-time path (one compiled program, flat vectors in and out),
+    gives the states and outputs of the plant's own advance (`_advance`, filter_jit over the
+    module) over irregular ticks, from the held start, with a disturbance on the hand."""
+    from softwrist.hil import EmulatedWrist
+    from softwrist.hil._bridge import _advance
+
+    wrench = np.zeros((200, 4))
+    wrench[40:90, 1] = 1.5  # N along z on the hand
+    wrist = EmulatedWrist(WristParams(), wrench=wrench)
+    t0 = np.array([5.0, 4.0, 3.0, 2.0])
+    state = wrist.init(t0)
+    ref, t_prev = state.plant, t0
+    rng = np.random.default_rng(0)
+    uptime = 7
+    for k in range(12):
+        tension = t0 + rng.normal(0.0, 1.0, 4)
+        n = int(rng.integers(0, 15)) if k else 0
+        uptime += n
+        state, out = wrist.step(state, tension, uptime)
+        if k:
+            ref, want = _advance(wrist, ref, jnp.asarray(t_prev), jnp.asarray(tension),
+                                 jnp.asarray(n, jnp.int32))  # fmt: skip
+        else:  # the first status only sets the clock
+            want = wrist.plant.observe(ref)
+        t_prev = tension
+        for a, b in ((state.plant.q, ref.q), (state.plant.v, ref.v), (out.angles, want.angles),
+                     (out.tip_position, want.tip_position), (out.tension, want.tension)):  # fmt: skip
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-15)
+        assert state.uptime_ms == uptime
+    assert state.time == pytest.approx(float(ref.time), abs=1e-12) and state.time > 0.05
+
+
+def test_the_200_hz_hil_design_has_the_margins_it_states():
+    """`tanh_pid_spec(dt=0.005)` is the 200 Hz HIL design (4 ticks of delay,
+    `HIL_DESIGN_DELAY_TICKS`), and its loop on the full model has the figures its docstring
+    states (Ms 1.98, GM 12.7 dB, PM 43.0 deg, delay margin 6.9 ms, slowest poles -1.24 +-
+    10.8j rad/s), recomputed here with the refined margins of `softwrist._lti`."""
+    from softwrist._lti import discretise, loop_margins, pid_controller, plane_model
+    from softwrist.controllers._designs import HIL_DESIGN_DELAY_TICKS
+
+    spec = tanh_pid_spec(dt=0.005)
+    g = HIL_PID_DESIGNS[0.005]
+    assert spec.metadata["kp_A_per_m"] == g["kp"] and "4 ticks" in spec.metadata["design"]
+    assert HIL_DESIGN_DELAY_TICKS[0.005] == 4
+    p = WristParams()
+    m = loop_margins(
+        pid_controller(g["kp"], g["ki"], g["kd"], g["tau_d"], 0.005),
+        discretise(plane_model(p, output="deflection"), 0.005, 4),
+    )
+    assert m.stable
+    np.testing.assert_allclose(
+        [m.ms, m.gain_margin_db, m.phase_margin_deg, m.delay_margin],
+        [1.98, 12.7, 43.0, 6.9e-3],
+        rtol=0.01,
+    )
+    slowest = m.poles_s[np.argmax(m.poles_s.real)]
+    np.testing.assert_allclose([slowest.real, abs(slowest.imag)], [-1.24, 10.8], rtol=0.01)
+
+
 def test_tanh_pid_never_makes_a_destabilising_design():
     # on the credible wrist first-mode pole placement below the first mode gives kp < 0
     with pytest.raises(ValueError, match=r"pole placement.*kp = -9\.6.*kp > 0"):

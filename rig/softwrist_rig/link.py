@@ -106,6 +106,10 @@ class RigLink:
         #: a hardware-in-the-loop camera can read the positions here without a second round trip.
         self.last_status: P.Status | None = None
         self._seq = 0
+        # a pipelined request: (frame, the replies it expects, its reply once poll() saw it)
+        self._pending: (
+            tuple[P.Frame, tuple[P.Command, ...], P.Status | RigNakError | None] | None
+        ) = None
         self._lock = threading.Lock()
         self._last_tx = 0.0
         self._hb_thread: threading.Thread | None = None
@@ -193,6 +197,75 @@ class RigLink:
         reply = self._transact(P.set_targets(self._next_seq(), targets), (P.Command.STATUS_REPLY,))
         self.last_status = P.Status.from_frame(reply)
         return self.last_status
+
+    def send_targets(self, targets) -> None:
+        """Pipelined :meth:`set_targets`: send the targets now and return at once; the status
+        that answers them comes with the next :meth:`collect` (or, if it has arrived by then,
+        :meth:`poll`). A control loop collects it just before it sends its next targets, by
+        which time it has arrived, so the round trip no longer adds to the loop's period.
+        Raises :class:`RigError` if a reply is still pending."""
+        self._send_pending(P.set_targets(self._next_seq(), targets), (P.Command.STATUS_REPLY,))
+
+    def send_status_request(self) -> None:
+        """Pipelined :meth:`status`: the request now, its reply at the next :meth:`collect`."""
+        self._send_pending(P.status_request(self._next_seq()), (P.Command.STATUS_REPLY,))
+
+    def poll(self) -> P.Status | None:
+        """The pending request's status if it has arrived (reads only the bytes already
+        waiting, never blocks), else ``None``; :attr:`last_status` is updated when it has."""
+        pending = self._pending
+        if pending is None:
+            return None
+        request, expect, got = pending
+        if got is not None:  # seen by an earlier poll (a refusal waits for collect)
+            return got if isinstance(got, P.Status) else None
+        with self._lock:
+            waiting = getattr(self._port, "in_waiting", 0) or 0
+            if not waiting:
+                return None
+            for frame in self.decoder.feed(self._port.read(waiting)):
+                if frame.seq != request.seq or frame.command not in (*expect, P.Command.NAK):
+                    self.stale_replies += 1
+                    continue
+                if frame.command == P.Command.NAK:
+                    self._pending = (request, expect, RigNakError(P.Nak.from_frame(frame)))
+                    return None
+                self.last_status = P.Status.from_frame(frame)
+                self._pending = (request, expect, self.last_status)
+                return self.last_status
+        return None
+
+    def collect(self, retries: int | None = None) -> P.Status | None:
+        """The status answering the request of the last :meth:`send_targets` or
+        :meth:`send_status_request`, waiting for it as :meth:`set_targets` does (resent,
+        idempotently, after each ``timeout``, up to `retries` times, default ``self.retries``);
+        ``None`` when nothing is pending. Raises :class:`RigNakError` when the request was
+        refused and :class:`RigTimeoutError` when no reply came."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return None
+        request, expect, got = pending
+        if isinstance(got, RigNakError):
+            raise got
+        if got is not None:
+            return got
+        reply = self._transact(request, expect, retries=retries, sent=True)
+        self.last_status = P.Status.from_frame(reply)
+        return self.last_status
+
+    @property
+    def pending(self) -> bool:
+        """Whether a pipelined request awaits :meth:`collect`."""
+        return self._pending is not None
+
+    def _send_pending(self, request: P.Frame, expect: tuple[P.Command, ...]) -> None:
+        if self._pending is not None:
+            raise RigError(
+                "a pipelined request is still pending: collect() its reply before sending another"
+            )
+        with self._lock:
+            self._write(P.encode(request))
+        self._pending = (request, expect, None)
 
     def set_limits(self, lo, hi) -> None:
         """Per-motor position window (steps from zero), inside +-``info.soft_limit_steps``."""
@@ -298,12 +371,15 @@ class RigLink:
         *,
         retries: int | None = None,
         check_version: bool = False,
+        sent: bool = False,
     ) -> P.Frame:
+        # `sent`: the first attempt's frame is already on the wire (a pipelined request)
         retries = self.retries if retries is None else retries
         wire = P.encode(request)
         with self._lock:
-            for _attempt in range(retries + 1):
-                self._write(wire)
+            for attempt in range(retries + 1):
+                if attempt > 0 or not sent:
+                    self._write(wire)
                 deadline = time.monotonic() + self.timeout
                 while time.monotonic() < deadline:
                     data = self._port.read(max(1, getattr(self._port, "in_waiting", 0) or 0))

@@ -29,6 +29,7 @@ class NullLink:
         lim = self.info.soft_limit_steps
         self._limits = ((-lim,) * P.N_MOTORS, (lim,) * P.N_MOTORS)
         self._positions = (0,) * P.N_MOTORS
+        self._pending: P.Status | RigNakError | None = None
 
     def _record(self, name: str, frame: P.Frame, payload: tuple = ()) -> None:
         self._seq = (self._seq + 1) & 0xFF
@@ -52,6 +53,31 @@ class NullLink:
     def status(self) -> P.Status:
         self._record("STATUS", P.status_request(self._seq))
         return self._status()
+
+    def send_targets(self, targets) -> None:
+        """Pipelined :meth:`set_targets` (as `RigLink.send_targets`): recorded now; the status,
+        or the refusal, comes with the next :meth:`collect`."""
+        try:
+            reply: P.Status | RigNakError = self.set_targets(targets)
+        except RigNakError as e:
+            reply = e
+        self._pending = reply
+
+    def send_status_request(self) -> None:
+        self._pending = self.status()
+
+    def poll(self) -> P.Status | None:
+        return self._pending if isinstance(self._pending, P.Status) else None
+
+    def collect(self, retries: int | None = None) -> P.Status | None:
+        reply, self._pending = self._pending, None
+        if isinstance(reply, RigNakError):
+            raise reply
+        return reply
+
+    @property
+    def pending(self) -> bool:
+        return self._pending is not None
 
     def _status(self) -> P.Status:
         flags = P.StatusFlag.READY | P.StatusFlag.ZEROED | P.StatusFlag.LIMITS

@@ -138,6 +138,15 @@ class RigRuntime:
       still STOPs the run after `max_consecutive_losses` ticks, but a lost frame no longer
       holds the motors: the schedule is the known input an identification needs. A
       controller given with a plan is not stepped.
+    - `pipeline`: the round trip off the loop's critical path (default False). Each tick
+      sends its targets (or, holding, its status request) without waiting
+      (``link.send_targets``) and collects that reply (``link.collect``) just before it
+      sends the next, by which time it has long arrived: the loop's period is then bounded by
+      the tick's work or the round trip, whichever is longer, not by their sum (at 115200
+      baud the round trip alone is 6.1 ms, rig/PROTOCOL.md section 8). The firmware gets each
+      tick's targets as early as without; what it costs is that the status a tick records and
+      checks (a trip, a fault, a refusal of its targets) is the previous tick's, one period
+      later. The reply still pending when the run ends is collected (best effort) before STOP.
     - `clock`, `sleep`: time source (s) and sleep function, injectable for tests.
     """
 
@@ -160,6 +169,7 @@ class RigRuntime:
         reference_jacobian: Callable[[np.ndarray], np.ndarray] | None = None,
         controller_state: ControllerState | None = None,
         plan: Callable[[float], np.ndarray] | None = None,
+        pipeline: bool = False,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
     ):
@@ -219,6 +229,16 @@ class RigRuntime:
         if plan is not None and not callable(plan):
             raise ValueError(f"plan must be a callable t -> (2,) plane currents, got {plan!r}")
         self.plan = plan
+        if not isinstance(pipeline, bool):
+            raise ValueError(f"pipeline must be True or False, got {pipeline!r}")
+        if pipeline and not all(
+            hasattr(link, a) for a in ("send_targets", "send_status_request", "collect")
+        ):
+            raise ValueError(
+                f"pipeline=True needs a link with send_targets/send_status_request/collect; "
+                f"{type(link).__name__} has not"
+            )
+        self.pipeline = pipeline
         self.clock = clock
         self.sleep = sleep
         #: The partial record of the last run that ended in an exception (for post-mortems).
@@ -274,6 +294,7 @@ class RigRuntime:
         header["camera_timeout_s"] = self.camera_timeout_s
         header["orientation_tau_s"] = self.orientation_tau
         header["open_loop_plan"] = self.plan is not None
+        header["pipelined"] = self.pipeline
         cstate = self.controller_state
         if cstate is None and self.controller is not None:
             cstate = self.controller.init()
@@ -331,8 +352,14 @@ class RigRuntime:
                         u, cstate = self.controller.step(cstate, err, h)
                         u = np.asarray(u, np.float64)
                     control_dt = math.nan if h is None else h
-                if u is None:
-                    status = self.link.status()  # the held tick still feeds the watchdog
+                if self.pipeline:  # the reply to the last tick's request, long arrived
+                    got = self.link.collect()
+                    status = self.link.status() if got is None else got  # None: the first tick
+                if u is None:  # the held tick still feeds the watchdog
+                    if self.pipeline:
+                        self.link.send_status_request()
+                    else:
+                        status = self.link.status()
                 else:
                     currents = plane_to_motor(u)
                     steps, tensions = self.stepper.current_to_steps(currents)
@@ -345,7 +372,10 @@ class RigRuntime:
                             f"{header['position_window']} (refused by the host, not sent)"
                         )
                         break
-                    status = self.link.set_targets(steps)
+                    if self.pipeline:
+                        self.link.send_targets(steps)
+                    else:
+                        status = self.link.set_targets(steps)
                     last = {"u": u, "i": currents, "t": tensions, "s": steps}
                 rec.add(
                     time=t,
@@ -396,6 +426,10 @@ class RigRuntime:
             header["stop_reason"], header["error"] = "exception", f"{type(e).__name__}: {e}"
             raise
         finally:
+            if self.pipeline and getattr(self.link, "pending", False):
+                # the last tick's reply, before STOP (a lost link has said so already)
+                with contextlib.suppress(Exception):
+                    self.link.collect(retries=0)
             header["stop_sent"] = self._send_stop()
             header["wall_s"] = self.clock() - t0
             arrays = rec.arrays()

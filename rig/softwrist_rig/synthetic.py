@@ -34,6 +34,7 @@ import numpy as np
 from ._image import aruco_dictionary
 
 __all__ = [
+    "NoiseBank",
     "aruco_dictionary",
     "render_charuco",
     "render_chessboard",
@@ -89,6 +90,7 @@ def render_planar(
     noise_std: float = 2.0,
     supersample: int | None = None,
     rng: np.random.Generator | int | None = None,
+    noise_bank: NoiseBank | None = None,
 ) -> np.ndarray:
     """Render a planar textured target at a pose.
 
@@ -109,6 +111,10 @@ def render_planar(
       ``_ramp``); an integer ``s`` instead averages ``s x s`` nearest-texel samples per pixel
       (for textures finer than the pixels, e.g. ChArUco boards).
     - `rng`: ``numpy.random.Generator`` or seed for the noise.
+    - `noise_bank`: a :class:`NoiseBank` (its `image_size` and `background` must be these):
+      the sensor noise is one of its fields, picked by `rng`, instead of a fresh draw, and
+      only the target's box is computed per frame (`noise_std` is then the bank's). The
+      image is then exactly the one a fresh draw equal to that field would give.
 
     **Returns:** (height, width) uint8 image.
     """
@@ -132,7 +138,15 @@ def render_planar(
     if blur_sigma < 0 or noise_std < 0:
         raise ValueError(f"blur_sigma and noise_std must be >= 0, got {blur_sigma}, {noise_std}")
 
+    if noise_bank is not None and (
+        noise_bank.image_size != (width, height) or noise_bank.background != float(background)
+    ):
+        raise ValueError(
+            f"noise_bank is for image_size {noise_bank.image_size} and background "
+            f"{noise_bank.background:g}, not {(width, height)} and {float(background):g}"
+        )
     img = np.full((height, width), float(background), dtype=np.float32)
+    box = None  # where img differs from the background
     rot, _ = cv2.Rodrigues(rvec)
     # The printed face is the side a reader of the texture (cols right, rows down) looks at; its
     # normal is -sign(det(a)) z in the plane frame.  A camera behind the sheet sees blank paper,
@@ -188,6 +202,7 @@ def render_planar(
             if s > 1:
                 samples = cv2.resize(samples, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
         img[y0:y1, x0:x1] = samples
+        box = (x0, y0, x1, y1)
         if blur_sigma > 0:
             # Outside the target's box the image is constant, which blur leaves alone: blur only
             # the box plus the kernel's reach.
@@ -197,14 +212,85 @@ def render_planar(
             img[by0:by1, bx0:bx1] = cv2.GaussianBlur(
                 img[by0:by1, bx0:bx1], (0, 0), blur_sigma, borderType=cv2.BORDER_REPLICATE
             )
+            box = (bx0, by0, bx1, by1)
+    if noise_bank is not None:
+        return noise_bank.apply(img, box, rng)
     if noise_std > 0:
         gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        # Uniform bytes through a table of normal quantiles: 10x faster than standard_normal for
-        # a full frame, Gaussian to within the 256-level quantisation (tails cut at 2.9 sigma).
-        u = np.frombuffer(gen.bytes(width * height), dtype=np.uint8).reshape(height, width)
-        img += cv2.LUT(u, _NORMAL_QUANTILES) * np.float32(noise_std)
+        img += _noise_field(gen, width, height, noise_std)
     np.clip(img, 0.0, 255.0, out=img)
     return cv2.convertScaleAbs(img)  # rounds to nearest, saturates to uint8
+
+
+def _noise_field(gen: np.random.Generator, width: int, height: int, noise_std: float):
+    """One frame of sensor noise (grey levels, float32): uniform bytes through a table of normal
+    quantiles, 10x faster than standard_normal for a full frame, Gaussian to within the
+    256-level quantisation (tails cut at 2.9 sigma)."""
+    u = np.frombuffer(gen.bytes(width * height), dtype=np.uint8).reshape(height, width)
+    return cv2.LUT(u, _NORMAL_QUANTILES) * np.float32(noise_std)
+
+
+class NoiseBank:
+    """`frames` fields of sensor noise, drawn once, for a camera that must render fast (the
+    hardware-in-the-loop run renders a frame every control tick: at 200 Hz a fresh 640x480
+    draw and the full-frame arithmetic around it are ~0.4 ms of the host's 5 ms, measured on
+    the 2-core CPU).
+
+    Each frame takes one of the fields, picked at random; the image outside the target's box
+    is the background plus that field, quantised once here, so a frame only computes the
+    target's box. Every frame's noise has the distribution of a fresh draw (that of
+    :func:`render_planar`); what differs is that two frames share their noise with probability
+    1 / `frames`, a correlation the tracker cannot exploit (it would need the same field *and*
+    the marker at the same pixels).
+
+    **Arguments:** `image_size` ``(width, height)``; `noise_std` grey levels (> 0);
+    `frames` (>= 2); `background` grey level; `rng` generator or seed for the fields.
+    Memory: 5 bytes per pixel per field (1.5 MiB per 640x480 field).
+    """
+
+    def __init__(
+        self,
+        image_size: tuple[int, int] = (640, 480),
+        noise_std: float = 2.0,
+        frames: int = 16,
+        *,
+        background: float = BACKGROUND,
+        rng: np.random.Generator | int | None = None,
+    ):
+        width, height = (int(v) for v in image_size)
+        if width <= 0 or height <= 0:
+            raise ValueError(f"image_size must be positive (width, height), got {image_size}")
+        if not (math.isfinite(noise_std) and noise_std > 0):
+            raise ValueError(f"noise_std must be > 0 grey levels, got {noise_std}")
+        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 2:
+            raise ValueError(f"frames must be an integer >= 2, got {frames!r}")
+        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.image_size = (width, height)
+        self.noise_std = float(noise_std)
+        self.background = float(background)
+        self.fields = np.stack(
+            [_noise_field(gen, width, height, self.noise_std) for _ in range(frames)]
+        )
+        plain = np.clip(self.fields + np.float32(background), 0.0, 255.0)
+        self.frames = np.stack([cv2.convertScaleAbs(f) for f in plain])
+        self.fields.setflags(write=False)
+        self.frames.setflags(write=False)
+
+    def __len__(self) -> int:
+        return self.fields.shape[0]
+
+    def apply(self, img: np.ndarray, box, rng) -> np.ndarray:
+        """The uint8 frame of the noise-free float image `img`, equal to the background outside
+        `box` ``(x0, y0, x1, y1)`` (or everywhere, `box` None), with a field picked by `rng`."""
+        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        j = int(gen.integers(len(self)))
+        out = self.frames[j].copy()
+        if box is not None:
+            x0, y0, x1, y1 = box
+            patch = img[y0:y1, x0:x1] + self.fields[j, y0:y1, x0:x1]
+            np.clip(patch, 0.0, 255.0, out=patch)
+            out[y0:y1, x0:x1] = cv2.convertScaleAbs(patch)
+        return out
 
 
 def _to_texels(g: np.ndarray, rays: np.ndarray):
@@ -328,6 +414,7 @@ def render_marker(
     margin_cells: int = 1,
     background: float = BACKGROUND,
     supersample: int | None = None,
+    noise_bank: NoiseBank | None = None,
 ) -> np.ndarray:
     """Synthetic camera image of a printed ArUco marker with a white quiet zone.
 
@@ -344,6 +431,7 @@ def render_marker(
     - `margin_cells`: width of the white margin round the black border, in marker cells.
     - `background`: grey level of the scene behind the paper.
     - `supersample`: pixel integration, see :func:`render_planar` (``None``: analytic ramps).
+    - `noise_bank`: sensor noise from a :class:`NoiseBank`, see :func:`render_planar`.
 
     **Returns:** (height, width) uint8 grayscale image.
     """
@@ -370,6 +458,7 @@ def render_marker(
         noise_std=noise_std,
         supersample=supersample,
         rng=rng,
+        noise_bank=noise_bank,
     )
 
 

@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .synthetic import BACKGROUND, render_marker
+from .synthetic import BACKGROUND, NoiseBank, render_marker
 from .tracking import Pose
 
 __all__ = ["SyntheticCamera"]
@@ -27,6 +27,10 @@ class SyntheticCamera:
       `seed`: rendering options of :func:`~softwrist_rig.synthetic.render_marker`.
     - `fail_fn`: optional ``() -> bool``; when it returns True, :meth:`read` returns
       ``(False, None)`` like a camera that dropped a frame.
+    - `noise_frames`: 0 (default) draws fresh sensor noise for every frame; ``N >= 2`` draws
+      `N` fields once (a :class:`~softwrist_rig.synthetic.NoiseBank`, from `seed`) and gives
+      each frame one of them, so that a frame only computes the marker's box (the HIL camera:
+      0.8 -> 0.4 ms a frame, see ``NoiseBank``).
     """
 
     def __init__(
@@ -43,6 +47,7 @@ class SyntheticCamera:
         noise_std: float = 2.0,
         seed: int = 0,
         fail_fn: Callable[[], bool] | None = None,
+        noise_frames: int = 0,
     ):
         self.camera_matrix = np.asarray(camera_matrix, np.float64)
         self.dist_coeffs = None if dist_coeffs is None else np.asarray(dist_coeffs, np.float64)
@@ -55,6 +60,13 @@ class SyntheticCamera:
         self.noise_std = float(noise_std)
         self.fail_fn = fail_fn
         self._rng = np.random.default_rng(seed)
+        if isinstance(noise_frames, bool) or not isinstance(noise_frames, int) or noise_frames < 0:
+            raise ValueError(f"noise_frames must be 0 or an integer >= 2, got {noise_frames!r}")
+        self.noise_bank = (
+            NoiseBank(self.image_size, self.noise_std, noise_frames, rng=self._rng)
+            if noise_frames and self.noise_std > 0
+            else None
+        )
         self.frames = 0
         self._open = True
 
@@ -70,6 +82,8 @@ class SyntheticCamera:
             return False, None
         self.frames += 1
         pose = self.pose_fn()
+        if pose is None and self.noise_bank is not None:
+            return True, self.noise_bank.apply(np.zeros(0, np.float32), None, self._rng)
         if pose is None:
             w, h = self.image_size
             img = np.full((h, w), BACKGROUND, np.float64)
@@ -91,5 +105,6 @@ class SyntheticCamera:
             blur_sigma=self.blur_sigma,
             noise_std=self.noise_std,
             rng=self._rng,
+            noise_bank=self.noise_bank,
         )
         return True, img

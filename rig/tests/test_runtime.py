@@ -712,3 +712,103 @@ def test_plan_loader_refuses_bad_files(tmp_path):
             load_plan(tmp_path / "m.npz")
         except ValueError as e:
             assert "m.npz" in str(e)
+
+
+def test_pipelined_link_collects_each_reply_once():
+    """`RigLink.send_targets` returns at once; `poll` hands out the reply once it is there
+    (never waiting), `collect` returns it (or waits for it), and only one request may be in
+    flight. A refusal surfaces at `collect`."""
+    from softwrist_rig.link import RigError, RigNakError
+
+    fw = FakeFirmware(max_steps_per_s=60000)
+    link = RigLink(FakeFirmwarePort(fw), timeout=0.05, retries=1, zero_on_handshake=True)
+    link.handshake()
+    lo, hi = TendonStepperMap().position_window()
+    link.set_limits(lo, hi)
+    assert link.collect() is None and link.poll() is None and not link.pending
+    link.send_targets([10, 20, 30, 40])
+    assert link.pending and list(fw.targets) == [10, 20, 30, 40]  # on the wire already
+    with pytest.raises(RigError, match="still pending"):
+        link.send_targets([0, 0, 0, 0])
+    got = link.poll()  # the fake answers at once
+    assert got is not None and link.last_status is got and link.pending
+    assert link.poll() is got
+    assert link.collect() is got and not link.pending and link.collect() is None
+    # without a poll: collect reads the reply itself; a status request works the same way
+    link.send_status_request()
+    st = link.collect()
+    assert st is not None and link.last_status is st
+    # a refused request (outside the window) raises at collect, as set_targets would at once
+    link.send_targets([int(hi[0]) + 10, 0, 0, 0])
+    with pytest.raises(RigNakError):
+        link.collect()
+    assert not link.pending
+
+
+def test_pipelined_run_sends_the_same_targets_and_sees_a_trip_one_tick_later(
+    estimator, tracker, spec
+):
+    """`RigRuntime(pipeline=True)`: against the fake firmware, the same camera and controller
+    give the same errors as the unpipelined loop and the controller's own commands, each tick
+    records the status that answered
+    the previous tick's targets, and a stall (0.3 s in the 8th tick's reference) trips the
+    watchdog, which the pipelined loop sees at the 9th tick instead of the 8th."""
+
+    def run(pipeline: bool, stall_at: int | None = None, ticks: int = 20):
+        fw = FakeFirmware(max_steps_per_s=60000)
+        link = RigLink(FakeFirmwarePort(fw), timeout=0.05, retries=1, zero_on_handshake=True)
+        link.handshake()
+        calls = {"n": 0}
+
+        def reference(t):
+            calls["n"] += 1
+            if calls["n"] == stall_at:
+                time.sleep(0.3)
+            return np.array([0.4, -0.3])
+
+        rt = RigRuntime(link, camera_at(estimator, [0.0, 0.0]), tracker, estimator,
+                        MLPController(spec), reference=reference,
+                        camera_timeout_s=CAMERA_TIMEOUT_S, pipeline=pipeline)  # fmt: skip
+        arrays, header = rt.run(max_ticks=ticks)
+        return arrays, header, fw, link
+
+    a0, h0, _, _ = run(False)
+    a1, h1, fw1, link1 = run(True)
+    assert h0["stop_reason"] == h1["stop_reason"] == "max_ticks" and h1["stop_sent"]
+    assert h1["pipelined"] and not h0["pipelined"]
+    # the same frames give the same errors, and the commands are the controller's own from
+    # them and the measured intervals (which differ from run to run by the clock's jitter)
+    np.testing.assert_array_equal(a0["error"], a1["error"])
+    np.testing.assert_allclose(
+        replay(spec, a1["error"], a1["control_dt"]), a1["plane_command"], rtol=1e-12, atol=1e-15
+    )
+    assert not link1.pending and link1.stale_replies == 0  # the last reply collected before STOP
+    assert list(fw1.targets) == [int(v) for v in a1["targets"][-1]]
+
+    _, h_trip0, _, _ = run(False, stall_at=8, ticks=40)
+    _, h_trip1, fw_trip, _ = run(True, stall_at=8, ticks=40)
+    assert h_trip0["stop_reason"] == h_trip1["stop_reason"] == "watchdog_tripped"
+    assert (h_trip0["n_ticks"], h_trip1["n_ticks"]) == (8, 9)
+    assert fw_trip.fault == P.FaultCode.WATCHDOG
+
+
+def test_pipelined_dry_run(estimator, tracker, spec):
+    """The dry-run link pipelines too: every tick's frame is recorded when it is sent, and tick
+    k records the status that answered tick k - 1's targets (the dry run's motors stand at the
+    targets last sent), where the unpipelined loop records its own tick's."""
+    records = {}
+    for pipeline in (False, True):
+        link = NullLink()
+        rt = RigRuntime(link, camera_at(estimator, [0.1, 0.0]), tracker, estimator,
+                        MLPController(spec), zero_confirmed=True,
+                        camera_timeout_s=CAMERA_TIMEOUT_S, pipeline=pipeline)  # fmt: skip
+        arrays, header = rt.run(max_ticks=6)
+        assert header["stop_reason"] == "max_ticks" and not link.pending
+        sent = [tuple(t) for t in link.commands("SET_TARGETS")]
+        assert sent == [tuple(int(v) for v in t) for t in arrays["targets"]]
+        records[pipeline] = arrays
+    np.testing.assert_array_equal(records[False]["positions"], records[False]["targets"])
+    np.testing.assert_array_equal(records[True]["positions"][1:], records[True]["targets"][:-1])
+    np.testing.assert_array_equal(records[True]["positions"][0], 0)  # the first tick's status
+    with pytest.raises(ValueError, match="pipeline"):
+        RigRuntime(link, None, tracker, estimator, MLPController(spec), pipeline=1)  # type: ignore[arg-type]

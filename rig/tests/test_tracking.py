@@ -358,3 +358,47 @@ def test_end_to_end_render_track_angles():
         img = render_marker(K, D, p.rvec, p.tvec, L, marker_id=MARKER_ID, rng=7)
         got = est.angles(tracker.estimate(img))
         np.testing.assert_allclose(got, [a0, a1], atol=math.radians(1.0))
+
+
+def test_noise_bank_frames_are_fresh_draws_of_their_field():
+    """`render_marker(noise_bank=...)` (the HIL camera's fast path) computes only the marker's
+    box, yet gives the image of the noise-free render plus the picked field: exactly, with a
+    bank of zero fields, and to the two roundings (1 grey level) with real ones, and exactly the
+    bank's own frame away from the marker. The fields have the noise's standard deviation and
+    differ; bad banks are refused."""
+    from softwrist_rig.synthetic import BACKGROUND, NoiseBank
+
+    rv, tv = np.array([math.pi, 0.0, 0.0]) + 0.2, np.array([0.01, -0.005, 0.3])
+    clean = render_marker(K, D, rv, tv, L, marker_id=MARKER_ID, noise_std=0.0)
+    assert np.count_nonzero(clean != BACKGROUND) > 1000  # the marker is in view
+    bank = NoiseBank((640, 480), 2.0, 4, rng=0)
+    assert len(bank) == 4 and bank.fields.shape == (4, 480, 640)
+    np.testing.assert_allclose(bank.fields.std(axis=(1, 2)), 2.0, rtol=0.01)
+    assert not np.array_equal(bank.fields[0], bank.fields[1])
+    zero = NoiseBank((640, 480), 2.0, 2, rng=0)
+    zero.fields = np.zeros_like(zero.fields)
+    zero.frames = np.full_like(zero.frames, BACKGROUND)
+    np.testing.assert_array_equal(
+        render_marker(K, D, rv, tv, L, marker_id=MARKER_ID, rng=0, noise_bank=zero), clean
+    )
+    away = np.ones(clean.shape, bool)
+    ys, xs = np.nonzero(clean != BACKGROUND)
+    away[ys.min() - 8 : ys.max() + 9, xs.min() - 8 : xs.max() + 9] = False
+    for seed in range(3):
+        got = render_marker(K, D, rv, tv, L, marker_id=MARKER_ID, rng=seed, noise_bank=bank)
+        j = int(np.random.default_rng(seed).integers(len(bank)))
+        want = np.clip(clean.astype(np.float64) + bank.fields[j], 0, 255)
+        assert np.max(np.abs(got - want)) <= 1.0
+        np.testing.assert_array_equal(got[away], bank.frames[j][away])
+    # and it tracks like a fresh frame
+    est = MarkerTracker(K, D, L, marker_id=MARKER_ID).estimate(got)
+    assert est is not None and np.linalg.norm(est.tvec - tv) < POS_TOL_M
+    for bad, match in (
+        (dict(frames=1), "frames"),
+        (dict(noise_std=0.0), "noise_std"),
+        (dict(image_size=(0, 480)), "image_size"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            NoiseBank(**{"image_size": (640, 480), "noise_std": 2.0, "frames": 4, **bad})
+    with pytest.raises(ValueError, match="noise_bank is for"):
+        render_marker(K, D, rv, tv, L, image_size=(320, 240), noise_bank=bank)

@@ -228,6 +228,11 @@ def register(sub) -> argparse.ArgumentParser:
                    help="confirm that every tendon is just slack now: the firmware takes this pose as "
                    "its zero (without it, a rig that has not been zeroed since reset refuses to start)")  # fmt: skip
     _add_orientation_tau(p)
+    p.add_argument("--pipeline", action="store_true",
+                   help="take the round trip off the loop's critical path: each tick sends its "
+                   "targets without waiting and collects the reply before the next send; the "
+                   "status it checks is then one tick old (softwrist_rig.runtime.RigRuntime's "
+                   "pipeline; for a slow link, e.g. 115200 baud)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run_rig_run)
 
@@ -274,7 +279,10 @@ def register(sub) -> argparse.ArgumentParser:
     )
     s.add_argument("--direction", choices=DIRECTION_NAMES, default="radial")
     s.add_argument(
-        "--weights", metavar="FILE", help="softwrist-mlp file (default: the 100 Hz tanh-PID)"
+        "--weights",
+        metavar="FILE",
+        help="softwrist-mlp file (default: the tanh-PID of the loop-shaped HIL design for --rate: "
+        "100 or 200 Hz)",
     )
     s.add_argument(
         "--plan", metavar="FILE",
@@ -286,7 +294,8 @@ def register(sub) -> argparse.ArgumentParser:
         "--rate",
         type=bounded("--rate", 0.0, 1000.0, lo_open=True),
         default=None,
-        help="Hz, in (0, 1000] (default 100, softwrist.hil.HIL_RATE_HZ; see softwrist.hil)",
+        help="Hz, in (0, 1000] (default 100, softwrist.hil.HIL_RATE_HZ; 200 Hz has a design of "
+        "its own; see softwrist.hil)",
     )
     s.add_argument(
         "--hold",
@@ -308,6 +317,9 @@ def register(sub) -> argparse.ArgumentParser:
     s.add_argument("--log", metavar="FILE", help="write the trajectory log (.npz, source 'hil')")
     s.add_argument("--no-compare", action="store_true", help="skip the pure simulation")
     _add_orientation_tau(s)
+    s.add_argument("--no-pipeline", action="store_true",
+                   help="wait for each tick's reply in the tick (default: pipelined, the reply "
+                   "collected before the next send; softwrist_rig.runtime.RigRuntime's pipeline)")  # fmt: skip
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=run_rig_sim)
     return rig
@@ -412,6 +424,7 @@ def run_rig_run(args) -> int:
             link, camera, tracker, estimator, None if spec is None else MLPController(spec),
             stepper, rate_hz=rate, reference=ref, reference_deflection=ref_defl,
             zero_confirmed=args.confirm_zero, orientation_tau=args.orientation_tau, plan=plan,
+            pipeline=args.pipeline,
         )  # fmt: skip
         try:
             arrays, header = runtime.run(duration_s=duration)
@@ -510,6 +523,7 @@ def run_rig_sim(args) -> int:
             weights=args.weights, rate_hz=rate, calibration=args.calibration,
             tracker=args.tracker, log=args.log, compare=not args.no_compare, hold=hold,
             baud=args.baud, orientation_tau=args.orientation_tau, plan=plan,
+            pipeline=not args.no_pipeline,
         )  # fmt: skip
     except RuntimeError as e:  # HILUnavailable, HILDiverged, and a run cut short
         return _fail("softwrist rig sim", str(e), 1)

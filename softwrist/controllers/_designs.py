@@ -17,6 +17,7 @@ searches take minutes, so their results are kept here with the margins they reac
 | 1 kHz | SMC (interior) | lam 3.033, eta 2.751 rad/s, switching 0.1 A, tau_d 36.3 ms | 1.63 | 10.8 | 45.4 | 24.0 ms |
 | rig | SMC (interior) | lam 1.293, eta 1.028 rad/s, switching 0.3 A, tau_d 1.0 s | 1.98 | 9.18 | 92.7 | (crossover 0.019 rad/s) |
 | HIL | PID | kp 0.7547, ki 13.78, kd 0.3822, tau_d 44.8 ms | 1.98 | 10.1 | 44.7 | 11.7 ms |
+| HIL, 200 Hz | PID, 4 ticks | kp 0.5728, ki 26.56, kd 0.5391, tau_d 38.5 ms | 1.98 | 12.7 | 43.0 | 6.9 ms |
 
 The rig SMC is a weak design: the search ended on its `tau_d` bound (1 s) with the loop's
 crossover at 0.019 rad/s, i.e. the interior's integral is too slow to matter and the switching
@@ -32,6 +33,19 @@ slowest closed-loop poles are -0.97 +- 10.8j and -0.99 rad/s, so a 30 deg step s
 ~4.3 s in the pure simulation (the rig row's -0.52 rad/s takes ~8 s); the 2-tick design run
 with 3 ticks still settles (4.9 s, 0.5 % overshoot), the 1-tick design (kp 1.43, ki 81.8) run
 with 2 does not (86 % overshoot), which is why the HIL does not use it.
+
+The **HIL at 200 Hz** (`softwrist rig sim --rate 200`; 2026-12-20) is designed for 4 ticks
+(20 ms) of delay, `HIL_DESIGN_DELAY_TICKS`: the run is pipelined
+(`softwrist_rig.runtime.RigRuntime(pipeline=True)`), so the plant sees a tick's targets at the
+reply that the next tick collects, a tick later than at 100 Hz whenever the tick's work and
+the 1.2-1.8 ms round trip together pass the 5 ms period, and the steppers' acceleration limit
+lags a command that reverses. Designed the same way (`design_pid(WristParams(), 0.005, 4,
+output="deflection")`, seed 0, 11 s); its refined phase margin, 43.0 deg, misses the 45 deg of
+the search by 2.0 deg. Its slowest closed-loop poles are -1.24 +- 10.8j and -2.08 rad/s. The
+2-tick design (kp 0.529, ki 97.1, kd 1.61, tau_d 24.9 ms; Ms 1.97, PM 45.3 deg, poles
+-3.0 +- 8.5j) settles the pure simulation in 1.12 s but in the HIL overshot 27-75 % and
+diverged in 2 of 6 runs: its derivative gain turns the camera's noise into target reversals
+that the steppers (20000 steps/s^2) cannot follow.
 
 (The rig PID's refined phase margin, 44.2 deg, misses the 45 deg that its coarse-grid search
 enforced, by 0.8 deg.) A design is used when the controller is asked for that `dt`; at any other
@@ -51,10 +65,13 @@ RIG_DELAY_TICKS = 3
 
 #: the hardware-in-the-loop run's loop delay (ticks at RIG_DT; see the module docstring)
 HIL_DELAY_TICKS = 2
+#: the delay (ticks) each HIL design was made for, by dt (s; see the module docstring)
+HIL_DESIGN_DELAY_TICKS: dict[float, int] = {RIG_DT: HIL_DELAY_TICKS, 0.005: 4}
 
 __all__ = [
     "ADAPTIVE_DESIGNS",
     "HIL_DELAY_TICKS",
+    "HIL_DESIGN_DELAY_TICKS",
     "HIL_PID_DESIGNS",
     "LQG_DESIGNS",
     "PID_DESIGNS",
@@ -69,10 +86,12 @@ PID_DESIGNS: dict[float, dict[str, float]] = {
     RIG_DT: dict(kp=0.8155020013870201, ki=7.479892573777939, kd=0.2047992023891351,
                  tau_d=0.054095626048961586),
 }  # fmt: skip
-#: dt (s) -> PID gains for the HIL's loop, `HIL_DELAY_TICKS` of delay (see the module docstring).
+#: dt (s) -> PID gains for the HIL's loop, `HIL_DESIGN_DELAY_TICKS` of delay (module docstring).
 HIL_PID_DESIGNS: dict[float, dict[str, float]] = {
     RIG_DT: dict(kp=0.7547244476204001, ki=13.779333559627911, kd=0.3822180245978209,
                  tau_d=0.0447966053404943),
+    0.005: dict(kp=0.5727560725662807, ki=26.5581883602855, kd=0.5391160028095877,
+                tau_d=0.03850725788258047),
 }  # fmt: skip
 #: dt (s) -> LQG weights, loop delay and output (see the module docstring).
 LQG_DESIGNS: dict[float, dict] = {

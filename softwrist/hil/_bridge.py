@@ -17,6 +17,8 @@ at the working pose (rig/WEIGHTS.md).
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from typing import final
 
 import equinox as eqx
@@ -70,6 +72,7 @@ class EmulatedWrist(eqx.Module):
 
     plant: WristPlant
     wrench: Float[Array, "N 4"]
+    _packed: Callable = eqx.field(static=True, repr=False)
 
     def __init__(self, params: WristParams, wrench=None):
         self.plant = build_plant(params, PLANT_DT)
@@ -77,6 +80,25 @@ class EmulatedWrist(eqx.Module):
         if w.ndim != 2 or w.shape[1] != 4 or w.shape[0] < 1:
             raise ValueError(f"wrench must have shape (N, 4), got {w.shape}")
         self.wrench = w
+        # The real-time path of `step`: one compiled program with the plant and the wrench as
+        # constants, one flat float64 vector in and one out. Through `_advance` (filter_jit)
+        # each call flattens this module and moves state and outputs leaf by leaf: ~1 ms of
+        # dispatch per tick with the simulator on the other core, for ~0.1 ms of arithmetic.
+        plant, wrench_ = self.plant, w
+        lay = _layout(int(plant.init().q.shape[0]))
+
+        def packed(x, n):
+            state = WristState(
+                q=x[lay["in_q"]], v=x[lay["in_v"]], tension=x[lay["in_tension"]],
+                time=x[lay["in_time"]][0],
+            )  # fmt: skip
+            new, out = _advance_body(plant, wrench_, state, x[lay["in_from"]], x[lay["in_to"]], n)
+            return jnp.concatenate(
+                [new.q, new.v, new.tension, new.time[None], out.angles, out.tip_deflection,
+                 out.tip_position, out.tension, out.marker_deflection]
+            )  # fmt: skip
+
+        self._packed = jax.jit(packed)
 
     def init(self, tension=None) -> BridgeState:
         """The state before the first status: with `tension` (4,) N the wrist at rest in the
@@ -97,31 +119,70 @@ class EmulatedWrist(eqx.Module):
     def step(self, state: BridgeState, tension, uptime_ms: int) -> tuple[BridgeState, WristOutputs]:
         """Advance the plant to the firmware's `uptime_ms`, the tension going linearly from the
         last one to `tension` (4,) N over the elapsed 1 ms substeps."""
-        tension = jnp.asarray(tension, dtype=float)
+        tension = np.asarray(tension, dtype=np.float64)
+        if tension.shape != (4,):
+            raise ValueError(f"tension must have shape (4,) N, got {tension.shape}")
         n = 0 if state.uptime_ms < 0 else int(np.clip(uptime_ms - state.uptime_ms, 0, 1000))
-        plant, out = _advance(self, state.plant, state.tension, tension, jnp.asarray(n, jnp.int32))
+        s = state.plant
+        x = np.concatenate(
+            [np.asarray(s.q), np.asarray(s.v), np.asarray(s.tension), np.asarray(s.time)[None],
+             np.asarray(state.tension), tension]
+        )  # fmt: skip
+        y = np.asarray(self._packed(x, np.int32(n)))
+        lay = _layout(s.q.shape[0])
+        plant = WristState(
+            q=y[lay["out_q"]], v=y[lay["out_v"]], tension=y[lay["out_tension"]],
+            time=y[lay["out_time"]][0],
+        )  # fmt: skip
+        out = WristOutputs(
+            *(y[lay[f"out_{k}"]] for k in ("angles", "tip_deflection", "tip_position", "out_tension",
+                                           "marker_deflection"))
+        )  # fmt: skip
         return BridgeState(
             plant=plant, tension=tension, uptime_ms=int(uptime_ms), time=state.time + n * PLANT_DT
         ), out
 
     def _advance(self, state, t_from, t_to, n):
-        def sub(j, s):
-            frac = (j + 1).astype(t_from.dtype) / jnp.maximum(n, 1).astype(t_from.dtype)
-            t = t_from + frac * (t_to - t_from)
-            # the disturbance of the substep that starts at the plant's present time
-            k = jnp.clip(
-                jnp.round(s.time / PLANT_DT).astype(jnp.int32), 0, self.wrench.shape[0] - 1
-            )
-            # the position-driven mode: no current lag
-            return self.plant.step_tension(s, t, wrench=self.wrench[k])
-
-        state = jax.lax.fori_loop(0, n, sub, state)
-        return state, self.plant.observe(state)
+        return _advance_body(self.plant, self.wrench, state, t_from, t_to, n)
 
     def warm_up(self) -> None:
         """Compile the advance before the real-time loop starts."""
-        z = jnp.zeros(4)
-        _advance(self, self.plant.init(), z, z, jnp.asarray(2, jnp.int32))
+        state = self.init()
+        self.step(self.step(state, np.zeros(4), 0)[0], np.zeros(4), 2)
+
+
+def _advance_body(plant: WristPlant, wrench, state, t_from, t_to, n):
+    """`n` 1 ms substeps from `state`, the tension going linearly from `t_from` to `t_to`; the
+    state reached and its outputs."""
+
+    def sub(j, s):
+        frac = (j + 1).astype(t_from.dtype) / jnp.maximum(n, 1).astype(t_from.dtype)
+        t = t_from + frac * (t_to - t_from)
+        # the disturbance of the substep that starts at the plant's present time
+        k = jnp.clip(jnp.round(s.time / PLANT_DT).astype(jnp.int32), 0, wrench.shape[0] - 1)
+        # the position-driven mode: no current lag
+        return plant.step_tension(s, t, wrench=wrench[k])
+
+    state = jax.lax.fori_loop(0, n, sub, state)
+    return state, plant.observe(state)
+
+
+@functools.lru_cache(maxsize=8)
+def _layout(m: int) -> dict[str, slice]:
+    """The flat vectors of `EmulatedWrist._packed` for `m` modes: in, the plant state (q, v,
+    tension, time) then the tension from and to; out, the state reached then the outputs in
+    `WristOutputs`' field order."""
+    sizes = [("q", m), ("v", m), ("tension", 4), ("time", 1)]
+    ins = [*sizes, ("from", 4), ("to", 4)]
+    outs = [*sizes, ("angles", 2), ("tip_deflection", 2), ("tip_position", 3), ("out_tension", 4),
+            ("marker_deflection", 2)]  # fmt: skip
+    lay, lay_out, i, j = {}, {}, 0, 0
+    for name, k in ins:
+        lay[name], i = slice(i, i + k), i + k
+    for name, k in outs:
+        lay_out[name], j = slice(j, j + k), j + k
+    return {**{f"in_{k}": v for k, v in lay.items()}, **{f"out_{k}": v for k, v in lay_out.items()},
+            "n_in": slice(0, i)}  # fmt: skip
 
 
 @eqx.filter_jit
@@ -160,6 +221,10 @@ class EmulatedCamera:
     def _pose(self):
         # protocol v2 answers every SET_TARGETS with the status, so the last reply is this tick's
         # firmware state: no second round trip (a lost link raises in the runtime's own call)
+        # (a pipelined run, `RigRuntime(pipeline=True)`: the reply to the last targets if it
+        # has come, else the one before, a tick older; never a wait)
+        if getattr(self.link, "pending", False):
+            self.link.poll()
         st = self.link.last_status if self.link.last_status is not None else self.link.status()
         tension = tension_from_steps(self.stepper, st.positions)
         self.state, out = self.wrist.step(self.state, tension, st.uptime_ms)

@@ -4,7 +4,8 @@
 ``u = I_lim tanh((Kp e + Ki I + Kd D) / I_lim)``, i.e. the softwrist PID with a smooth
 saturation, with the gains of the full-model loop-shaped design for the HIL's loop
 (`softwrist.controllers._designs.HIL_PID_DESIGNS`: 100 Hz, 2 ticks of delay; kp 0.755 A/m,
-ki 13.8 A/(m s), kd 0.382 A s/m, tau_d 44.8 ms; Ms 1.98, GM 10.1 dB, PM 44.7 deg). At a period
+ki 13.8 A/(m s), kd 0.382 A s/m, tau_d 44.8 ms; Ms 1.98, GM 10.1 dB, PM 44.7 deg; and 200 Hz,
+4 ticks: kp 0.573, ki 26.6, kd 0.539, tau_d 38.5 ms; Ms 1.98, GM 12.7 dB, PM 43.0 deg). At a period
 without a loop-shaped design it refuses, unless a pole-placement design is asked for
 (`bandwidth`), and that is refused too when it comes out with `kp <= 0` (on the credible wrist
 the first-mode pole placement at 4 rad/s, below the 9.7 rad/s first mode, gives kp = -9.6 A/m:
@@ -36,7 +37,7 @@ from softwrist_rig.controller import MLPController, MLPSpec
 from .._conventions import FEATURE_ORDER
 from .._params import WristParams
 from ..controllers import PID, TanhMLP
-from ..controllers._designs import HIL_DELAY_TICKS, HIL_PID_DESIGNS, design_for
+from ..controllers._designs import HIL_DESIGN_DELAY_TICKS, HIL_PID_DESIGNS, design_for
 from ..controllers.base import (
     AbstractFilteredController,
     ErrorFilterState,
@@ -94,7 +95,10 @@ def tanh_pid_spec(
                 f"softwrist._design.design_pid(params, {dt:g}, delay, output='deflection') and "
                 "pass its gains"
             )
-        g, source = found, f"HIL_PID_DESIGNS ({HIL_DELAY_TICKS} ticks of delay)"
+        ticks = next(
+            (n for k, n in HIL_DESIGN_DELAY_TICKS.items() if math.isclose(k, dt, rel_tol=1e-9)), "?"
+        )
+        g, source = found, f"HIL_PID_DESIGNS ({ticks} ticks of delay)"
     if not (math.isfinite(g["kp"]) and g["kp"] > 0 and math.isfinite(g["ki"]) and g["ki"] > 0):
         raise ValueError(
             f"the {source} design gives kp = {g['kp']:.4g} A/m, ki = {g['ki']:.4g} A/(m s): a PID "
