@@ -297,6 +297,25 @@ def test_hil_step_settles(tmp_path):
 
 @pytest.mark.firmware
 @pytest.mark.skipif(NO_HIL is not None, reason=f"firmware emulator unavailable: {NO_HIL}")
+def test_hil_at_200_hz_settles_the_step():
+    """`rig sim --rate 200`: the 200 Hz HIL design (4 ticks of delay) through the pipelined loop
+    and the real firmware at 1 Mbaud settles the 30 deg radial step. Measured 2026-12-20 on the
+    2-core CPU (CLI runs, 1 s pre-roll): settling 2.51-2.61 s, overshoot 0.3-0.6 %, tick cost
+    p50 3.4-4.2 ms and p99 5.0-6.5 ms of the 5 ms period, 1-10 overruns of 1000-1400 ticks.
+    Asserted (a 3.5 s run): settling within 3.2 s of the step, overshoot under 5 %, final angle within 1 deg,
+    and the tick's median work inside the period."""
+    r = _run_or_skip_when_overloaded(rate_hz=200.0, duration=3.5, hold=0.5, compare=False)
+    rt, h = r["runtime"], r["hil"]
+    assert r["rate_hz"] == 200.0 and rt["stop_reason"] == "duration" and rt["n_ticks"] == 800
+    assert "4 ticks" in r["controller_metadata"]["design"]
+    assert h["status"] == "successful" and h["settling_time_s"] is not None
+    assert h["settling_time_s"] < 3.2 and h["overshoot_pct"] < 5.0, h
+    assert abs(h["final_angle_deg"] - 30.0) < 1.0
+    assert rt["tick_cost_p50_s"] < 5e-3, rt
+
+
+@pytest.mark.firmware
+@pytest.mark.skipif(NO_HIL is not None, reason=f"firmware emulator unavailable: {NO_HIL}")
 def test_hil_with_the_orientation_correction_keeps_real_time(tmp_path):
     """`run_hil(orientation_tau=...)`: the runtime corrects its measurement by the marker's
     orientation with the Jacobian of the HIL's reference map from a table made before the clock

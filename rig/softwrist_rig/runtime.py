@@ -25,7 +25,9 @@ Safety (rig/PROTOCOL.md, "Watchdog" and "Zero and limits"):
   session, a notebook) pauses every thread for longer than the watchdog's 100 ms (133 ms
   measured after one HIL run in a fresh process) and tripped the firmware of a HIL run in CI;
   frozen, a collection only traverses what the run itself allocated.
-- Every tick reads the status; a watchdog trip or position fault ends the run as
+- Every tick reads the status (pipelined, `pipeline=True`: the status that answered the
+  previous tick's targets, collected just before this tick's send, so the round trip does not
+  add to the period); a watchdog trip or position fault ends the run as
   ``"watchdog_tripped"`` / ``"position_fault"`` with the log kept.
 - A lost marker, a failed camera read or one slower than `camera_timeout_s` *holds*: no
   command is computed from stale data, no new targets are sent, and the drop is counted;

@@ -14,6 +14,7 @@ from ._controllers import holding_integral as holding_integral
 from ._controllers import tanh_pid_spec as tanh_pid_spec
 from ._run import DIVERGED_RAD as DIVERGED_RAD
 from ._run import HIL_HOLD_S as HIL_HOLD_S
+from ._run import HIL_NOISE_FRAMES as HIL_NOISE_FRAMES
 from ._run import HILDiverged as HILDiverged
 from ._run import HILUnavailable as HILUnavailable
 from ._run import hil_available as hil_available

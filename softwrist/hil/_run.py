@@ -23,23 +23,39 @@ plant sees the positions only at each reply) and real-time jitter.
 
 **Rate.** One round trip per tick (SET_TARGETS + its status reply, 53 wire bytes; rig/PROTOCOL.md
 section 8: 1.2 ms at 1 Mbaud, 6.1 ms at 115200 baud in simulated time). On top of it the HIL
-tick advances the plant, renders the frame and tracks the marker. Measured 2026-12-15 on the
-2-core CPU, 700-tick runs (1 s hold + 6 s step) in moments without other load; tick cost = the
-runtime's work per tick (`runtime.tick_cost_*`), phases as medians:
+tick advances the plant, renders the frame and tracks the marker. The loop is pipelined by
+default (`pipeline`; `softwrist_rig.runtime.RigRuntime(pipeline=True)`): each tick sends its
+targets without waiting and collects the reply just before the next send, and the camera
+advances the plant to the newest reply that has arrived (`EmulatedCamera`), so the period is
+bounded by the tick's work or the round trip, whichever is longer, not by their sum. Measured
+2026-12-20 on the 2-core CPU, `softwrist rig sim` runs (1 s hold + the step), tick cost = the
+runtime's work per tick (`runtime.tick_cost_*`):
 
-| rate, firmware UART | tick cost p50 / p99 / max | overruns | phases (p50) |
+| rate, firmware UART, loop | tick cost p50 / p99 / max | overruns | 30 deg step settles |
 |---|---|---|---|
-| **100 Hz, 1 Mbaud** (default) | 6.3-7.8 / 11.0-11.6 / 13.6-16.1 ms | 0-1 of 700 | round trip 1.5, plant 1.0, render 1.7, track 2.0 ms |
-| 100 Hz, 115200 baud | 11.9-13.6 / 19.3 / 25-33 ms | 175-273 of 700 | round trip 6.1-6.7 ms |
-| 200 Hz, 1 Mbaud | 8.0 ms (median) | 204 of 341, then diverged | |
+| **200 Hz, 1 Mbaud, pipelined** (`--rate 200`) | 3.4-4.2 / 5.0-6.5 / 8.5-11.4 ms | 1-10 of 1000-1400 | 2.51-2.61 s (pure simulation 2.42 s) |
+| **100 Hz, 1 Mbaud, pipelined** (default) | 4.7-5.1 / 6.0-9.5 / 8.7-14.9 ms | 0 of 700 | 4.29-4.76 s (pure simulation 4.36 s) |
+| 100 Hz, 1 Mbaud, `--no-pipeline` | 7.0 / 11.5 / 15.3 ms | 0 of 700 | 3.80 s |
+| **100 Hz, 115200 baud, pipelined** | 5.0 / 9.1 / 12.9 ms | 1 of 700 | 4.80 s |
+| 100 Hz, 115200 baud, `--no-pipeline` | 10.7 / 14.1 / 17.8 ms | 68 of 700 | 4.49 s |
 
-So the HIL meets 100 Hz at the firmware's default 1 Mbaud (the default here), not at 115200
-baud (the round trip alone is 6.1 ms of the 10; the rig itself, with no plant to advance or
-frame to render, needs ~2 ms of host work on top, rig/PROTOCOL.md), and not 200 Hz at 1 Mbaud
-(~7 ms of work in a 5 ms period). The controller must have been made for the rate: the default
-is the tanh-PID below; a NeuroController fitted at 1 kHz and re-timed is not stable, and the
-rig's shipped 100 Hz PID design (3 ticks of delay) is stable but slow (a 30 deg step settles
-after ~8.3 s in the pure simulation).
+What made 200 Hz reach (it overran 204 of 341 ticks and diverged on 2026-12-15, ~7 ms of work
+in a 5 ms period; phases then: round trip 1.5, plant 1.0, render 1.7, track 2.0 ms): the
+plant's advance in one compiled program with flat vectors (`EmulatedWrist.step`: 1.45 -> ~0.5
+ms beside simavr), the camera's noise from a bank drawn before the clock runs
+(`HIL_NOISE_FRAMES` fields, `softwrist_rig.synthetic.NoiseBank`: a frame computes only
+the marker's box, 1.07 -> 0.44 ms alone), OpenCV on one thread while the loop runs (simavr
+holds the other core; a two-thread `parallel_for` waits for the preempted worker), and the
+pipelined round trip. The tracker (detection on the window round the last marker, then the
+edge refinement) is now the largest share, ~1.6 ms alone and ~2 ms beside simavr.
+
+The controller must have been made for the rate: the default is the tanh-PID of the
+loop-shaped HIL design for the rate (`softwrist.controllers._designs.HIL_PID_DESIGNS`: 100 Hz
+for 2 ticks of delay, 200 Hz for 4); a NeuroController fitted at 1 kHz and re-timed is not
+stable. At 200 Hz a pipelined tick whose work and round trip together pass the period sees its
+targets' effect a tick later, and the steppers' acceleration limit (20000 steps/s^2) lags a
+command that reverses: the 2-tick 200 Hz design (kd 1.61 A s/m) overshot 27-75 % and diverged
+in 2 of 6 HIL runs, so the shipped one is designed for 4 ticks.
 
 **Held start.** The run starts with the wrist held straight, not dropped: before the loop the
 firmware moves the steppers to the positions of the plant's straight-pose holding currents
