@@ -114,7 +114,9 @@ def test_robust_scenarios_bad_input():
 # the integral of its sliding surface (lam^2 int e, interior ki/kp = eta lam / (lam + 2 eta) =
 # 0.98 1/s) is too slow. (It left 3.9e-5 m while its law ignored gravity and the hand sagged
 # 38.5 deg in the other plane; with the hand's weight in its model the other plane holds.)
-_MISSED = {("pid", "rig"), ("smc", "rig"), ("smc", "1kHz")}
+# The model-based law at the rig's loop (its design of 2026-12-20) settles in 1.63 s but leaves
+# 8.8e-5 m after 5 s, against 4.3e-5 m: the rig PID that is its feedback integrates slowly.
+_MISSED = {("pid", "rig"), ("smc", "rig"), ("smc", "1kHz"), ("model", "rig")}
 
 
 @pytest.mark.parametrize(
@@ -125,6 +127,14 @@ _MISSED = {("pid", "rig"), ("smc", "rig"), ("smc", "1kHz")}
         else (n, lp)
         for n in ("pid", "lqg", "smc")
         for lp in ("1kHz", "rig")
+    ]
+    # the rig-loop designs of MRAC and the model-based law (2026-12-20; both diverged there
+    # before): measured 1.40 s and 1.63 s on this step
+    + [
+        pytest.param(n, "rig", marks=pytest.mark.xfail(strict=True, reason="measured shortfall"))
+        if (n, "rig") in _MISSED
+        else (n, "rig")
+        for n in ("mrac", "model")
     ],
 )
 def test_shipped_designs_hold_the_nominal_step_at_both_loops(name, loop):

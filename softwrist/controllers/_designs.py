@@ -47,6 +47,31 @@ the search by 2.0 deg. Its slowest closed-loop poles are -1.24 +- 10.8j and -2.0
 diverged in 2 of 6 runs: its derivative gain turns the camera's noise into target reversals
 that the steppers (20000 steps/s^2) cannot follow.
 
+**MRAC and the model-based law at the rig's loop** (2026-12-20). With their 1 kHz settings both
+diverged on the *nominal* 30 deg step at the rig's loop (3 ticks of delay, 0.2 mm noise).
+They were tuned by a grid search in the pure simulation on a design set of their own: the
+nominal plant (ulnar and extension) and uniform spring scales 0.7 (ulnar) and 1.3
+(extension), inside the end-to-end training's range and disjoint from the held-out set of
+`softwrist compare --robust`; the figure of merit was the worst settling time, every case
+settled and steady-state error under 1e-3 rad.
+
+- MRAC (`MRAC_DESIGNS`): 96 points over the reference model `omega` 3-6 rad/s, `gamma` 2-20,
+  `tau_d` 0.07-0.15 s and the leak `sigma` 0.002-0.05 1/s; 5 of the first 48 settled every
+  case. Chosen: `omega` 5, `gamma` 5, `tau_d` 0.1 s, `sigma` 0.01 1/s: worst settling 2.03 s,
+  worst steady-state error 9.2e-4 rad on the design set (`sigma` 0.05 left 4.5e-3 rad: the leak
+  pulls the load gain back towards the nominal one). Held out (`compare --robust --loop rig`):
+  diverged in 4 of 14 (the 0.3 kg payload and the 3 N push), against 13 before; no point of a
+  second grid that added a 0.2 kg payload and the training's 2 N push to the design set
+  settled those, nor did holding the gains within 0.25 A/m of nominal (docs/controllers.md).
+- Model-based (`MODEL_DESIGNS`): its feedback is the rig PID's full-model design (the loop is
+  the PID's: the feed-forward acts on the reference alone), and its feed-forward follows the
+  target through a critically damped filter (`feedforward_omega` 4 rad/s, chosen from 3-8),
+  the feedback acting on the deviation from that planned path. The raw step's feed-forward
+  kicked the 5 %-damped first mode: 91 % overshoot, 7.6 s. Now nominal 1.63 s and 1.4 %;
+  off-nominal the slow rig PID must integrate the feed-forward's error out: 5.7 s at 0.7x
+  (25 % overshoot) and not settled in 6 s at 1.3x (1.5e-2 rad left). Held out: diverged in none
+  of 14 (9 before), settled within 3 s in 1.
+
 (The rig PID's refined phase margin, 44.2 deg, misses the 45 deg that its coarse-grid search
 enforced, by 0.8 deg.) A design is used when the controller is asked for that `dt`; at any other
 `dt` the controllers fall back to their own first-mode designs (pole placement). The gains do
@@ -74,6 +99,8 @@ __all__ = [
     "HIL_DESIGN_DELAY_TICKS",
     "HIL_PID_DESIGNS",
     "LQG_DESIGNS",
+    "MODEL_DESIGNS",
+    "MRAC_DESIGNS",
     "PID_DESIGNS",
     "SMC_DESIGNS",
     "design_for",
@@ -118,6 +145,17 @@ SMC_DESIGNS: dict[float, dict[str, float]] = {
 ADAPTIVE_DESIGNS: dict[float, dict[str, float]] = {
     1e-3: dict(gamma=1.0, omega=5.0),
     RIG_DT: dict(gamma=0.1, omega=3.0),
+}
+
+#: dt (s) -> MRAC settings at the rig's loop (see the module docstring); the 1 kHz loop keeps
+#: the class defaults.
+MRAC_DESIGNS: dict[float, dict[str, float]] = {
+    RIG_DT: dict(omega=5.0, gamma=5.0, tau_d=0.1, sigma=0.01),
+}
+#: dt (s) -> the model-based law's settings at the rig's loop: the rig PID's gains as its
+#: feedback and a filtered feed-forward (see the module docstring).
+MODEL_DESIGNS: dict[float, dict] = {
+    RIG_DT: dict(gains=PID_DESIGNS[RIG_DT], feedforward_omega=4.0),
 }
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import final
 
 import equinox as eqx
@@ -39,6 +40,14 @@ class ModelBased(AbstractFilteredController):
     step excites; the integral pole stays at PID's 4 rad/s, because model error and a push on
     the hand must be integrated out within ~1-2 s (with 2 rad/s a 2 N push takes > 3 s to
     recover) — with `tau_d = 0.05 s` and clamped integral as for PID.
+
+    `gains` (a mapping with `kp`, `ki`, `kd`, `tau_d`) replaces the pole placement, and
+    `feedforward_omega` > 0 (rad/s) makes the feed-forward follow the target through a
+    critically damped second-order filter, the feedback acting on the deviation from that
+    planned path (the error less the filter's lag, mapped to deflection by the reference map's
+    slope at the straight pose); both are what the rig's loop uses (`MODEL_DESIGNS`), where a
+    step of feed-forward current kicks the lightly damped first mode and the pole-placement
+    feedback is unstable with 30 ms of delay.
     """
 
     model_params: WristParams
@@ -46,6 +55,8 @@ class ModelBased(AbstractFilteredController):
     ki: Float[Array, ""]
     kd: Float[Array, ""]
     tau_d: Float[Array, ""]
+    feedforward_omega: Float[Array, ""]
+    deflection_slope: Float[Array, "2"]
     i_max: Float[Array, ""]
     current_limit: Float[Array, ""]
     dt: float = eqx.field(static=True)
@@ -59,14 +70,36 @@ class ModelBased(AbstractFilteredController):
         damping: float = 1.0,
         integral_pole: float = 4.0,
         tau_d: float = 0.05,
+        gains: Mapping[str, float] | None = None,
+        feedforward_omega: float = 0.0,
     ):
         params, self.dt = design_point(
             params, dt, bandwidth=bandwidth, damping=damping, integral_pole=integral_pole
         )
         self.model_params = params
-        kp, ki, kd = pid_pole_placement(nominal_model(params), bandwidth, damping, integral_pole)
+        if gains is None:
+            kp, ki, kd = pid_pole_placement(
+                nominal_model(params), bandwidth, damping, integral_pole
+            )
+        else:
+            missing = sorted({"kp", "ki", "kd", "tau_d"} - set(gains))
+            if missing:
+                raise ValueError(
+                    f"gains must give kp, ki, kd and tau_d; missing {', '.join(missing)}"
+                )
+            kp, ki, kd = (as_scalar(k, gains[k]) for k in ("kp", "ki", "kd"))
+            tau_d = gains["tau_d"]
         self.kp, self.ki, self.kd = kp, ki, kd
         self.tau_d = as_scalar("tau_d", tau_d)
+        self.feedforward_omega = as_scalar("feedforward_omega", feedforward_omega, nonneg=True)
+        from .._simulate import reference_deflection
+
+        h = 1e-3  # rad: the slope of the reference map (m/rad per plane) at the straight pose
+        eye = jnp.eye(2) * h
+        self.deflection_slope = jnp.stack(
+            [(reference_deflection(params, eye[i]) - reference_deflection(params, -eye[i]))[i]
+             for i in range(2)]
+        ) / (2 * h)  # fmt: skip
         self.current_limit = as_scalar("current_limit", params.current_limit)
         self.i_max = self.current_limit / jnp.maximum(ki, 1e-12)
 
@@ -74,8 +107,30 @@ class ModelBased(AbstractFilteredController):
         from .._plant import currents_for
 
         del output
-        u_ff = plane_commands_from_motor(currents_for(self.model_params, obs.reference_angle))
-        return (
-            u_ff + self.kp * error.previous + self.ki * error.integral + self.kd * error.derivative,
-            law_state,
+        # the target angle the feed-forward follows: the reference itself, or (feedforward_omega
+        # > 0) the reference through a critically damped second-order filter, so that a step of
+        # the target does not kick the lightly damped first mode with a step of current
+        w = self.feedforward_omega
+        r_f, v_f, i_lag = law_state
+        a = w * w * (obs.reference_angle - r_f) - 2.0 * w * v_f
+        v_f = v_f + self.dt * a
+        r_f = r_f + self.dt * v_f
+        on = w > 0
+        target = jnp.where(on, r_f, obs.reference_angle)
+        u_ff = plane_commands_from_motor(currents_for(self.model_params, target))
+        # the feedback acts on the deviation from the path the feed-forward plans: the error
+        # less the filter's lag, mapped to deflection by the reference map's slope at straight
+        # (first order), so that the integral does not wind up while the target is still
+        # filtered in
+        lag = jnp.where(on, self.deflection_slope * (obs.reference_angle - target), 0.0)
+        i_lag = jnp.clip(i_lag + self.dt * lag, -self.i_max, self.i_max)
+        lag_rate = jnp.where(on, -self.deflection_slope * v_f, 0.0)
+        u_fb = (
+            self.kp * (error.previous - lag)
+            + self.ki * (error.integral - i_lag)
+            + self.kd * (error.derivative - lag_rate)
         )
+        return u_ff + u_fb, (r_f, v_f, i_lag)
+
+    def law_init(self):
+        return (jnp.zeros(2), jnp.zeros(2), jnp.zeros(2))

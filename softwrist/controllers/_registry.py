@@ -13,7 +13,15 @@ from typing import NamedTuple
 
 from .._params import WristParams
 from ._adaptive import AdaptiveNeuroController, load_shipped_network
-from ._designs import ADAPTIVE_DESIGNS, LQG_DESIGNS, PID_DESIGNS, SMC_DESIGNS, design_for
+from ._designs import (
+    ADAPTIVE_DESIGNS,
+    LQG_DESIGNS,
+    MODEL_DESIGNS,
+    MRAC_DESIGNS,
+    PID_DESIGNS,
+    SMC_DESIGNS,
+    design_for,
+)
 from ._lqg import LQG
 from ._model_based import ModelBased
 from ._mrac import MRAC
@@ -100,10 +108,14 @@ register_controller(
 )
 register_controller("smc", _smc, "sliding mode, integral surface, boundary layer")
 register_controller(
-    "mrac", lambda p, dt: MRAC(p, dt=dt), "model-reference adaptive control (Lyapunov law)"
+    "mrac",
+    lambda p, dt: MRAC(p, dt=dt, **(design_for(MRAC_DESIGNS, dt) or {})),
+    "model-reference adaptive control (Lyapunov law)",
 )
 register_controller(
-    "model", lambda p, dt: ModelBased(p, dt=dt), "model-based: inverse statics + feedback"
+    "model",
+    lambda p, dt: ModelBased(p, dt=dt, **(design_for(MODEL_DESIGNS, dt) or {})),
+    "model-based: inverse statics + feedback",
 )
 register_controller(
     "lqg",
