@@ -301,7 +301,22 @@ def angles_from_rotations(theta: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
     phi = jnp.sqrt(jnp.where(small, 1.0, sq))
     sinc = jnp.where(small, 1.0 - sq / 6.0, jnp.sin(phi) / phi)
     cos = jnp.where(small, 1.0 - sq / 2.0, jnp.cos(phi))
-    return jnp.stack([jnp.arctan2(sinc * theta[0], cos), jnp.arctan2(sinc * theta[1], cos)])
+    return projection_angles(jnp.stack([cos, sinc * theta[0], sinc * theta[1]]))
+
+
+def projection_angles(d: Float[ArrayLike, "3"]) -> Float[Array, "2"]:
+    """The bending angles of an axis direction `d` (3,): `atan2(d_y, d_x)`, `atan2(d_z, d_x)`
+    (the tracker's definition). Where the axis has turned 90 deg or more (`d_x <= 0`), a plane
+    whose component is at the rounding level of the whole bend has no bend of its own and gets
+    that component itself (~0) instead: at a 90 deg bend of the other plane `d_x` is +-6e-17,
+    and `atan2(+-0, -6e-17)` gave the idle plane +-pi, the sign depending on the machine's
+    rounding. For `d_x > 0` (every bend below 90 deg) the angles and their gradients are the
+    atan2's."""
+    d = jnp.asarray(d)
+    angles = jnp.stack([jnp.arctan2(d[1], d[0]), jnp.arctan2(d[2], d[0])])
+    side = d[1:]
+    idle = (jnp.abs(side) <= 1e-12 * jnp.max(jnp.abs(side))) & (d[0] <= 0)
+    return jnp.where(idle, side, angles)
 
 
 def rotations_from_angles(angles: Float[ArrayLike, "2"]) -> Float[Array, "2"]:
@@ -620,7 +635,7 @@ class WristPlant(eqx.Module):
         """Bending angles, tip deflection and position, tensions (see [`WristOutputs`][])."""
         pos, rot = self.disc_poses(state)
         d = rot[-1][:, 0]
-        angles = jnp.stack([jnp.arctan2(d[1], d[0]), jnp.arctan2(d[2], d[0])])
+        angles = projection_angles(d)
         marker = pos[-1, 1:] + self.params.marker_offset * d[1:]
         return WristOutputs(
             angles=angles,

@@ -52,6 +52,7 @@ def test_zero_gain_limit_is_the_base_network():
         np.testing.assert_allclose(np.asarray(u_a), np.asarray(u_b), rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow  # a known shortfall, 11 s of the fast suite: checked with the slow set
 @pytest.mark.xfail(
     strict=True,
     reason="on the credible wrist the adaptation makes the -30 % case worse (tracking RMSE "

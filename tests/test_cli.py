@@ -67,13 +67,11 @@ def _figure_files(stems, tables) -> set[str]:
     }
 
 
-def test_reproduce_quick_every_stage_and_a_chain_of_stages(tmp_path, capsys):
-    # One test for both runs, as the second reuses what the first compiled: every stage at the
-    # quick size (~1.8 min on 2 shared cores, most of it compiling), then a short chain of the
-    # real stages (the data set runs first, as lm needs it) with the comparison at both rates
-    # (what notebook 04 draws). Each: the printed summary parses (one row per stage whose time is
-    # the one in results.json), results.json, and the figures and tables of its stages, drawn
-    # by softwrist.figures.
+def test_reproduce_quick_every_stage(tmp_path, capsys):
+    # Every stage at the quick size (~1 min on 2 shared cores, most of it compiling): the printed
+    # summary parses (one row per stage whose time is the one in results.json), results.json,
+    # and the figures and tables of every stage, drawn by softwrist.figures (the chain of a
+    # few stages is test_reproduce_a_chain_of_stages, slow).
     from softwrist._reproduce import STAGES
 
     assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
@@ -114,6 +112,15 @@ def test_reproduce_quick_every_stage_and_a_chain_of_stages(tmp_path, capsys):
     for f in [*results["figures"]["files"], "results.json"]:
         assert (tmp_path / f).stat().st_size > 0 and f"  {f}" in printed
 
+
+@pytest.mark.slow
+def test_reproduce_a_chain_of_stages(tmp_path, capsys):
+    # A short chain of the real stages (the data set runs first, as lm needs it) with the
+    # comparison at both rates (what notebook 04 draws): the summary parses, results.json, and
+    # only the chain's figures and tables. Slow (~20 s more of the suite when it shared the
+    # compiled stages of the full quick run above; alone, its own compiles).
+    chain = {"training_regression", "training_state", "step_response", "table2_rates"}
+    chain |= {f"training_lm_{f}" for f in ("error", "pid")}
     out = tmp_path / "figs"
     argv = ["reproduce", "--quick", "--stages", "lm,compare,figures", "--out", str(out)]
     assert main(argv) == 0

@@ -34,11 +34,10 @@ def _static_outputs(params, currents, wrench):
 # ------------------------------------------------------------------------------ statics
 @pytest.mark.parametrize("params", [P, NONUNIFORM], ids=["uniform", "nonuniform"])
 @pytest.mark.parametrize("angle_deg", [10.0, 30.0, 60.0, 90.0])
-def test_pure_moment_tip_angle(params, angle_deg, request):
-    if params is NONUNIFORM and angle_deg == 90.0:
-        # a known defect, found when the default became the credible wrist: at exactly 90 deg
-        # the idle plane's angle comes out as atan2(~0, -~0) = pi (angles_from_rotations)
-        request.applymarker(pytest.mark.xfail(strict=True, reason="atan2 branch at 90 deg"))
+def test_pure_moment_tip_angle(params, angle_deg):
+    # (at exactly 90 deg the idle plane's angle came out as atan2(+-0, -6e-17) = +-pi, on one
+    # machine for the nonuniform wrist only, on another for the uniform one:
+    # angles_from_rotations now gives an idle plane its own, rounding-level, rotation)
     # the tip rotation of the spring chain under an end moment is M * sum(1/k_i), and with equal
     # springs the discs lie on an exact circular arc
     compliance = float(np.sum(1.0 / np.asarray(params.spring_stiffness)))

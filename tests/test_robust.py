@@ -130,8 +130,13 @@ _MISSED = {("pid", "rig"), ("smc", "rig"), ("smc", "1kHz"), ("model", "rig")}
     ]
     # the rig-loop designs of MRAC and the model-based law (2026-12-20; both diverged there
     # before): measured 1.40 s and 1.63 s on this step
+    # (the model law's known miss is checked with the slow set: 9 s of compiling)
     + [
-        pytest.param(n, "rig", marks=pytest.mark.xfail(strict=True, reason="measured shortfall"))
+        pytest.param(
+            n,
+            "rig",
+            marks=[pytest.mark.xfail(strict=True, reason="measured shortfall"), pytest.mark.slow],
+        )
         if (n, "rig") in _MISSED
         else (n, "rig")
         for n in ("mrac", "model")
