@@ -440,7 +440,8 @@ def run_rig_run(args) -> int:
     if args.log:
         _save_rig_log(args.log, arrays, header, _run_meta(args, spec, offset))
     summary = {k: header[k] for k in ("n_ticks", "stop_reason", "error", "dropped_frames", "overruns",
-                                       "tick_cost_median_s", "tick_cost_max_s", "stop_sent", "dry_run")}  # fmt: skip
+                                       "tick_cost_median_s", "tick_cost_p99_s", "tick_cost_max_s",
+                                       "tick_period_p99_s", "stop_sent", "dry_run", "pipelined")}  # fmt: skip
     summary["log"] = args.log
     if args.json:
         print(json.dumps(summary))
