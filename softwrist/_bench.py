@@ -225,9 +225,9 @@ def run_benchmarks(names=None, progress=None) -> dict:
 def _extra_benchmarks() -> dict:
     """Benchmarks defined next to what they measure (imported lazily: the rig path needs
     OpenCV and softwrist_rig)."""
-    from .hil import bench_rig_host_path
+    from .hil import bench_hil_emulation, bench_rig_host_path
 
-    return {"rig_host_path": bench_rig_host_path}
+    return {"rig_host_path": bench_rig_host_path, "hil_emulation": bench_hil_emulation}
 
 
 # ------------------------------------------------------------------ closed loop and sweeps

@@ -134,6 +134,20 @@ def test_emulated_wrist_step_is_the_plant_advance():
     assert state.time == pytest.approx(float(ref.time), abs=1e-12) and state.time > 0.05
 
 
+def test_hil_emulation_benchmark_runs():
+    """`softwrist bench hil_emulation` at a small size: both paths run over the same ticks and
+    the parts add up to the tick (the figures themselves are benchmarks/README.md's)."""
+    from softwrist.hil import bench_hil_emulation
+
+    r = bench_hil_emulation(ticks=12)
+    assert {"cold_s", "warm_s", "baseline_s", "ratio", "p99_s", "parts"} <= set(r)
+    assert r["cold_s"] > r["warm_s"] > 0 and r["baseline_s"] > 0
+    assert r["ratio"] == pytest.approx(r["baseline_s"] / r["warm_s"])
+    parts = r["parts"]
+    assert set(parts) == {"plant", "render"}
+    assert all(v["ours_s"] > 0 and v["baseline_s"] > 0 for v in parts.values())
+
+
 def test_the_200_hz_hil_design_has_the_margins_it_states():
     """`tanh_pid_spec(dt=0.005)` is the 200 Hz HIL design (4 ticks of delay,
     `HIL_DESIGN_DELAY_TICKS`), and its loop on the full model has the figures its docstring

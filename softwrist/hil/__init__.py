@@ -2,6 +2,7 @@
 plant. `run_hil` is the run; the bridge (`EmulatedWrist`, `EmulatedCamera`) carries the plant's
 explicit state between firmware status reads; the scene and controllers are the rig's."""
 
+from ._bench import bench_hil_emulation as bench_hil_emulation
 from ._bench import bench_rig_host_path as bench_rig_host_path
 from ._bridge import PLANT_DT as PLANT_DT
 from ._bridge import BridgeState as BridgeState

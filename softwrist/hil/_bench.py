@@ -1,9 +1,13 @@
-"""The `rig_host_path` benchmark: the host's cost of one rig tick."""
+"""The HIL benchmarks: `rig_host_path` (the host's cost of one rig tick) and `hil_emulation`
+(the simulator's share of one HIL tick)."""
 
 from __future__ import annotations
 
 import math
+import time
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from softwrist_rig.controller import MLPController
@@ -22,7 +26,7 @@ from ._scene import (
     make_tracker,
 )
 
-__all__ = ["bench_rig_host_path"]
+__all__ = ["bench_hil_emulation", "bench_rig_host_path"]
 
 
 def _bench_frames(k, d, truth: WristPoseEstimator, n: int, seed: int = 0) -> list[np.ndarray]:
@@ -95,4 +99,76 @@ def bench_rig_host_path(
         "ours": "roi",
         "baseline": "default",
         "options": options,
+    }
+
+
+def bench_hil_emulation(params: WristParams | None = None, *, ticks: int = 300) -> dict:
+    """The simulator's share of one 200 Hz HIL tick (`softwrist rig sim --rate 200`): advance the
+    plant 5 ms (5 substeps of the position-driven mode) and render the 640x480 frame of the
+    marker where it has put it; no firmware, tracker or controller.
+
+    **Ours:** `EmulatedWrist.step` (one compiled program, flat vectors in and out) and the HIL
+    camera (`SyntheticCamera(noise_frames=HIL_NOISE_FRAMES)`: noise from a bank drawn once, only
+    the marker's box computed). **Baseline:** the same advance through the module's
+    `filter_jit` (`softwrist.hil._bridge._advance`, state and outputs leaf by leaf) and a fresh
+    noise draw per frame, as the HIL ran before 2026-12-20. Both over the same `ticks` ticks of
+    a smooth tension ramp. **Returns** `warm_s`/`baseline_s` (p50 per tick), `ratio`,
+    `cold_s` (the compile of ours, `EmulatedWrist.warm_up`, plus its first tick), `p99_s`, and per part
+    (`plant`, `render`) p50 of ours and of the baseline."""
+    from softwrist_rig.synthetic_camera import SyntheticCamera
+
+    from ._bridge import EmulatedWrist, _advance
+    from ._run import HIL_NOISE_FRAMES
+
+    params = WristParams() if params is None else params
+    k, d = DEFAULT_INTRINSICS
+    truth = WristPoseEstimator(ZERO_POSE, marker_offset_m=MARKER_OFFSET_M)
+    wrist = EmulatedWrist(params)
+    tension0 = np.array([6.0, 3.0, 5.0, 2.0])
+    tensions = [tension0 + 0.5 * math.sin(2 * math.pi * i / ticks) for i in range(ticks)]
+
+    def run(fast: bool) -> tuple[np.ndarray, np.ndarray, float]:
+        state = wrist.init(tension0)
+        plant_state, t_prev = state.plant, jnp.asarray(tension0)
+        pose = {"v": marker_pose_from_wrist(truth, np.zeros(2))}
+        cam = SyntheticCamera(k, d, MARKER_LENGTH_M, lambda: pose["v"], marker_id=MARKER_ID,
+                              seed=1, noise_frames=HIL_NOISE_FRAMES if fast else 0)  # fmt: skip
+        t_plant, t_render = np.zeros(ticks), np.zeros(ticks)
+        for i, tension in enumerate(tensions):
+            t0 = time.perf_counter()
+            if fast:
+                state, out = wrist.step(state, tension, 5 * (i + 1))
+                angles = np.asarray(out.angles)
+            else:
+                t_new = jnp.asarray(tension)
+                plant_state, out = _advance(
+                    wrist, plant_state, t_prev, t_new, jnp.asarray(5, jnp.int32)
+                )
+                t_prev = t_new
+                angles = np.asarray(out.angles)
+            t1 = time.perf_counter()
+            pose["v"] = marker_pose_from_wrist(truth, angles)
+            cam.read()
+            t_plant[i], t_render[i] = t1 - t0, time.perf_counter() - t1
+        return t_plant, t_render, float(t_plant[0] + t_render[0])
+
+    t0 = time.perf_counter()
+    wrist.warm_up()  # the compile of ours, counted in its cold time
+    compile_s = time.perf_counter() - t0
+    z = jnp.zeros(4)
+    jax.block_until_ready(_advance(wrist, wrist.plant.init(), z, z, jnp.asarray(5, jnp.int32)))
+    p_ours, r_ours, first = run(True)
+    cold = compile_s + first
+    p_base, r_base, _ = run(False)
+    ours, base = p_ours + r_ours, p_base + r_base
+    return {
+        "cold_s": cold,
+        "warm_s": float(np.median(ours)),
+        "baseline_s": float(np.median(base)),
+        "ratio": float(np.median(base) / np.median(ours)),
+        "p99_s": float(np.percentile(ours, 99)),
+        "parts": {
+            "plant": {"ours_s": float(np.median(p_ours)), "baseline_s": float(np.median(p_base))},
+            "render": {"ours_s": float(np.median(r_ours)), "baseline_s": float(np.median(r_base))},
+        },
     }
