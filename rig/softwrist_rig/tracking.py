@@ -324,34 +324,31 @@ def _refine_edges(
     """
     c = np.asarray(corners, np.float64).reshape(4, 2)
     centre = c.mean(axis=0)
-    side_len = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
+    nxt = np.roll(c, -1, axis=0)  # side i runs from corner i to corner i + 1
+    side_len = np.linalg.norm(nxt - c, axis=1)
     if float(side_len.min()) / cells < 2.0:
         return None
     n_half = 12  # samples each side of the seed edge
     n_off = 2 * n_half + 1
-    pts, owners, reaches = [], [], []
-    for i in range(4):
-        a, b = c[i], c[(i + 1) % 4]
-        e = (b - a) / side_len[i]
-        nrm = np.array([e[1], -e[0]])
-        if nrm @ ((a + b) / 2 - centre) < 0:
-            nrm = -nrm  # outward, towards the white margin
-        # Profiles reach half a cell each way: past the blur, short of the next edge (the inner
-        # edge of the black border one cell in, the paper margin's edge at least one cell out).
-        # A cell across side i is measured along the neighbouring sides, which foreshortening
-        # may have shortened more than side i itself.
-        reach = 0.5 * min(side_len[i - 1], side_len[(i + 1) % 4]) / cells
-        offsets = np.linspace(-reach, reach, n_off)
-        m = int(np.clip(side_len[i] / 1.5, 8, 60))
-        # Stay clear of the corners, where the perpendicular edge's blur bends the profiles.
-        t = np.linspace(0.15, 0.85, m) * side_len[i]
-        base = a + t[:, None] * e
-        pts.append(base[:, None, :] + offsets[None, :, None] * nrm)
-        owners.append(np.full(m, i))
-        reaches.append(np.full(m, reach))
-    grid = np.concatenate(pts)  # (N, n_off, 2)
-    owner = np.concatenate(owners)
-    reach = np.concatenate(reaches)
+    e = (nxt - c) / side_len[:, None]
+    nrm = np.stack([e[:, 1], -e[:, 0]], axis=1)
+    # outward, towards the white margin
+    nrm *= np.where(np.sum(nrm * ((c + nxt) / 2 - centre), axis=1) < 0, -1.0, 1.0)[:, None]
+    # Profiles reach half a cell each way: past the blur, short of the next edge (the inner
+    # edge of the black border one cell in, the paper margin's edge at least one cell out).
+    # A cell across side i is measured along the neighbouring sides, which foreshortening
+    # may have shortened more than side i itself.
+    side_reach = 0.5 * np.minimum(np.roll(side_len, 1), np.roll(side_len, -1)) / cells
+    m = np.clip(side_len / 1.5, 8, 60).astype(int)
+    owner = np.repeat(np.arange(4), m)
+    # Stay clear of the corners, where the perpendicular edge's blur bends the profiles:
+    # m points from 0.15 to 0.85 of each side (np.linspace's spacing, side by side)
+    first = np.concatenate([[0], np.cumsum(m)[:-1]])
+    frac = 0.15 + 0.7 * (np.arange(owner.size) - first[owner]) / (m[owner] - 1)
+    base = c[owner] + (frac * side_len[owner])[:, None] * e[owner]
+    reach = side_reach[owner]
+    unit = np.linspace(-1.0, 1.0, n_off)
+    grid = base[:, None, :] + (reach[:, None] * unit[None, :])[:, :, None] * nrm[owner][:, None, :]
     prof = cv2.remap(
         gray,
         grid[..., 0].astype(np.float32),
@@ -377,42 +374,68 @@ def _refine_edges(
     inner, outer = grid[:, 0, :], grid[:, -1, :]
     base = inner + (outer - inner) * ((off + reach) / (2.0 * reach))[:, None]
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
-    und = cv2.undistortPoints(base.reshape(-1, 1, 2), k, d, P=k, criteria=crit).reshape(-1, 2)
-    lines = []
-    for i in range(4):
-        q = und[(owner == i) & ok]
-        if len(q) < 5:
-            return None
-        line = _fit_line(q)
-        if line is None:
-            return None
-        lines.append(line)
-    out = np.empty((4, 2))
-    for i in range(4):
-        (p_a, d_a), (p_b, d_b) = lines[(i - 1) % 4], lines[i]
-        mat = np.column_stack([d_a, -d_b])
-        if abs(np.linalg.det(mat)) < 1e-6:
-            return None
-        s_ab = np.linalg.solve(mat, p_b - p_a)
-        out[i] = p_a + s_ab[0] * d_a
-    seed = cv2.undistortPoints(c.reshape(-1, 1, 2), k, d, P=k, criteria=crit).reshape(4, 2)
+    # the edge points and the seed corners undistorted in one call
+    pts = np.concatenate([base[ok], c]).reshape(-1, 1, 2)
+    und = cv2.undistortPoints(pts, k, d, P=k, criteria=crit).reshape(-1, 2)
+    und, seed = und[:-4], und[-4:]
+    lines = _fit_lines(und, owner[ok])
+    if lines is None:
+        return None
+    p_l, d_l = lines
+    # corner i where side i - 1 meets side i: p_a + s d_a = p_b + t d_b
+    p_a, d_a, p_b, d_b = np.roll(p_l, 1, axis=0), np.roll(d_l, 1, axis=0), p_l, d_l
+    det = d_b[:, 0] * d_a[:, 1] - d_a[:, 0] * d_b[:, 1]
+    if np.any(np.abs(det) < 1e-6):
+        return None
+    rhs = p_b - p_a
+    s_ab = (d_b[:, 0] * rhs[:, 1] - d_b[:, 1] * rhs[:, 0]) / det
+    out = p_a + s_ab[:, None] * d_a
     if np.max(np.linalg.norm(out - seed, axis=1)) > 1.5:
         return None
     return out
 
 
-def _fit_line(q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Total-least-squares line (point, unit direction) with one pass of outlier rejection."""
+def _group_median(values: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
+    """`np.median` of `values` within each group `0 .. n_groups - 1` (every group non-empty)."""
+    order = np.lexsort((values, group))
+    v = values[order]
+    counts = np.bincount(group, minlength=n_groups)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    return 0.5 * (v[starts + (counts - 1) // 2] + v[starts + counts // 2])
+
+
+def _fit_lines(
+    q: np.ndarray, group: np.ndarray, n_groups: int = 4
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """A total-least-squares line (point, unit direction) per group of the points `q` (N, 2)
+    (`group` (N,) in `0 .. n_groups - 1`), each with one pass of outlier rejection: fit, keep
+    the points within `max(3 MAD, 0.1 px)` of the line, fit again. The principal direction of
+    each group's scatter comes in closed form, `0.5 atan2(2 S_xy, S_xx - S_yy)`. `None` when a
+    group has fewer than 5 points, at the start or after a rejection."""
     keep = np.ones(len(q), bool)
-    mu = direction = np.zeros(2)
+    if np.any(np.bincount(group, minlength=n_groups) < 5):
+        return None
+    mu = direction = np.zeros((n_groups, 2))
     for _ in range(2):
-        mu = q[keep].mean(axis=0)
-        _, _, vt = np.linalg.svd(q[keep] - mu, full_matrices=False)
-        direction, normal = vt[0], vt[1]
-        res = np.abs((q - mu) @ normal)
-        mad = 1.4826 * np.median(res[keep])
-        keep = res <= max(3.0 * mad, 0.1)
-        if keep.sum() < 5:
+        g, qk = group[keep], q[keep]
+        n = np.bincount(g, minlength=n_groups).astype(np.float64)
+        mu = (
+            np.stack(
+                [np.bincount(g, qk[:, 0], n_groups), np.bincount(g, qk[:, 1], n_groups)], axis=1
+            )
+            / n[:, None]
+        )
+        x = qk - mu[g]
+        sxx = np.bincount(g, x[:, 0] * x[:, 0], n_groups)
+        syy = np.bincount(g, x[:, 1] * x[:, 1], n_groups)
+        sxy = np.bincount(g, x[:, 0] * x[:, 1], n_groups)
+        th = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+        direction = np.stack([np.cos(th), np.sin(th)], axis=1)
+        normal = np.stack([-direction[:, 1], direction[:, 0]], axis=1)
+        res = np.abs(np.sum((q - mu[group]) * normal[group], axis=1))
+        mad = 1.4826 * _group_median(res[keep], g, n_groups)
+        keep = res <= np.maximum(3.0 * mad, 0.1)[group]
+        if np.any(np.bincount(group[keep], minlength=n_groups) < 5):
             return None
     return mu, direction
 
