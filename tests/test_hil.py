@@ -314,8 +314,8 @@ def test_hil_step_settles(tmp_path):
 def test_hil_at_200_hz_settles_the_step():
     """`rig sim --rate 200`: the 200 Hz HIL design (4 ticks of delay) through the pipelined loop
     and the real firmware at 1 Mbaud settles the 30 deg radial step. Measured 2026-12-20 on the
-    2-core CPU (CLI runs, 1 s pre-roll): settling 2.51-2.61 s, overshoot 0.3-0.6 %, tick cost
-    p50 3.4-4.2 ms and p99 5.0-6.5 ms of the 5 ms period, 1-10 overruns of 1000-1400 ticks.
+    2-core CPU (CLI runs, 1 s pre-roll): settling 2.44-2.91 s, overshoot 0.2-2.1 %, tick cost
+    p50 2.8-4.6 ms and p99 5.0-6.6 ms of the 5 ms period, 0-19 overruns of 1000-1400 ticks.
     Asserted (a 3.5 s run): settling within 3.2 s of the step, overshoot under 5 %, final angle within 1 deg,
     and the tick's median work inside the period."""
     r = _run_or_skip_when_overloaded(rate_hz=200.0, duration=3.5, hold=0.5, compare=False)

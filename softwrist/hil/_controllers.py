@@ -51,7 +51,7 @@ __all__ = ["HIL_RATE_HZ", "SpecController", "holding_integral", "tanh_pid_spec"]
 
 #: Default HIL loop rate (Hz): the rig's 100 Hz. Measured in simavr at the firmware's default
 #: 1 Mbaud, pipelined (module docstring of `softwrist.hil._run`), a tick costs 4.7-5.1 ms (p50)
-#: of the 10 ms; `rig sim --rate 200` runs the 200 Hz design at 3.4-4.2 ms of the 5 ms.
+#: of the 10 ms; `rig sim --rate 200` runs the 200 Hz design at 2.8-4.6 ms of the 5 ms.
 HIL_RATE_HZ = 100.0
 
 

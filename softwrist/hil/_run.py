@@ -33,7 +33,7 @@ runtime's work per tick (`runtime.tick_cost_*`):
 
 | rate, firmware UART, loop | tick cost p50 / p99 / max | overruns | 30 deg step settles |
 |---|---|---|---|
-| **200 Hz, 1 Mbaud, pipelined** (`--rate 200`) | 3.4-4.2 / 5.0-6.5 / 8.5-11.4 ms | 1-10 of 1000-1400 | 2.51-2.61 s (pure simulation 2.42 s) |
+| **200 Hz, 1 Mbaud, pipelined** (`--rate 200`) | 2.8-4.6 / 5.0-6.6 / 7.9-11.4 ms | 0-19 of 1000-1400 | 2.44-2.91 s (pure simulation 2.42 s) |
 | **100 Hz, 1 Mbaud, pipelined** (default) | 4.7-5.1 / 6.0-9.5 / 8.7-14.9 ms | 0 of 700 | 4.29-4.76 s (pure simulation 4.36 s) |
 | 100 Hz, 1 Mbaud, `--no-pipeline` | 7.0 / 11.5 / 15.3 ms | 0 of 700 | 3.80 s |
 | **100 Hz, 115200 baud, pipelined** | 5.0 / 9.1 / 12.9 ms | 1 of 700 | 4.80 s |
@@ -46,8 +46,11 @@ ms beside simavr), the camera's noise from a bank drawn before the clock runs
 (`HIL_NOISE_FRAMES` fields, `softwrist_rig.synthetic.NoiseBank`: a frame computes only
 the marker's box, 1.07 -> 0.44 ms alone), OpenCV on one thread while the loop runs (simavr
 holds the other core; a two-thread `parallel_for` waits for the preempted worker), and the
-pipelined round trip. The tracker (detection on the window round the last marker, then the
-edge refinement) is now the largest share, ~1.6 ms alone and ~2 ms beside simavr.
+pipelined round trip; then the tracker's edge refinement vectorised over the four sides (0.65
+ms instead of 1.1 ms a call). The tracker (detection on the window round the last marker, then
+the refinement) is still the largest share, ~1.2-1.4 ms alone (`softwrist bench
+rig_host_path`). Between runs on the same machine the tick's median varies 2.8-4.6 ms with
+what else the host does.
 
 The controller must have been made for the rate: the default is the tanh-PID of the
 loop-shaped HIL design for the rate (`softwrist.controllers._designs.HIL_PID_DESIGNS`: 100 Hz
