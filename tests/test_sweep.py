@@ -178,8 +178,11 @@ def test_sharded_equals_unsharded(tmp_path):
     z = np.load(out)
     assert z["two"].shape == (3, round(DURATION / 1e-3), 2)
     # equal to rounding: the two layouts (2 members per device against 4 on one) vectorise the
-    # same float64 arithmetic differently (measured 7.2e-11 relative, 1.3e-12 m at most)
-    np.testing.assert_allclose(z["two"], z["one"], rtol=1e-9, atol=1e-15)
+    # same float64 arithmetic differently (measured 1.3e-12 m at most on one machine; on
+    # another 1.2e-14 m, 1.3e-9 relative on a 9e-6 m sample, so the tolerance is relative to
+    # the signal's scale, 4.5e-3 m, not to each sample)
+    scale = float(np.max(np.abs(z["one"])))
+    np.testing.assert_allclose(z["two"], z["one"], rtol=1e-9, atol=1e-9 * scale)
 
 
 # ------------------------------------------------------------------ resume and processes
