@@ -134,6 +134,7 @@ def test_emulated_wrist_step_is_the_plant_advance():
     assert state.time == pytest.approx(float(ref.time), abs=1e-12) and state.time > 0.05
 
 
+@pytest.mark.slow  # a benchmark's smoke test (4.5 s); `softwrist bench hil_emulation` runs it
 def test_hil_emulation_benchmark_runs():
     """`softwrist bench hil_emulation` at a small size: both paths run over the same ticks and
     the parts add up to the tick (the figures themselves are benchmarks/README.md's)."""

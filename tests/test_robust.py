@@ -79,6 +79,7 @@ def test_robust_run_and_summary_small():
     assert "| pid |" in text and "n/a" in text
 
 
+@pytest.mark.slow  # 16-22 s of compiling two batch shapes and a single episode
 def test_robust_cases_of_other_lengths_and_drifts_run_as_their_own_batches():
     """A drift case (its own length) beside a plain one: two batches, rows in the documented
     order (direction-major, then case), each the episode `simulate` gives alone."""
