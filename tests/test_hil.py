@@ -329,6 +329,7 @@ def test_hil_at_200_hz_settles_the_step():
     assert abs(h["final_angle_deg"] - 30.0) < 1.0
 
 
+@pytest.mark.slow  # 9-13 s; the rig side of the correction is replayed in the rig's own tests
 @pytest.mark.firmware
 @pytest.mark.skipif(NO_HIL is not None, reason=f"firmware emulator unavailable: {NO_HIL}")
 def test_hil_with_the_orientation_correction_keeps_real_time(tmp_path):
