@@ -224,8 +224,7 @@ class RigLink:
             if not waiting:
                 return None
             for frame in self.decoder.feed(self._port.read(waiting)):
-                if frame.seq != request.seq or frame.command not in (*expect, P.Command.NAK):
-                    self.stale_replies += 1
+                if not self._answers(frame, request, expect):
                     continue
                 if frame.command == P.Command.NAK:
                     self._pending = (request, expect, RigNakError(P.Nak.from_frame(frame)))
@@ -364,6 +363,14 @@ class RigLink:
             flush()
         self._last_tx = time.monotonic()
 
+    def _answers(self, frame: P.Frame, request: P.Frame, expect: tuple[P.Command, ...]) -> bool:
+        """Whether `frame` answers `request` (one of `expect`, or a NAK); any other frame is a
+        stale reply (to a request that timed out), counted."""
+        if frame.seq != request.seq or frame.command not in (*expect, P.Command.NAK):
+            self.stale_replies += 1
+            return False
+        return True
+
     def _transact(
         self,
         request: P.Frame,
@@ -386,11 +393,7 @@ class RigLink:
                     if not data:
                         continue
                     for frame in self.decoder.feed(data):
-                        if frame.seq != request.seq or frame.command not in (
-                            *expect,
-                            P.Command.NAK,
-                        ):
-                            self.stale_replies += 1
+                        if not self._answers(frame, request, expect):
                             continue
                         if frame.command == P.Command.NAK:
                             raise RigNakError(P.Nak.from_frame(frame))

@@ -82,6 +82,7 @@ nominal plant (`softwrist compare --robust`).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 # the rig's loop of `softwrist._simulate` (RIG_DT, RIG_DELAY_TICKS; the simulator imports the
 # controllers, so they are repeated here and tests/test_designs.py checks that they agree)
@@ -159,9 +160,9 @@ MODEL_DESIGNS: dict[float, dict] = {
 }
 
 
-def design_for(table: dict, dt: float) -> dict | None:
-    """The entry of `table` for the loop period `dt` (s), or None."""
+def design_for(table: dict, dt: float) -> Any:
+    """The entry of `table` for the loop period `dt` (s) (a copy where it is a dict), or None."""
     for key, value in table.items():
         if math.isclose(key, dt, rel_tol=1e-9):
-            return dict(value)
+            return dict(value) if isinstance(value, dict) else value
     return None

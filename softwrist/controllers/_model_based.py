@@ -92,14 +92,9 @@ class ModelBased(AbstractFilteredController):
         self.kp, self.ki, self.kd = kp, ki, kd
         self.tau_d = as_scalar("tau_d", tau_d)
         self.feedforward_omega = as_scalar("feedforward_omega", feedforward_omega, nonneg=True)
-        from .._simulate import reference_deflection
-
-        h = 1e-3  # rad: the slope of the reference map (m/rad per plane) at the straight pose
-        eye = jnp.eye(2) * h
-        self.deflection_slope = jnp.stack(
-            [(reference_deflection(params, eye[i]) - reference_deflection(params, -eye[i]))[i]
-             for i in range(2)]
-        ) / (2 * h)  # fmt: skip
+        self.deflection_slope = (
+            _deflection_slope(params) if float(feedforward_omega) > 0 else jnp.zeros(2)
+        )
         self.current_limit = as_scalar("current_limit", params.current_limit)
         self.i_max = self.current_limit / jnp.maximum(ki, 1e-12)
 
@@ -134,3 +129,17 @@ class ModelBased(AbstractFilteredController):
 
     def law_init(self):
         return (jnp.zeros(2), jnp.zeros(2), jnp.zeros(2))
+
+
+def _deflection_slope(params: WristParams) -> Float[Array, "2"]:
+    """The slope (m/rad) of each plane's reference deflection at the straight pose, by central
+    differences of 1e-3 rad (the inverse statics has a kink at zero, where the antagonist
+    takes over)."""
+    from .._simulate import reference_deflection
+
+    h = 1e-3
+    eye = jnp.eye(2) * h
+    return jnp.stack(
+        [(reference_deflection(params, eye[i]) - reference_deflection(params, -eye[i]))[i]
+         for i in range(2)]
+    ) / (2 * h)  # fmt: skip

@@ -176,13 +176,12 @@ def _layout(m: int) -> dict[str, slice]:
     ins = [*sizes, ("from", 4), ("to", 4)]
     outs = [*sizes, ("angles", 2), ("tip_deflection", 2), ("tip_position", 3), ("out_tension", 4),
             ("marker_deflection", 2)]  # fmt: skip
-    lay, lay_out, i, j = {}, {}, 0, 0
-    for name, k in ins:
-        lay[name], i = slice(i, i + k), i + k
-    for name, k in outs:
-        lay_out[name], j = slice(j, j + k), j + k
-    return {**{f"in_{k}": v for k, v in lay.items()}, **{f"out_{k}": v for k, v in lay_out.items()},
-            "n_in": slice(0, i)}  # fmt: skip
+    lay, lay_out = {}, {}
+    for table, fields in ((lay, ins), (lay_out, outs)):
+        i = 0
+        for name, k in fields:
+            table[name], i = slice(i, i + k), i + k
+    return {**{f"in_{k}": v for k, v in lay.items()}, **{f"out_{k}": v for k, v in lay_out.items()}}
 
 
 @eqx.filter_jit

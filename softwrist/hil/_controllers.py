@@ -96,9 +96,7 @@ def tanh_pid_spec(
                 f"softwrist._design.design_pid(params, {dt:g}, delay, output='deflection') and "
                 "pass its gains"
             )
-        ticks = next(
-            (n for k, n in HIL_DESIGN_DELAY_TICKS.items() if math.isclose(k, dt, rel_tol=1e-9)), "?"
-        )
+        ticks = design_for(HIL_DESIGN_DELAY_TICKS, dt)
         g, source = found, f"HIL_PID_DESIGNS ({ticks} ticks of delay)"
     if not (math.isfinite(g["kp"]) and g["kp"] > 0 and math.isfinite(g["ki"]) and g["ki"] > 0):
         raise ValueError(
