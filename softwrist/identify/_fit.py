@@ -14,7 +14,8 @@ The unknowns are factors on the nominal [`softwrist.WristParams`][], estimated a
 
 **Fit.** `optimistix.LevenbergMarquardt` on the residual `(predicted - measured) / 1 mm` over
 every finite sample of every log (both planes), gradients (Jacobian columns) by forward mode
-through the plant's eigen-decomposition and matrix exponentials.
+through the plant's eigen-decomposition and matrix exponentials, materialised (`p` columns)
+at each step.
 
 **Uncertainty.** Gauss-Newton covariance `C = s^2 (J^T J)^{-1}` at the estimate, `J` the Jacobian
 in log-parameters, `s^2 = RSS / (N - p)` the residual variance (the noise level is estimated, not
@@ -107,16 +108,47 @@ def _full_theta(free, fixed_index, fixed_value):
     return jnp.concatenate([free[:fixed_index], fixed_value[None], free[fixed_index:]])
 
 
+def _value_and_jacobian(fn, theta):
+    """`fn(theta)` and its Jacobian (N, p), by `p` forward-mode products vectorised together."""
+    eye = jnp.eye(theta.shape[0], dtype=theta.dtype)
+    jvp = lambda v: jax.jvp(fn, (theta,), (v,))
+    return jax.vmap(jvp, out_axes=(None, 1))(eye)
+
+
+def _forward_jacobian(fn):
+    """`fn(theta)` whose linearisation is its materialised forward-mode Jacobian.
+
+    Levenberg-Marquardt asks for `J v` and `J^T r`. Through `jax.linearize` of the plant (its
+    eigen-decomposition, matrix exponentials and scans) the second is a transposed program of
+    its own: compiling both took 20 s of a 1 s log's fit, 8 s of it the transpose. With
+    `p <= 7` parameters, `J` itself (`p` tangents at once) is as cheap to run, and its products
+    either way are plain matrix products: 12 s to compile, the same estimate (measured
+    2026-12-23). What `fn` closes over takes no tangent (JAX refuses to differentiate a custom
+    derivative with respect to a closed-over value, so that cannot go wrong silently)."""
+
+    @jax.custom_jvp
+    def f(theta):
+        return fn(theta)
+
+    @f.defjvp
+    def _(primals, tangents):
+        r, jac = _value_and_jacobian(fn, primals[0])
+        return r, jac @ tangents[0]
+
+    return lambda theta, _args: f(theta)
+
+
 @eqx.filter_jit(compiler_options=COMPILER_OPTIONS)
 def _solve(theta0, data, base, names, timing, fixed_index, fixed_value, rtol, max_steps):
-    def fn(free, args):
-        return _residual(_full_theta(free, fixed_index, fixed_value), args, base, names, timing)
+    def fn(free):  # the logs are closed over: constants of the fit
+        return _residual(_full_theta(free, fixed_index, fixed_value), data, base, names, timing)
 
     solver = optx.LevenbergMarquardt(rtol=rtol, atol=rtol)
-    sol = optx.least_squares(fn, solver, theta0, args=data, max_steps=max_steps, throw=False)
+    sol = optx.least_squares(
+        _forward_jacobian(fn), solver, theta0, max_steps=max_steps, throw=False
+    )
     theta = _full_theta(sol.value, fixed_index, fixed_value)
-    r = _residual(theta, data, base, names, timing)
-    jac = jax.jacfwd(_residual)(theta, data, base, names, timing)
+    r, jac = _value_and_jacobian(lambda t: _residual(t, data, base, names, timing), theta)
     return theta, r, jac, sol.stats["num_steps"], sol.result == optx.RESULTS.successful
 
 
