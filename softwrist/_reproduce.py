@@ -11,9 +11,10 @@
 - **e2e**: the (e, integral, derivative) network trained on, end to end through the closed loop
   (`train_e2e`); both networks of this run are then simulated on the nominal 30 deg ulnar step.
 - **compare**: Table 2, every controller at 1 kHz and at the rig's camera loop
-  (`softwrist.figures.rate_comparison`), and the loop margins of the compared PID on the full
-  modal model (`softwrist.figures.design_margins(search=False)`; the design searches of
-  `softwrist design` take minutes and are left to that command).
+  (`softwrist.figures.rate_comparison`), and the loop margins of the shipped PID, SMC
+  (its boundary layer's interior) and LQG designs on the full modal model
+  (`softwrist.figures.design_margins(search=False)`; the design searches of `softwrist design`
+  take minutes and are left to that command).
 - **sweep**: steady-state error and settling time against a common spring-stiffness scale.
 - **identify**: a simulated, noisy camera log of a PID step on a wrist with softer springs, and
   the spring scale identified from it (`softwrist.identify`) with its 95 % interval.

@@ -174,3 +174,26 @@ def test_design_cli_refuses_bad_loops(capsys):
     assert main(["design", "--rate", "0"]) == 2
     assert "--rate" in capsys.readouterr().err
     assert main(["design", "--rate", "100", "--delay", "-1"]) == 2
+
+
+def test_shipped_margins_without_search_meet_the_design_criteria():
+    # what `reproduce`'s compare stage reports: the shipped SMC (its layer's interior) and LQG
+    # designs, taken as they are, still meet the criteria they were searched under (Ms <= 2,
+    # GM >= 6 dB, PM >= 45 deg) on the full model at both loops; a shipped design edited
+    # without re-designing would show here
+    from softwrist.figures import design_margin_rows, design_margins
+
+    loops = design_margins(CREDIBLE, search=False)
+    assert [lp["dt"] for lp in loops] == [1e-3, 1e-2]
+    for lp in loops:
+        designs = {k for k, v in lp.items() if isinstance(v, dict)}
+        assert designs == {"pid_default_marker", "pid_default_deflection",
+                           "smc_default_deflection", "lqg_default_deflection"}  # fmt: skip
+        for name in ("smc_default_deflection", "lqg_default_deflection"):
+            m = lp[name]
+            assert m["stable"], (lp["dt"], name)
+            assert m["ms"] <= 2.0 + 1e-6, (lp["dt"], name, m["ms"])
+            assert m["gain_margin_db"] >= 20 * math.log10(2.0) - 1e-6, (lp["dt"], name)
+            assert abs(m["phase_margin_deg"]) >= 45.0 - 1e-6, (lp["dt"], name)
+    _, rows = design_margin_rows(loops)
+    assert len(rows) == 8 and all(r[3] is not None for r in rows)

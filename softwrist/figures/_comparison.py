@@ -252,16 +252,22 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
 
     **Arguments:** `params` (default `WristParams()`); `search`: `True` runs every design of
     `softwrist design` (`softwrist._design.design_all`: PID on the marker and on disc 5, SMC,
-    LQG, each with a nonlinear 30 deg step; minutes); `False` only takes the margins of the
-    registry's PID (`make_controller("pid", params, dt)`, no search, no simulation; seconds).
+    LQG, each with a nonlinear 30 deg step; minutes); `False` takes the margins of the
+    registry's shipped designs as they are (no search, no simulation; seconds): the PID on the
+    marker and on disc 5 (`pid_default_*`), the SMC's boundary-layer interior on disc 5
+    (`smc_default_deflection`) and the LQG on the output it was designed for
+    (`lqg_default_<output>`). MRAC and the networks have no linear loop to take margins of.
 
     **Returns:** one dict per loop with `dt` (s), `delay_ticks`, `noise_m` and one entry per
     design (the `summary()` of its margins, plus `step` figures when searched), as
     [`design_margin_rows`][] reads it.
     """
-    from .._design import design_all, pid_margins
+    from .._design import design_all, lqg_controller, pid_margins, smc_interior_gains
+    from .._lti import discretise, loop_margins, plane_model
     from .._params import WristParams
-    from ..controllers import make_controller
+    from ..controllers import SlidingMode, make_controller
+    from ..controllers._designs import LQG_DESIGNS, design_for
+    from ..controllers._lqg import lqg_matrices
 
     params = WristParams() if params is None else params
     loops = []
@@ -275,5 +281,18 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
         for output in ("marker", "deflection"):
             m = pid_margins(params, *gains, dt, delay, output)
             entry[f"pid_default_{output}"] = m.summary()
+        smc = make_controller("smc", params, dt=dt)
+        assert isinstance(smc, SlidingMode)
+        eta = float(smc.k) / float(smc.phi)  # the layer's bandwidth, phi = k / eta
+        interior = smc_interior_gains(smc.model, float(smc.lam), eta)
+        entry["smc_default_deflection"] = pid_margins(
+            params, *interior, float(smc.tau_d), dt, delay, "deflection"
+        ).summary()
+        lqg = design_for(LQG_DESIGNS, dt)
+        if lqg is not None:
+            out, lqg_delay = lqg.pop("output", "marker"), lqg.pop("delay", 0)
+            mats = lqg_matrices(params, dt, lqg_delay, out, **lqg)
+            plant = discretise(plane_model(params, output=out), dt, lqg_delay)
+            entry[f"lqg_default_{out}"] = loop_margins(lqg_controller(mats, dt), plant).summary()
         loops.append(entry)
     return loops
