@@ -226,8 +226,9 @@ def run_hil(
     length, and no step metrics or pure simulation are made: the log is for `softwrist
     identify` (`softwrist.identify.hil_log_data`).
 
-    **Returns** a JSON-able dict: `hil` and `simulation` metrics (see [`step_metrics`][]) of the
-    scored part, `held_start` (the held plane currents, the controller's starting integral, the
+    **Returns** a JSON-able dict: `hil` and `simulation` metrics of the scored part (the docs'
+    [metrics of a run][step_metrics]: `softwrist.episode_metrics` plus `final_angle_deg`),
+    `held_start` (the held plane currents, the controller's starting integral, the
     bend at t = 0), `runtime` (stop reason, dropped frames, overruns, tick cost and period
     p50/p99/max, plant time), `wall_s`, `log`.
 
