@@ -22,12 +22,12 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 # which run the library at the sizes the tests already compiled. Results are unchanged: a cache
 # entry is the executable XLA built for the same program, options and backend. A folder the
 # caller set with `JAX_COMPILATION_CACHE_DIR` is used as it is.
+# The folder goes into the environment, so that pytest-xdist's workers (started after this
+# file is read) and every subprocess share it; only the process that made it removes it.
 _OWN_CACHE = os.environ.get("JAX_COMPILATION_CACHE_DIR") is None
-COMPILATION_CACHE_DIR = (
-    tempfile.mkdtemp(prefix="softwrist-tests-jax-cache-")
-    if _OWN_CACHE
-    else os.environ["JAX_COMPILATION_CACHE_DIR"]
-)
+if _OWN_CACHE:
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="softwrist-tests-jax-cache-")
+COMPILATION_CACHE_DIR = os.environ["JAX_COMPILATION_CACHE_DIR"]
 #: every compiled program is kept (the default keeps those that took over 1 s to compile)
 COMPILATION_CACHE_MIN_SECS = "0"
 jax.config.update("jax_compilation_cache_dir", COMPILATION_CACHE_DIR)
