@@ -31,10 +31,10 @@ def test_every_notebook_script_is_registered():
 
 # the small size on 2 shared cores (2026-12-15): 04_comparison ~45 s (its held-out set reuses
 # Table 2's compiled closed loops), 07_rig_hil ~35 s (two 3 s runs of the firmware in simavr).
-# 06_identification stays slow at ~95 s: three least-squares fits of different shapes (one
-# global factor, five springs, a HIL log) compile ~15-25 s each; its pieces run in the fast
-# suite through tests/test_identify.py, tests/test_hil.py and tests/test_notebooks_05_07.py
-SLOW = {"06_identification"}
+# 06_identification ~67 s (2026-12-23; 95 s before the fits' Jacobian was materialised by
+# forward mode): three least-squares fits of different shapes (one global factor, five
+# springs, a HIL log) compile ~10-20 s each. None is slow any more.
+SLOW: set[str] = set()
 # the notebooks that run the firmware in simavr (skipped where it is absent, as the other
 # firmware tests are)
 NEEDS_HIL = {"06_identification", "07_rig_hil"}
@@ -70,5 +70,12 @@ def test_notebook_writes_what_it_promises(name, tmp_path, capsys, compilation_ca
             sim = [r for r in rows if r["simulation_deg"] != ""]
             if any(r["run"] for r in rows):  # a run that did not diverge has its simulation
                 assert sim and all(r["simulation_run"] and r["simulation_time_s"] for r in sim)
+    if name == "06_identification":  # the identified factors, not only files (quick size)
+        glob = list(csv.DictReader((out / "identify_global.csv").open(encoding="utf-8")))
+        assert glob and all(abs(float(r["relative_error"])) < 1e-2 for r in glob)
+        hil_fits = list(csv.DictReader((out / "identify_hil.csv").open(encoding="utf-8")))
+        for r in hil_fits:  # the camera within 2 % (measured 6e-4), the plant's own to 1e-6
+            assert abs(float(r["hil_relative_error"])) < 2e-2, r
+            assert abs(float(r["hil_truth_estimate"]) / float(r["hil_true"]) - 1) < 1e-6, r
     summary = capsys.readouterr().out
     assert name in summary and str(out) in summary
