@@ -144,7 +144,9 @@ for c in dict.fromkeys(table["controller"]):
 # Each member draws the five spring factors independently (Latin hypercube, 0.5 to 1.5). The
 # bars are a linear fit of the metric on the logarithms of the five factors: how much the
 # metric changes when that spring alone is halved (positive: weakening it hurts). Members that
-# did not succeed are left out of the fit and counted in the status panel.
+# did not succeed are left out of the fit and counted in the status panel. Above the bars, the
+# metric of every member against each spring's own factor (the other four vary at the same
+# time: the scatter about a trend is their effect).
 
 # %%
 spring_cfg = study("stiffness_per_spring.toml")
@@ -158,6 +160,13 @@ sens = swf.spring_sensitivity(table_s, metric_s, scenario="step")
 halved = -sens["coefficient"] * np.log(2.0)
 data = {"controller": sens["controller"], "members_used": sens["members"]}
 data.update({f"{metric_s}_change_spring_{i + 1}_halved": halved[:, i] for i in range(5)})
+# the scatter panels' points: every member of the step scenario (its own rows, padded)
+at = np.flatnonzero(np.asarray(table_s["scenario"]) == "step")
+data.update({"member_controller": np.asarray(table_s["controller"])[at],
+             "member_status": np.asarray(table_s["status"])[at],
+             f"member_{metric_s}": np.asarray(table_s[metric_s], dtype=object)[at]})  # fmt: skip
+data.update({f"member_stiffness_factor_{i}": np.asarray(table_s[f"stiffness_factor_{i}"])[at]
+             for i in range(1, 6)})  # fmt: skip
 swf.save_figure_with_data(fig, data, os.path.join(out_dir, "sweep_per_spring"))
 for c, h, n in zip(sens["controller"], halved, sens["members"]):
     worst = int(np.nanargmax(h)) + 1 if np.any(np.isfinite(h)) else None

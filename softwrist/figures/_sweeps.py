@@ -150,9 +150,10 @@ def spring_sensitivity_figure(
     scenario: str | None = None,
     title: str = "",
 ):
-    """Per controller and spring, the change of `metric` when that spring alone is halved
-    (`-b_i ln 2` of [`spring_sensitivity`][], in the metric's unit), next to the status counts
-    of the members. **Returns** a `Figure`."""
+    """`metric` against each spring's own factor (top row: one panel per spring, a point per
+    successful member, a colour per controller), then per controller and spring the change of
+    `metric` when that spring alone is halved (`-b_i ln 2` of [`spring_sensitivity`][], in the
+    metric's unit), next to the status counts of the members. **Returns** a `Figure`."""
     import matplotlib.pyplot as plt
 
     sens = spring_sensitivity(columns, metric, scenario=scenario)
@@ -160,8 +161,26 @@ def spring_sensitivity_figure(
     ctrl = _column(columns, "controller")
     scen = _column(columns, "scenario")
     status = _column(columns, "status")
+    y_all = _floats(_column(columns, metric))
     scenario = scen[0] if scenario is None else scenario
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.8), width_ratios=(3, 1.2))
+    fig = plt.figure(figsize=(12, 6.6))
+    grid = fig.add_gridspec(2, 10, height_ratios=(1, 1.15))
+    top = [fig.add_subplot(grid[0, 2 * i : 2 * i + 2]) for i in range(5)]
+    for i, axs in enumerate(top):
+        factor = _floats(_column(columns, f"stiffness_factor_{i + 1}"))
+        for ci, c in enumerate(names):
+            sel = (scen == scenario) & (ctrl == c) & (status == "successful") & np.isfinite(y_all)
+            axs.plot(factor[sel], y_all[sel], ".", ms=4, color=f"C{ci % 10}",
+                     label=c if i == 0 else None)  # fmt: skip
+        axs.set_xlabel(f"spring {i + 1} factor")
+        axs.grid(alpha=0.3)
+        if i:
+            axs.sharey(top[0])
+            axs.tick_params(labelleft=False)
+    top[0].set_ylabel(metric)
+    top[0].legend(fontsize=6)
+    ax = fig.add_subplot(grid[1, :7])
+    ax2 = fig.add_subplot(grid[1, 7:])
     width = 0.8 / max(len(names), 1)
     for ci, c in enumerate(names):
         ax.bar(np.arange(5) + ci * width, -coef[ci] * np.log(2.0), width,
