@@ -478,7 +478,38 @@ def bench_scan_floor(params: WristParams) -> dict:
     )  # fmt: skip
 
 
+def bench_identify(params: WristParams, duration: float = EPISODE_S) -> dict:
+    """`softwrist identify` of a 5 s camera-like log (a PID step on springs at 0.8, 0.5 mm
+    noise; global factor and damping): the fit as shipped, Levenberg-Marquardt on the
+    residual's materialised forward-mode Jacobian, against the baseline of optimistix's own
+    `jax.linearize` path (whose `J^T r` is a transposed program). Cold includes compiling;
+    `estimate_difference` is the two fits' largest log-parameter difference."""
+    from ._compare import comparison_scenarios
+    from ._simulate import simulate_many
+    from .controllers import make_controller
+    from .identify import _fit, log_data, measured_log
+
+    batch = comparison_scenarios("ulnar", 30.0, stiffness_scale=0.8, duration=duration)
+    episode_ = simulate_many(params, make_controller("pid", params), batch).member(0)
+    data, timing = _fit._arrays([log_data(measured_log(episode_, 5e-4, 0, params=params))])
+    names = _fit.parameter_names(False, False)
+    theta0 = jnp.zeros(len(names))
+
+    def fit(jacobian):
+        return _fit._solve(theta0, data, params, names, timing, None, jnp.zeros(()), 1e-8, 100,
+                           jacobian)  # fmt: skip
+
+    cold, warm = _time(fit, "forward", repeats=3)
+    base_cold, base_warm = _time(fit, "linearize", repeats=3)
+    ours, theirs = (np.asarray(fit(j)[0]) for j in ("forward", "linearize"))
+    return dict(cold_s=cold, warm_s=warm, baseline_cold_s=base_cold, baseline_s=base_warm,
+                ratio=base_warm / warm, cold_ratio=base_cold / cold,
+                stiffness_scale=float(np.exp(ours[0])),
+                estimate_difference=float(np.max(np.abs(ours - theirs))))  # fmt: skip
+
+
 BENCHMARKS.update({
+    "identify_5s": bench_identify,
     "closed_loop_5s_1khz": bench_closed_loop,
     "sweep_1024_closed_loop": bench_sweep_closed_loop,
     "sweep_sharded_2_vs_1": bench_sharded,

@@ -255,3 +255,28 @@ def test_per_spring_from_excitation_plan_reports_why_not():
     if not flags.all():
         assert report["weak_directions"] and any("series" in a for a in report["advice"])
     assert math.isfinite(report["singular_values"][0])
+
+
+def test_jacobian_mode_is_validated():
+    from softwrist.identify import _fit as fit
+
+    with pytest.raises(ValueError, match="jacobian must be"):
+        fit._solve(np.zeros(2), (), P0, ("stiffness_scale", "damping_scale"), (), None,
+                   np.zeros(()), 1e-8, 10, "reverse")  # fmt: skip
+
+
+@pytest.mark.slow
+def test_forward_jacobian_fit_equals_optimistix_linearize(episode):
+    # the shipped fit (a materialised forward-mode Jacobian) against optimistix's own
+    # jax.linearize path (the baseline of `softwrist bench identify_5s`): the same estimate,
+    # residuals and Jacobian (~30 s: the baseline compiles its transposed program)
+    from softwrist.identify import _fit as fit
+
+    data, timing = fit._arrays([log_data(measured_log(episode, NOISE, 0))])
+    names = fit.parameter_names(False, False)
+    args = (np.zeros(2), data, P0, names, timing, None, np.zeros(()), 1e-8, 100)
+    ours, theirs = fit._solve(*args, "forward"), fit._solve(*args, "linearize")
+    np.testing.assert_allclose(np.asarray(ours[0]), np.asarray(theirs[0]), atol=1e-9)
+    np.testing.assert_allclose(np.asarray(ours[1]), np.asarray(theirs[1]), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(ours[2]), np.asarray(theirs[2]), rtol=1e-7, atol=1e-6)
+    assert bool(ours[4]) and bool(theirs[4])

@@ -139,14 +139,24 @@ def _forward_jacobian(fn):
 
 
 @eqx.filter_jit(compiler_options=COMPILER_OPTIONS)
-def _solve(theta0, data, base, names, timing, fixed_index, fixed_value, rtol, max_steps):
+def _solve(
+    theta0, data, base, names, timing, fixed_index, fixed_value, rtol, max_steps,
+    jacobian="forward",
+):  # fmt: skip
+    """The fit; `jacobian="linearize"` hands optimistix the plain residual instead (its
+    default `jax.linearize` path: the baseline of `softwrist bench`'s `identify_5s`)."""
+
     def fn(free):  # the logs are closed over: constants of the fit
         return _residual(_full_theta(free, fixed_index, fixed_value), data, base, names, timing)
 
     solver = optx.LevenbergMarquardt(rtol=rtol, atol=rtol)
-    sol = optx.least_squares(
-        _forward_jacobian(fn), solver, theta0, max_steps=max_steps, throw=False
-    )
+    if jacobian == "forward":
+        residual = _forward_jacobian(fn)
+    elif jacobian == "linearize":
+        residual = lambda theta, _args: fn(theta)
+    else:
+        raise ValueError(f"jacobian must be 'forward' or 'linearize', got {jacobian!r}")
+    sol = optx.least_squares(residual, solver, theta0, max_steps=max_steps, throw=False)
     theta = _full_theta(sol.value, fixed_index, fixed_value)
     r, jac = _value_and_jacobian(lambda t: _residual(t, data, base, names, timing), theta)
     return theta, r, jac, sol.stats["num_steps"], sol.result == optx.RESULTS.successful
