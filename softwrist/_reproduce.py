@@ -355,7 +355,7 @@ def _figures(ctx: dict, size: dict) -> dict:
                  "table2_rates")  # fmt: skip
         if "margins" in ctx:
             table(F.design_margin_rows(ctx["margins"]), "design_margins",
-                  "Loop margins of the compared PID on the full modal model")  # fmt: skip
+                  "Loop margins of the shipped designs on the full modal model")  # fmt: skip
         if "sweep" in ctx:
             save(F.stiffness_sweep_figure(*ctx["sweep"]), "stiffness_sweep")
     ctx["written"].extend(written)

@@ -197,3 +197,17 @@ def test_shipped_margins_without_search_meet_the_design_criteria():
             assert abs(m["phase_margin_deg"]) >= 45.0 - 1e-6, (lp["dt"], name)
     _, rows = design_margin_rows(loops)
     assert len(rows) == 8 and all(r[3] is not None for r in rows)
+
+
+def test_design_margins_refuse_float32():
+    # without float64 the modal model would be float32 and the margins move in the third digit
+    import jax
+
+    from softwrist.figures import design_margins
+
+    jax.config.update("jax_enable_x64", False)
+    try:
+        with pytest.raises(ValueError, match="float64 is off"):
+            design_margins(CREDIBLE, search=False)
+    finally:
+        jax.config.update("jax_enable_x64", True)

@@ -261,7 +261,15 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
     **Returns:** one dict per loop with `dt` (s), `delay_ticks`, `noise_m` and one entry per
     design (the `summary()` of its margins, plus `step` figures when searched), as
     [`design_margin_rows`][] reads it.
+
+    **Raises** `ValueError` when float64 is off: the modal model would be built in float32,
+    and the margins move in their third digit (the 1 kHz PID's phase margin 45.30 deg against
+    45.32, measured 2026-12-23).
     """
+    import jax
+
+    if not jax.config.read("jax_enable_x64"):  # the library never flips it; the command does
+        raise ValueError("float64 is off: call jax.config.update('jax_enable_x64', True) first")
     from .._design import design_all, lqg_controller, pid_margins, smc_interior_gains
     from .._lti import discretise, loop_margins, plane_model
     from .._params import WristParams
