@@ -38,11 +38,23 @@ SLOW: set[str] = set()
 # the notebooks that run the firmware in simavr (skipped where it is absent, as the other
 # firmware tests are)
 NEEDS_HIL = {"06_identification", "07_rig_hil"}
-CASES = [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in NOTEBOOK_OUTPUTS]
+# The HIL notebooks run from tests/test_notebooks_hil.py: pytest-xdist's `--dist loadfile`
+# gives a file to one worker, and the seven notebooks in one file were ~230 s on one worker
+# (2026-12-23) while the other had finished.
+CASES = [
+    pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+    for n in NOTEBOOK_OUTPUTS
+    if n not in NEEDS_HIL
+]
 
 
 @pytest.mark.parametrize("name", CASES)
 def test_notebook_writes_what_it_promises(name, tmp_path, capsys, compilation_cache_env):
+    check_notebook(name, tmp_path, capsys)
+
+
+def check_notebook(name, tmp_path, capsys):
+    """Run notebook `name` through `softwrist figs --quick --only` and check its files."""
     if name in NEEDS_HIL:
         from softwrist.hil import hil_available
 
@@ -79,3 +91,11 @@ def test_notebook_writes_what_it_promises(name, tmp_path, capsys, compilation_ca
             assert abs(float(r["hil_truth_estimate"]) / float(r["hil_true"]) - 1) < 1e-6, r
     summary = capsys.readouterr().out
     assert name in summary and str(out) in summary
+
+
+def test_every_notebook_is_executed_by_one_test():
+    # the cases of this file and of tests/test_notebooks_hil.py cover the registry once
+    from test_notebooks_hil import CASES as HIL_CASES
+
+    names = [c if isinstance(c, str) else c.values[0] for c in [*CASES, *HIL_CASES]]
+    assert sorted(names) == sorted(NOTEBOOK_OUTPUTS)
