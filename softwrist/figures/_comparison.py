@@ -266,16 +266,15 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
     and the margins move in their third digit (the 1 kHz PID's phase margin 45.30 deg against
     45.32, measured 2026-12-23).
     """
-    import jax
+    from .._x64 import require_float64
 
-    if not jax.config.read("jax_enable_x64"):  # the library never flips it; the command does
-        raise ValueError("float64 is off: call jax.config.update('jax_enable_x64', True) first")
+    require_float64()
     from .._design import design_all, lqg_controller, pid_margins, smc_interior_gains
     from .._lti import discretise, loop_margins, plane_model
     from .._params import WristParams
     from ..controllers import SlidingMode, make_controller
     from ..controllers._designs import LQG_DESIGNS, design_for
-    from ..controllers._lqg import lqg_matrices
+    from ..controllers._lqg import LQG_DEFAULTS, lqg_gains
 
     params = WristParams() if params is None else params
     loops = []
@@ -298,9 +297,11 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
         ).summary()
         lqg = design_for(LQG_DESIGNS, dt)
         if lqg is not None:
-            out, lqg_delay = lqg.pop("output", "marker"), lqg.pop("delay", 0)
-            mats = lqg_matrices(params, dt, lqg_delay, out, **lqg)
-            plant = discretise(plane_model(params, output=out), dt, lqg_delay)
+            w = {**LQG_DEFAULTS, **lqg}  # the weights the registry's LQG is built with
+            out = w.get("output", "marker")
+            plant = discretise(plane_model(params, output=out), dt, w.get("delay", 0))
+            mats = lqg_gains(plant.a, plant.b, plant.c, dt, w["q_y"], w["q_i"], w["r"], w["w"],
+                             w["noise"])  # fmt: skip
             entry[f"lqg_default_{out}"] = loop_margins(lqg_controller(mats, dt), plant).summary()
         loops.append(entry)
     return loops

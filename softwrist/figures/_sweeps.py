@@ -166,10 +166,11 @@ def spring_sensitivity_figure(
     fig = plt.figure(figsize=(12, 6.6))
     grid = fig.add_gridspec(2, 10, height_ratios=(1, 1.15))
     top = [fig.add_subplot(grid[0, 2 * i : 2 * i + 2]) for i in range(5)]
+    ok = (scen == scenario) & (status == "successful") & np.isfinite(y_all)
+    members = [ok & (ctrl == c) for c in names]
     for i, axs in enumerate(top):
         factor = _floats(_column(columns, f"stiffness_factor_{i + 1}"))
-        for ci, c in enumerate(names):
-            sel = (scen == scenario) & (ctrl == c) & (status == "successful") & np.isfinite(y_all)
+        for ci, (c, sel) in enumerate(zip(names, members)):
             axs.plot(factor[sel], y_all[sel], ".", ms=4, color=f"C{ci % 10}",
                      label=c if i == 0 else None)  # fmt: skip
         axs.set_xlabel(f"spring {i + 1} factor")

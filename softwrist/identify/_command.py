@@ -55,12 +55,9 @@ def identify_logs(
     profile=False,
 ) -> tuple[dict, object]:
     """Identify from log files; **returns** `(summary dict as --json prints it, Identification)`."""  # fmt: skip
-    import jax
+    from .._x64 import require_float64
 
-    if not jax.config.read(
-        "jax_enable_x64"
-    ):  # the library never flips it; the softwrist command does
-        raise ValueError("float64 is off: call jax.config.update('jax_enable_x64', True) first")
+    require_float64()
     from ._fit import identifiability, identify, profile_interval
     from ._logs import read_logs
     from ._params_json import load_params_json
@@ -187,12 +184,9 @@ def add_excite_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_excite(args) -> int:
     """Run `excite`; **returns** the exit code (0)."""
-    import jax
+    from .._x64 import require_float64
 
-    if not jax.config.read(
-        "jax_enable_x64"
-    ):  # the library never flips it; the softwrist command does
-        raise ValueError("float64 is off: call jax.config.update('jax_enable_x64', True) first")
+    require_float64()
     from .._params import WristParams
     from ._excite import excitation_plan, save_plan, simulate_plan
     from ._logs import measured_log

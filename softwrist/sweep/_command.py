@@ -74,10 +74,9 @@ def run_sweep(
     holds another study's results."""  # fmt: skip
     import jax
 
-    if not jax.config.read(
-        "jax_enable_x64"
-    ):  # the library never flips it; the softwrist command does
-        raise ValueError("float64 is off: call jax.config.update('jax_enable_x64', True) first")
+    from .._x64 import require_float64
+
+    require_float64()
     if chunk_size is not None and chunk_size < 1:
         raise ValueError(f"--chunk-size: must be >= 1, got {chunk_size}")
     study_path = os.path.join(out, "study.json")
