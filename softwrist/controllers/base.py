@@ -254,7 +254,16 @@ class SecondOrderModel(eqx.Module):
 
 def nominal_model(params: WristParams, angle: float = math.radians(30.0)) -> SecondOrderModel:
     """[`SecondOrderModel`][] of the plant with `params` around a bend of `angle` (rad) in plane
-    0 (the planes are identical for the axisymmetric springs)."""
+    0 (the planes are identical for the axisymmetric springs).
+
+    One compiled program (`_nominal_model_jit`, the angle an argument of it): op by op it was
+    ~130 small compilations, 5.9 s the first time in a process, which every command that builds
+    an SMC, MRAC or model-based controller paid; as one program 1.9 s, and 1 ms for other
+    parameters after that (measured 2026-12-23)."""
+    return _nominal_model_jit(params, jnp.asarray(angle, dtype=float))
+
+
+def _nominal_model(params: WristParams, angle) -> SecondOrderModel:
     from .._plant import build_plant, currents_for  # plant sits one floor below
 
     plant = build_plant(params)
@@ -274,6 +283,9 @@ def nominal_model(params: WristParams, angle: float = math.radians(30.0)) -> Sec
     y_s = plant.observe(plant.static_state(held)).tip_deflection
     y_g = y_s - gain * plane_commands_from_motor(held)
     return SecondOrderModel(a0=a0, a1=a1, b=gain * a0, gain=gain, gravity_offset=y_g)
+
+
+_nominal_model_jit = eqx.filter_jit(_nominal_model)
 
 
 def pid_pole_placement(
