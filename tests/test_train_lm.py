@@ -191,9 +191,12 @@ def test_scaled_model_is_physical(lm_run, pid_small):
     assert float(xn.min()) == pytest.approx(-1.0) and float(xn.max()) == pytest.approx(1.0)
     direct = jax.vmap(lambda xi: s.denormalise_y(best.model(s.normalise_x(xi))))(jnp.asarray(x))
     np.testing.assert_allclose(np.asarray(jax.vmap(best)(jnp.asarray(x))), np.asarray(direct))
-    np.testing.assert_allclose(
-        np.asarray(direct), hist.outputs, rtol=1e-12, atol=1e-15
-    )  # A; measured 5e-17
+    # the same network evaluated twice (recorded by LM, and here): they differ by rounding
+    # (reassociation), which scales with the outputs' range (1.27 A), not with each output: a
+    # few ulps of it. Measured 5e-17, and 1.14e-15 (4.0 ulps of the range) with the compiled
+    # nominal_model's rounding of the data set; the bound is 8 ulps (2.3e-15)
+    atol = 8 * np.finfo(float).eps * float(np.ptp(hist.outputs))
+    np.testing.assert_allclose(np.asarray(direct), hist.outputs, rtol=1e-12, atol=atol)
 
 
 @pytest.mark.parametrize(
