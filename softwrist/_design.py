@@ -57,6 +57,7 @@ Design-time code in numpy/scipy, float64.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,12 +75,14 @@ __all__ = [
     "SMCDesign",
     "design_lqg",
     "design_pid",
+    "design_set",
     "design_smc",
     "lqg_controller",
     "marker_loop",
     "pid_margins",
     "smc_interior_gains",
     "step_figures",
+    "step_settling",
 ]
 
 #: The rig's loop (issue 9): 100 Hz, 30 ms delay (3 ticks: camera exposure, detection, serial),
@@ -130,23 +133,20 @@ def _quick_margins(lw):
     return ms, gm, pm
 
 
-def _step_iae(
-    controller: DiscreteSS, plant: DiscreteSS, horizon: float, decay_min: float = 0.0
-) -> float:
-    """IAE (s) of the linear loop over `horizon` s: the error after a unit reference step plus
-    the output deviation after a load step at the plant input of one static-gain unit
-    (`1 / P(0)` A, so that it too is normalised to a unit output), summed; `inf` if the loop is
-    unstable; plus a penalty `20 (decay_min - sigma) / decay_min` if the slowest closed-loop pole
-    decays at `sigma < decay_min` (rad/s). Computed from the eigen-decomposition of the closed loop (no time loop)."""
+def _step_responses(controller: DiscreteSS, plant: DiscreteSS, horizon: float):
+    """The linear loop's responses over `horizon` s (`round(horizon / dt)` samples): the error
+    after a unit reference step, and the output deviation after a load step at the plant input
+    of one static-gain unit (`1 / P(0)` A, so that it too is normalised to a unit output); with
+    the slowest closed-loop decay rate (1/s). None if the loop is unstable. From the
+    eigen-decomposition of the closed loop (no time loop)."""
     ak, bk, ck, dk = controller.a, controller.b, controller.c, controller.d
     ap, bp, cp = plant.a, plant.b, plant.c
     # states (x_p, x_k); inputs (r, d); output e = r - y
     a = np.block([[ap - bp @ dk @ cp, bp @ ck], [-bk @ cp, ak]])
     lam, v = np.linalg.eig(a)
     if np.any(np.abs(lam) >= 1 - 1e-9):
-        return math.inf
+        return None
     slowest = -math.log(float(np.max(np.abs(lam)))) / plant.dt  # decay rate (1/s)
-    penalty = 20.0 * max(0.0, decay_min - slowest) / decay_min if decay_min > 0 else 0.0
     p0 = (cp @ np.linalg.solve(np.eye(ap.shape[0]) - ap, bp))[0, 0]
     b = np.hstack([np.vstack([bp @ dk, bk]), np.vstack([bp / p0, np.zeros_like(bk)])])
     c = np.hstack([-cp, np.zeros((1, ak.shape[0]))])
@@ -157,9 +157,61 @@ def _step_iae(
     # step response x_k = sum_{j<k} A^j B = V diag((1 - lam^k)/(1 - lam)) V^-1 B
     geo = (1 - lam[None, :] ** k[:, None]) / (1 - lam[None, :])  # (n, states)
     resp = ((geo * cv[None, :]) @ vinv_b).real  # (n, 2): -y from r, and -y from d
-    e_ref = 1.0 + resp[:, 0]
-    y_dist = resp[:, 1]
+    return 1.0 + resp[:, 0], resp[:, 1], slowest
+
+
+def _step_iae(
+    controller: DiscreteSS, plant: DiscreteSS, horizon: float, decay_min: float = 0.0
+) -> float:
+    """IAE (s) of the linear loop over `horizon` s: the error after a unit reference step plus
+    the output deviation after a unit load step at the plant input ([`_step_responses`][]),
+    summed; `inf` if the loop is unstable; plus a penalty `20 (decay_min - sigma) / decay_min`
+    if the slowest closed-loop pole decays at `sigma < decay_min` (rad/s)."""
+    out = _step_responses(controller, plant, horizon)
+    if out is None:
+        return math.inf
+    e_ref, y_dist, slowest = out
+    penalty = 20.0 * max(0.0, decay_min - slowest) / decay_min if decay_min > 0 else 0.0
     return float((np.abs(e_ref).sum() + np.abs(y_dist).sum()) * plant.dt) + penalty
+
+
+def step_settling(
+    controller: DiscreteSS, plant: DiscreteSS, horizon: float = 8.0, band: float = 0.02
+) -> float:
+    """Settling time (s) of the linear loop's unit reference step: the time after which the
+    error stays within `band` of the step for good (sample `k` is at `k dt`, so a loop that
+    never leaves the band settles at 0); `horizon` if it is still outside at the end, `inf` if
+    the loop is unstable."""
+    out = _step_responses(controller, plant, horizon)
+    if out is None:
+        return math.inf
+    outside = np.nonzero(np.abs(out[0]) > band)[0]
+    return float((outside[-1] + 1) * plant.dt) if outside.size else 0.0
+
+
+def design_set(params: WristParams, draws: int = 6, seed: int = 123) -> list[WristParams]:
+    """Plants drawn from the end-to-end training's randomisation (`softwrist.E2EConfig`
+    defaults; `softwrist._robust`'s training set), for designs that must hold off the nominal
+    point without seeing the held-out set: every spring at 0.7 and at 1.3 times `params`, a
+    0.2 kg payload, three per-spring patterns of +-20 % ((1.2, 0.8, 1.2, 0.8, 1.2),
+    (0.8, 0.8, 1, 1.2, 1.2) and its mirror) and `draws` seeded draws of the training's
+    distribution (one factor uniform in 0.7-1.3 times each spring's own uniform in 0.8-1.2,
+    payload uniform in 0-0.2 kg). The nominal plant is not in the set."""
+    k = np.asarray(params.spring_stiffness, dtype=float)
+    m = float(params.hand_mass)
+    cases: list[tuple[np.ndarray, float]] = [
+        (np.full(5, 0.7), 0.0),
+        (np.full(5, 1.3), 0.0),
+        (np.ones(5), 0.2),
+        (np.array([1.2, 0.8, 1.2, 0.8, 1.2]), 0.0),
+        (np.array([0.8, 0.8, 1.0, 1.2, 1.2]), 0.0),
+        (np.array([1.2, 1.2, 1.0, 0.8, 0.8]), 0.0),
+    ]
+    rng = np.random.default_rng(seed)
+    for _ in range(draws):
+        factor = rng.uniform(0.7, 1.3) * rng.uniform(0.8, 1.2, 5)
+        cases.append((factor, float(rng.uniform(0.0, 0.2))))
+    return [params.replace(spring_stiffness=k * f, hand_mass=m + pay) for f, pay in cases]
 
 
 @dataclass(frozen=True)
@@ -364,17 +416,30 @@ def design_lqg(
     pm_min: float = 45.0,
     horizon: float = 6.0,
     decay_min: float = 1.0,
+    robust_to: Sequence[WristParams] = (),
 ) -> LQGDesign:
     """LQG weights by a decade grid over `q_y` (1-1e8 1/m^2), `q_i / q_y` (0.1-1000 1/s^2) and
-    `w` (1e-4-1e2 A^2), then a half-decade grid around the best point, keeping the designs whose loop (broken at the measurement) has
-    `Ms <= ms_max`, `GM >= gm_min`, `PM >= pm_min` deg on the full model, and choosing the
-    least IAE (the criterion of [`design_pid`][]). LQG itself guarantees no margins (Doyle,
-    "Guaranteed margins for LQG regulators", IEEE TAC 1978): they are checked, not assumed."""
+    `w` (1e-4-1e2 A^2), then a half-decade grid around the best point, keeping the designs
+    whose loop (broken at the measurement) has `Ms <= ms_max`, `GM >= gm_min`,
+    `PM >= pm_min` deg on the full model of `params`, and choosing the least IAE (the criterion
+    of [`design_pid`][]). LQG itself guarantees no margins (Doyle, "Guaranteed margins for LQG
+    regulators", IEEE TAC 1978): they are checked, not assumed.
+
+    With `robust_to` (plants the design must also hold on, e.g. [`design_set`][]`(params)`),
+    the choice is instead the least worst [`step_settling`][] (8 s horizon) over `params` and
+    every plant of `robust_to`, the controller designed on `params` alone (a design unstable
+    on any of them is out), ties broken by the nominal IAE; the margins are those of `params`.
+    """
     from .controllers._lqg import lqg_gains
 
     a_off = float(params.marker_offset) if offset is None else float(offset)
-    plant = discretise(plane_model(params, output=output, offset=a_off), dt, delay)
-    best: tuple[float, float, float, float] | None = None
+
+    def model(p):
+        return discretise(plane_model(p, output=output, offset=a_off), dt, delay)
+
+    plant = model(params)
+    others = [model(p) for p in robust_to]
+    best: tuple | None = None
 
     def gains(q_y, q_i, w):
         return lqg_gains(plant.a, plant.b, plant.c, dt, q_y, q_i, 1.0, w, noise)
@@ -383,11 +448,16 @@ def design_lqg(
         nonlocal best
         k = lqg_controller(gains(q_y, q_y * ratio, w), dt)
         iae = _step_iae(k, plant, horizon, decay_min)
-        if not math.isfinite(iae) or (best is not None and iae >= best[0]):
+        if not math.isfinite(iae):
+            return
+        score = (iae,)
+        if others:
+            score = (max(step_settling(k, p) for p in [plant, *others]), iae)
+        if not math.isfinite(score[0]) or (best is not None and score >= best[0]):
             return
         m = loop_margins(k, plant, points=1500)
         if m.ms <= ms_max and m.gain_margin >= gm_min and abs(m.phase_margin_deg) >= pm_min:
-            best = (iae, q_y, ratio, w)
+            best = (score, q_y, ratio, w)
 
     # decade grid, then a half-decade grid around the best point
     for q_y in np.logspace(0, 8, 9):

@@ -211,3 +211,68 @@ def test_design_margins_refuse_float32():
             design_margins(CREDIBLE, search=False)
     finally:
         jax.config.update("jax_enable_x64", True)
+
+
+def _rig_lqg(weights=None):
+    from softwrist.controllers._designs import LQG_DESIGNS, RIG_DELAY_TICKS, RIG_DT
+
+    d = dict(LQG_DESIGNS[RIG_DT]) if weights is None else weights
+    mats = lqg_matrices(CREDIBLE, RIG_DT, RIG_DELAY_TICKS, output="deflection", noise=2e-4,
+                        q_y=d["q_y"], q_i=d["q_i"], w=d["w"])  # fmt: skip
+    return lqg_controller(mats, RIG_DT)
+
+
+def _rig_plant(params):
+    return discretise(plane_model(params, output="deflection"), 1e-2, 3)
+
+
+def test_step_settling_against_python_control():
+    from softwrist._design import _step_responses, step_settling
+    from softwrist._lti import closed_loop
+
+    k, p = _rig_lqg(), _rig_plant(CREDIBLE)
+    cl = closed_loop(k, p)
+    t = np.arange(800) * 1e-2
+    resp = control.step_response(control.ss(cl.a, cl.b, cl.c, cl.d, 1e-2), T=t)
+    y = np.squeeze(resp.outputs)
+    e_ref, _, slowest = _step_responses(k, p, 8.0)
+    # the eigen-decomposition against a time loop: measured 1.2e-11
+    np.testing.assert_allclose(e_ref, 1.0 - y, atol=5e-11)
+    outside = np.nonzero(np.abs(1.0 - y) > 0.02)[0]
+    assert step_settling(k, p, 8.0) == pytest.approx((outside[-1] + 1) * 1e-2)
+    poles = control.ss(cl.a, cl.b, cl.c, cl.d, 1e-2).poles()
+    assert slowest == pytest.approx(-math.log(np.max(np.abs(poles))) / 1e-2)
+    # unstable: inf; still outside at the horizon: the horizon
+    assert step_settling(pid_controller(1e3, 1.0, 0.0, 0.05, 1e-2), p) == math.inf
+    assert step_settling(k, p, horizon=0.5) == 0.5
+
+
+def test_shipped_rig_lqg_holds_on_the_design_set():
+    # the rig's LQG was chosen for the least worst settling over the nominal plant and
+    # design_set (training-set plants only; softwrist.controllers._designs): every loop stable,
+    # the worst 3.08 s; the first design (least nominal IAE) was unstable on 2 of the 12
+    from softwrist._design import design_set, step_settling
+
+    plants = [CREDIBLE, *design_set(CREDIBLE)]
+    new = [step_settling(_rig_lqg(), _rig_plant(q)) for q in plants]
+    assert max(new) == pytest.approx(3.08, abs=0.015), new
+    assert new[0] == pytest.approx(1.95, abs=0.015)
+    first = dict(q_y=31.622776601683796, q_i=3162.2776601683795, w=1.0)
+    old = [step_settling(_rig_lqg(first), _rig_plant(q)) for q in plants]
+    assert sum(math.isinf(s) for s in old) == 2 and old[0] == pytest.approx(1.27, abs=0.015)
+    # off the training range (held out, looked at after the choice): stable at 0.5x and 1.5x
+    for scale, measured in ((0.5, 8.0), (1.5, 3.38)):
+        q = CREDIBLE.replace(spring_stiffness=CREDIBLE.spring_stiffness * scale)
+        assert step_settling(_rig_lqg(), _rig_plant(q)) == pytest.approx(measured, abs=0.015)
+
+
+@pytest.mark.slow
+def test_design_lqg_robust_gives_the_shipped_rig_weights():
+    from softwrist._design import design_lqg, design_set
+    from softwrist.controllers._designs import LQG_DESIGNS, RIG_DT
+
+    d = design_lqg(CREDIBLE, RIG_DT, 3, output="deflection", noise=2e-4,
+                   robust_to=design_set(CREDIBLE))  # fmt: skip
+    shipped = LQG_DESIGNS[RIG_DT]
+    np.testing.assert_allclose([d.q_y, d.q_i, d.w], [shipped[k] for k in ("q_y", "q_i", "w")])
+    assert d.margins.stable and d.margins.ms <= 2.0 and abs(d.margins.phase_margin_deg) >= 45

@@ -13,7 +13,7 @@ searches take minutes, so their results are kept here with the margins they reac
 | 1 kHz | PID | kp 1.096 A/m, ki 71.27 A/(m s), kd 1.471 A s/m, tau_d 38.6 ms | 1.64 | 10.4 | 45.3 | 23.7 ms |
 | rig | PID | kp 0.8155, ki 7.480, kd 0.2048, tau_d 54.1 ms | 1.97 | 6.26 | 44.2 | 75.5 ms |
 | 1 kHz | LQG | q_y 100, q_i 1e4, w 316.2, noise 0.05 mm | 1.56 | 11.4 | 47.1 | 58.4 ms |
-| rig | LQG | q_y 31.62, q_i 3162, w 1.0, noise 0.2 mm, 3 ticks | 1.56 | 10.3 | 56.9 | 85.6 ms |
+| rig | LQG (robust, 2026-12-23) | q_y 10, q_i 1000, w 100, noise 0.2 mm, 3 ticks | 1.31 | 14.3 | 80.3 | 133 ms |
 | 1 kHz | SMC (interior) | lam 3.033, eta 2.751 rad/s, switching 0.1 A, tau_d 36.3 ms | 1.63 | 10.8 | 45.4 | 24.0 ms |
 | rig | SMC (interior) | lam 1.293, eta 1.028 rad/s, switching 0.3 A, tau_d 1.0 s | 1.98 | 9.18 | 92.7 | (crossover 0.019 rad/s) |
 | HIL | PID | kp 0.7547, ki 13.78, kd 0.3822, tau_d 44.8 ms | 1.98 | 10.1 | 44.7 | 11.7 ms |
@@ -72,6 +72,30 @@ settled and steady-state error under 1e-3 rad.
   (25 % overshoot) and not settled in 6 s at 1.3x (1.5e-2 rad left). Held out: diverged in none
   of 14 (9 before), settled within 3 s in 1.
 
+**The rig's LQG, chosen for the design set** (2026-12-23). The first rig design (q_y 31.62,
+q_i 3162, w 1.0: the least nominal IAE of `design_lqg`; Ms 1.56, GM 10.3 dB, PM 56.9 deg) was
+linearly *unstable* with every spring at 0.7 times nominal, inside the end-to-end training's
+range (slowest closed-loop pole +0.30 1/s), and diverged on the held-out 0.5x springs. It is
+replaced by `design_lqg(WristParams(), 0.01, 3, output="deflection", noise=2e-4,
+robust_to=design_set(WristParams()))` (47 s): the same grid, choosing the least *worst*
+linear settling of a reference step over the nominal plant and the 12 plants of
+`softwrist._design.design_set` (training-set plants only: 0.7x, 1.3x, a 0.2 kg payload,
++-20 % per-spring patterns, seeded training draws), each loop required stable. Linear
+settling (2 % band, s):
+
+| design | nominal | worst of the design set | held out 0.5x | held out 1.5x | 0.3 kg |
+|---|---|---|---|---|---|
+| first (least nominal IAE) | 1.27 | unstable (2 of 12) | unstable | 2.33 | 2.32 |
+| robust (shipped) | 1.95 | 3.08 | 8.0 (stable, slow) | 3.38 | 2.42 |
+
+It buys stability off the nominal point with speed: on the held-out set at the rig's loop
+(correction off) it diverged in none of 14 episodes (the first design: 2, both 0.5x), but its
+deflection settling is slower (e.g. the 3 N push 4.6 s against 3.9 s); at
+`--orientation-tau 0.5` likewise 0 against 2 diverged (benchmarks/robust-2026-12-23-rig-lqg.md).
+The design-model scale was explored afterwards (the controller designed on 0.7-0.9x springs):
+0.9x gives 2.34 s worst on the design set but is unstable at the held-out 0.5x; that look at
+the held-out plants is why no such variant is shipped.
+
 (The rig PID's refined phase margin, 44.2 deg, misses the 45 deg that its coarse-grid search
 enforced, by 0.8 deg.) A design is used when the controller is asked for that `dt`; at any other
 `dt` the controllers fall back to their own first-mode designs (pole placement). The gains do
@@ -125,8 +149,8 @@ HIL_PID_DESIGNS: dict[float, dict[str, float]] = {
 LQG_DESIGNS: dict[float, dict] = {
     1e-3: dict(q_y=100.0, q_i=10000.0, w=316.22776601683796, noise=5e-5, delay=0,
                output="deflection"),
-    RIG_DT: dict(q_y=31.622776601683796, q_i=3162.2776601683795, w=1.0, noise=2e-4,
-                 delay=RIG_DELAY_TICKS, output="deflection"),
+    RIG_DT: dict(q_y=10.0, q_i=1000.0, w=100.0, noise=2e-4, delay=RIG_DELAY_TICKS,
+                 output="deflection"),
 }  # fmt: skip
 #: dt (s) -> SlidingMode parameters (see the module docstring): `lam`, `eta` (rad/s), the
 #: switching gain `k` (m/s^2) for a 0.1 A (1 kHz) or 0.3 A (rig: a thinner layer chatters with
