@@ -67,6 +67,7 @@ from ._lti import DiscreteSS, LoopMargins, discretise, loop_margins, pid_control
 from ._params import WristParams
 
 __all__ = [
+    "OPERATING_POSES_DEG",
     "RIG_DELAY_TICKS",
     "RIG_DT",
     "RIG_NOISE",
@@ -79,6 +80,8 @@ __all__ = [
     "design_smc",
     "lqg_controller",
     "marker_loop",
+    "network_linearisation",
+    "network_margins",
     "pid_margins",
     "smc_interior_gains",
     "step_figures",
@@ -488,6 +491,85 @@ def design_lqg(
         offset=a_off,
         margins=m,
     )
+
+
+# ------------------------------------------------------------------------------------ networks
+#: The poses whose holding currents [`network_margins`][] linearises a network at (deg, the two
+#: planes' bending angles): straight, and the 30 deg targets of the four directions.
+OPERATING_POSES_DEG = ((0.0, 0.0), (-30.0, 0.0), (30.0, 0.0), (0.0, 30.0), (0.0, -30.0))
+
+
+def network_linearisation(controller, current: float) -> dict[str, float]:
+    """The neuro-controller's law `u = N(e, I, D)` of one plane linearised at zero error and
+    error rate, with the error integral `I` at which it commands `current` (A): the integral
+    (m s, by bisection within the clamp `+-i_max`) and the Jacobian `(kp, ki, kd)` of `N`
+    there (A/m, A/(m s), A s/m; forward mode), so that with the network's `tau_d` the
+    linear law is [`softwrist._lti.pid_controller`][]. An error-only network has `ki = kd =
+    0`. **Raises** `ValueError` if no integral within the clamp commands `current`."""
+    import jax
+    import jax.numpy as jnp
+
+    n_in = int(controller.scales.shape[0])
+    i_max = float(controller.i_max) if n_in > 1 else 0.0
+
+    def law(x):  # raw features (e, I, D)[:n_in] -> current (A)
+        return controller.network(x / controller.scales)
+
+    def at(i):
+        return jnp.zeros(n_in).at[1].set(i) if n_in > 1 else jnp.zeros(1)
+
+    def residual(i):
+        return float(law(at(i))) - current
+
+    lo, hi = -i_max, i_max
+    if n_in > 1:
+        r_lo, r_hi = residual(lo), residual(hi)
+        if r_lo * r_hi > 0:
+            raise ValueError(
+                f"current: the network commands {current} A at no integral within +-{i_max} m s"
+            )
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if (residual(mid) > 0) == (r_hi > 0):
+                hi = mid
+            else:
+                lo = mid
+    integral = 0.5 * (lo + hi)
+    g = [float(v) for v in jax.jacfwd(law)(at(integral))] + [0.0, 0.0]
+    return dict(integral_m_s=integral, kp=g[0], ki=g[1], kd=g[2],
+                current_A=float(law(at(integral))))  # fmt: skip
+
+
+def network_margins(
+    controller,
+    params: WristParams,
+    delay: int = 0,
+    output: str = "deflection",
+    poses_deg=OPERATING_POSES_DEG,
+) -> list[dict]:
+    """Loop margins of a trained neuro-controller on the full model, linearised
+    ([`network_linearisation`][]) at each plane current that holds `params` in the poses
+    `poses_deg` (the plant's inverse statics, gravity included): one dict per distinct current
+    with `holding_current_A`, the linear gains and the [`softwrist._lti.LoopMargins`][] summary
+    of that PID on the loop of `controller.dt` with `delay` ticks. A network's loop is
+    nonlinear (its gains change with the integral it holds the load with), so the margins are
+    those of each operating point, not a guarantee between them."""
+    from ._plant import currents_for
+    from .controllers.base import plane_commands_from_motor
+
+    currents: list[float] = []
+    for pose in poses_deg:
+        u = np.asarray(plane_commands_from_motor(currents_for(params, np.radians(pose))))
+        for c in u:
+            if not any(abs(c - d) < 1e-9 for d in currents):
+                currents.append(float(c))
+    out = []
+    dt, tau_d = float(controller.dt), float(controller.tau_d)
+    for c in sorted(currents):
+        lin = network_linearisation(controller, c)
+        m = pid_margins(params, lin["kp"], lin["ki"], lin["kd"], tau_d, dt, delay, output)
+        out.append(dict(holding_current_A=c, **lin, tau_d=tau_d, **m.summary()))
+    return out
 
 
 # ----------------------------------------------------------------------------------------- SMC

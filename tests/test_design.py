@@ -188,15 +188,24 @@ def test_shipped_margins_without_search_meet_the_design_criteria():
     for lp in loops:
         designs = {k for k, v in lp.items() if isinstance(v, dict)}
         assert designs == {"pid_default_marker", "pid_default_deflection",
-                           "smc_default_deflection", "lqg_default_deflection"}  # fmt: skip
+                           "smc_default_deflection", "lqg_default_deflection",
+                           "nn_lm_linearised_deflection", "nn_e2e_linearised_deflection"}  # fmt: skip
         for name in ("smc_default_deflection", "lqg_default_deflection"):
             m = lp[name]
             assert m["stable"], (lp["dt"], name)
             assert m["ms"] <= 2.0 + 1e-6, (lp["dt"], name, m["ms"])
             assert m["gain_margin_db"] >= 20 * math.log10(2.0) - 1e-6, (lp["dt"], name)
             assert abs(m["phase_margin_deg"]) >= 45.0 - 1e-6, (lp["dt"], name)
+        # the networks are reported, not held to the criteria: the end-to-end network's
+        # linearised loop has little margin (measured 2026-12-23, least GM of its operating
+        # points: 0.98 dB at 1 kHz, 1.63 dB at the rig's loop)
+        e2e = lp["nn_e2e_linearised_deflection"]
+        assert len(e2e["operating_points"]) == 6 and e2e["stable"]
+        assert e2e["gain_margin_db"] == min(m["gain_margin_db"] for m in e2e["operating_points"])
+        expect = {1e-3: 0.98, 1e-2: 1.63}[lp["dt"]]
+        assert e2e["gain_margin_db"] == pytest.approx(expect, abs=0.01)
     _, rows = design_margin_rows(loops)
-    assert len(rows) == 8 and all(r[3] is not None for r in rows)
+    assert len(rows) == 12 and all(r[3] is not None for r in rows)
 
 
 def test_design_margins_refuse_float32():
@@ -276,3 +285,33 @@ def test_design_lqg_robust_gives_the_shipped_rig_weights():
     shipped = LQG_DESIGNS[RIG_DT]
     np.testing.assert_allclose([d.q_y, d.q_i, d.w], [shipped[k] for k in ("q_y", "q_i", "w")])
     assert d.margins.stable and d.margins.ms <= 2.0 and abs(d.margins.phase_margin_deg) >= 45
+
+
+@pytest.mark.parametrize("dt, delay", [(1e-3, 0), (1e-2, 3)])
+def test_network_linearisation_against_finite_differences_and_python_control(dt, delay):
+    from softwrist._design import network_linearisation, network_margins
+    from softwrist.controllers._adaptive import load_shipped_network
+
+    nn = load_shipped_network("nn_e2e", CREDIBLE, dt)
+    lin = network_linearisation(nn, 0.4)
+    x0 = np.array([0.0, lin["integral_m_s"], 0.0])
+
+    def law(x):
+        return float(nn.network(jnp.asarray(x) / nn.scales))
+
+    assert law(x0) == pytest.approx(0.4, abs=1e-12)
+    h = np.array([1e-7, 1e-8, 1e-6])  # about 1e-5 of each feature's scale
+    fd = [(law(x0 + h[i] * np.eye(3)[i]) - law(x0 - h[i] * np.eye(3)[i])) / (2 * h[i])
+          for i in range(3)]  # fmt: skip
+    np.testing.assert_allclose([lin["kp"], lin["ki"], lin["kd"]], fd, rtol=1e-6)
+    with pytest.raises(ValueError, match="current"):
+        network_linearisation(nn, 2.0)  # beyond the 1.5 A the network can command
+    # the margins of one operating point are python-control's on the same linear loop
+    m = network_margins(nn, CREDIBLE, delay)[0]
+    k = pid_controller(m["kp"], m["ki"], m["kd"], m["tau_d"], dt)
+    p = discretise(plane_model(CREDIBLE, output="deflection"), dt, delay)
+    loop = control.ss(k.a, k.b, k.c, k.d, dt) * control.ss(p.a, p.b, p.c, p.d, dt)
+    w = np.logspace(-3, math.log10(math.pi / dt * (1 - 1e-6)), 20000)
+    gm, pm, sm, *_ = control.stability_margins(control.frd(loop, w))
+    np.testing.assert_allclose([m["gain_margin"], m["phase_margin_deg"], 1 / m["ms"]], [gm, pm, sm],
+                               rtol=1e-3)  # fmt: skip

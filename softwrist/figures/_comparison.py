@@ -256,7 +256,10 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
     registry's shipped designs as they are (no search, no simulation; seconds): the PID on the
     marker and on disc 5 (`pid_default_*`), the SMC's boundary-layer interior on disc 5
     (`smc_default_deflection`) and the LQG on the output it was designed for
-    (`lqg_default_<output>`). MRAC and the networks have no linear loop to take margins of.
+    (`lqg_default_<output>`), and the shipped networks linearised at the holding currents of
+    the nominal poses (`<name>_linearised_deflection`: the operating point of least gain
+    margin, all of them under `operating_points`; `softwrist._design.network_margins`). MRAC
+    has no fixed linear loop to take margins of.
 
     **Returns:** one dict per loop with `dt` (s), `delay_ticks`, `noise_m` and one entry per
     design (the `summary()` of its margins, plus `step` figures when searched), as
@@ -269,10 +272,17 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
     from .._x64 import require_float64
 
     require_float64()
-    from .._design import design_all, lqg_controller, pid_margins, smc_interior_gains
+    from .._design import (
+        design_all,
+        lqg_controller,
+        network_margins,
+        pid_margins,
+        smc_interior_gains,
+    )
     from .._lti import discretise, loop_margins, plane_model
     from .._params import WristParams
     from ..controllers import SlidingMode, make_controller
+    from ..controllers._adaptive import SHIPPED_NETWORKS, load_shipped_network
     from ..controllers._designs import LQG_DESIGNS, design_for
     from ..controllers._lqg import LQG_DEFAULTS, lqg_gains
 
@@ -303,5 +313,11 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
             mats = lqg_gains(plant.a, plant.b, plant.c, dt, w["q_y"], w["q_i"], w["r"], w["w"],
                              w["noise"])  # fmt: skip
             entry[f"lqg_default_{out}"] = loop_margins(lqg_controller(mats, dt), plant).summary()
+        for name in SHIPPED_NETWORKS:
+            # linearised at each holding current of the nominal poses; the table shows the
+            # operating point of least gain margin, the entry keeps them all
+            points = network_margins(load_shipped_network(name, params, dt), params, delay)
+            worst = min(points, key=lambda m: m["gain_margin"])
+            entry[f"{name}_linearised_deflection"] = {**worst, "operating_points": points}
         loops.append(entry)
     return loops
