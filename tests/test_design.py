@@ -196,13 +196,13 @@ def test_shipped_margins_without_search_meet_the_design_criteria():
             assert m["ms"] <= 2.0 + 1e-6, (lp["dt"], name, m["ms"])
             assert m["gain_margin_db"] >= 20 * math.log10(2.0) - 1e-6, (lp["dt"], name)
             assert abs(m["phase_margin_deg"]) >= 45.0 - 1e-6, (lp["dt"], name)
-        # the networks are reported, not held to the criteria: the end-to-end network's
-        # linearised loop has little margin (measured 2026-12-23, least GM of its operating
-        # points: 0.98 dB at 1 kHz, 1.63 dB at the rig's loop)
+        # the networks are reported, not held to the criteria (measured 2026-12-23, least GM of
+        # the operating points): the 1 kHz nn_e2e, trained with the margin term, 7.60 dB (the
+        # network before it: 0.98 dB); the rig's, trained without it, 1.63 dB
         e2e = lp["nn_e2e_linearised_deflection"]
         assert len(e2e["operating_points"]) == 6 and e2e["stable"]
         assert e2e["gain_margin_db"] == min(m["gain_margin_db"] for m in e2e["operating_points"])
-        expect = {1e-3: 0.98, 1e-2: 1.63}[lp["dt"]]
+        expect = {1e-3: 7.60, 1e-2: 1.63}[lp["dt"]]
         assert e2e["gain_margin_db"] == pytest.approx(expect, abs=0.01)
     _, rows = design_margin_rows(loops)
     assert len(rows) == 12 and all(r[3] is not None for r in rows)

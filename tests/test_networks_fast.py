@@ -13,13 +13,16 @@ def results():
     return run_comparison(duration=3.0, controllers=("nn_e2e", "nn_adaptive"), params=WristParams())
 
 
-# measured on the credible wrist (2026-12-15, networks retrained on it, 3 s episodes): nn_e2e
-# settles in 1.178 s, 2.4e-5 m steady-state error at 3 s, tracking RMSE 1.14e-3 m; nn_adaptive
-# 1.714 s, 5.4e-6 m, 1.33e-3 m (on the seed wrist they were 1.13 s / 2.4e-6 / 3.2e-4 and
-# 1.01 s / 1.5e-7 / 2.5e-4: issue 9's 0.5 s / 3e-4 m targets are not met on either)
+# measured on the credible wrist (3 s episodes), with the networks trained with the margin term
+# (2026-12-23, benchmarks/e2e-margin-2026-12-23.md): nn_e2e settles in 1.417 s with 4.5e-6 m
+# steady-state error at 3 s and a tracking RMSE of 2.03e-3 m; nn_adaptive 0.993 s, 1.1e-6 m,
+# 2.33e-3 m. The network before it (no margin term; Ms up to 12.7) gave 1.178 s / 2.4e-5 /
+# 1.14e-3 and 1.714 s / 5.4e-6 / 1.33e-3: faster and closer to the reference model, with a
+# loop that ran into a limit cycle on 0.5x springs. Issue 9's 0.5 s / 3e-4 m targets are not
+# met by either.
 @pytest.mark.parametrize(
     "name, settling, ss, tracking",
-    [("nn_e2e", 1.3, 5e-5, 1.3e-3), ("nn_adaptive", 1.9, 1e-5, 1.5e-3)],
+    [("nn_e2e", 1.5, 1e-5, 2.2e-3), ("nn_adaptive", 1.1, 2.5e-6, 2.5e-3)],
 )
 def test_nominal(results, name, settling, ss, tracking):
     m = results["nominal"][name]
@@ -30,9 +33,10 @@ def test_nominal(results, name, settling, ss, tracking):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="on the credible wrist nn_adaptive diverges with the springs at -30 % (measured "
-    "2026-12-15; nn_e2e settles there with 5.7e-4 m left after 5 s): the adaptation law needs "
-    "retuning for the gravity-loaded plant",
+    reason="adaptation does not show with the springs at -30 % (3 s episodes, measured "
+    "2026-12-23 with the margin-trained networks): tracking RMSE 2.52e-3 m adaptive against "
+    "2.47e-3 m fixed, steady-state error 2.0e-5 against 3.1e-5 m (0.65x); before the margin "
+    "term nn_adaptive diverged there",
 )
 def test_adaptation_shows_at_minus_30pct(results):
     # measured: tracking RMSE 3.64e-4 m adaptive against 6.99e-4 m fixed (a factor 1.92),

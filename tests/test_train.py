@@ -137,3 +137,43 @@ def test_config_validation():
         E2EConfig(amplitude_deg=(50.0, 10.0))
     with pytest.raises(ValueError):
         train_e2e("not a controller")
+
+
+def test_margin_penalty_is_the_linearised_loops_sensitivity_peak():
+    from softwrist._design import network_margins
+    from softwrist.controllers._adaptive import load_shipped_network
+    from softwrist.training._e2e import margin_data, margin_penalty
+
+    p = WristParams()
+    nn = load_shipped_network("nn_e2e", p, 1e-3)
+    data = margin_data(p, 1e-3, 0)
+    ms = np.array([m["ms"] for m in network_margins(nn, p, 0)])
+    # the same peaks on a 600-point grid (network_margins refines each peak): 34.65 against
+    # 34.86 for ms_max 2, measured
+    pen = float(margin_penalty(nn, data, 2.0))
+    assert pen == pytest.approx(np.mean(np.maximum(ms - 2.0, 0.0) ** 2), rel=0.02)
+    assert float(margin_penalty(nn, data, 20.0)) == 0.0  # every peak below 20: no penalty
+    # differentiable in the weights: the gradient along one direction against central
+    # differences of the penalty
+    layers, rest = eqx.partition(nn.mlp, eqx.is_inexact_array)
+    flat, unravel = ravel_pytree(layers)
+    v = jax.random.normal(jax.random.PRNGKey(3), flat.shape)
+    v = v / jnp.linalg.norm(v)
+
+    def f(x):
+        return margin_penalty(eqx.tree_at(lambda c: c.mlp, nn, eqx.combine(unravel(x), rest)),
+                              data, 2.0)  # fmt: skip
+
+    g = float(jax.grad(f)(flat) @ v)
+    h = 1e-6
+    fd = (float(f(flat + h * v)) - float(f(flat - h * v))) / (2 * h)
+    assert g == pytest.approx(fd, rel=1e-4)
+
+
+def test_margin_config_and_its_json():
+    assert "margin_weight" not in E2EConfig().to_json()  # old checkpoints still resume
+    cfg = E2EConfig(margin_weight=1.0, ms_max=2.5)
+    assert cfg.to_json()["margin_weight"] == 1.0 and cfg.to_json()["ms_max"] == 2.5
+    for bad in ({"margin_weight": -1.0}, {"ms_max": 1.0}, {"margin_weight": float("nan")}):
+        with pytest.raises(ValueError, match="margin_weight"):
+            E2EConfig(**bad)

@@ -29,7 +29,7 @@ import os
 import sys
 import time
 
-from ._common import CLIError, integer, writable_folder
+from ._common import CLIError, bounded, integer, writable_folder
 
 __all__ = ["register", "run"]
 
@@ -39,6 +39,14 @@ def register(sub) -> argparse.ArgumentParser:
     add_arguments(parser)
     parser.set_defaults(func=run)
     return parser
+
+
+#: The default `--margin-weight` of the 1 kHz end-to-end training (the shipped `nn_e2e`): the
+#: smaller of the two weights tried (1 and 10) that brings the linearised loop's peak
+#: sensitivity to the baselines' design criterion, Ms <= 2, on the nominal model (measured
+#: 2026-12-23: Ms 1.99-2.18 over the six holding currents; weight 1 left 2.47-3.27;
+#: benchmarks/e2e-margin-2026-12-23.md).
+E2E_MARGIN_WEIGHT = 10.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,6 +74,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=integer("--steps", 1, 10**7),
         default=None,
         help="e2e Adam steps (default 300; --quick 10)",
+    )
+    parser.add_argument(
+        "--margin-weight",
+        type=bounded("--margin-weight", 0.0, 1e6),
+        default=None,
+        metavar="W",
+        help="e2e: also penalise the peak sensitivity of the network's linearised loop above "
+        "2 at the nominal poses' holding currents, with this weight (E2EConfig.margin_weight; "
+        f"default {E2E_MARGIN_WEIGHT:g} at 1 kHz, as the shipped nn_e2e was trained; 0 with "
+        "--rig, as the shipped nn_e2e_rig was; 0 turns it off)",
     )
     parser.add_argument(
         "--save-dataset", action="store_true", help="also write <out>/pid_dataset.npz/.json"
@@ -199,6 +217,11 @@ def run(args: argparse.Namespace) -> int:
             cfg = dataclasses.replace(
                 cfg, **loop["measurement"], **({} if args.quick else loop["e2e"])
             )
+        margin = args.margin_weight
+        if margin is None:
+            margin = 0.0 if args.rig else E2E_MARGIN_WEIGHT
+        if margin > 0:
+            cfg = dataclasses.replace(cfg, margin_weight=margin)
         if args.steps is not None:
             cfg = E2EConfig(
                 **{**cfg.to_json(), "amplitude_deg": cfg.amplitude_deg, "steps": args.steps}
@@ -215,7 +238,8 @@ def run(args: argparse.Namespace) -> int:
             ctrl, hist = train_e2e(start, params, config=cfg, checkpoint=ckpt, progress=cb)
         path = os.path.join(args.out, f"nn_e2e{suffix}.eqx")
         save_neuro_controller(path, ctrl, note=f"softwrist train --method e2e --seed {args.seed}"
-                              f"{' --rig' if args.rig else ''}{' --quick' if args.quick else ''}; {cfg.steps} steps from {out['start']}")  # fmt: skip
+                              f"{' --rig' if args.rig else ''}{' --quick' if args.quick else ''}"
+                              f" --margin-weight {cfg.margin_weight:g}; {cfg.steps} steps from {out['start']}")  # fmt: skip
         os.remove(ckpt)
         out.setdefault("R_all", None)  # LM weights loaded, not trained here
         out.update(loss_first=float(hist.loss[0]), loss_last=float(hist.loss[-1]), epochs=cfg.steps,

@@ -9,9 +9,12 @@ from ._dataset import make_pid_dataset as make_pid_dataset
 from ._dataset import save_dataset as save_dataset
 from ._e2e import E2EConfig as E2EConfig
 from ._e2e import E2EHistory as E2EHistory
+from ._e2e import MarginData as MarginData
 from ._e2e import e2e_batch as e2e_batch
 from ._e2e import e2e_loss as e2e_loss
 from ._e2e import load_checkpoint as load_checkpoint
+from ._e2e import margin_data as margin_data
+from ._e2e import margin_penalty as margin_penalty
 from ._e2e import save_checkpoint as save_checkpoint
 from ._e2e import train_e2e as train_e2e
 from ._history import AdamHistory as AdamHistory

@@ -77,6 +77,10 @@ class E2EConfig:
       0.2 mm and 3 ticks for a rig-rate network; 0 at 1 kHz).
     - `reference_omega` (rad/s): the reference model the loss tracks (default the simulator's
       `REFERENCE_OMEGA = 5`, critically damped).
+    - `margin_weight`, `ms_max`: with `margin_weight > 0` the loss also penalises the peak
+      sensitivity of the network's linearised loop on the nominal full model, at each
+      holding current of the nominal poses ([`margin_penalty`][]); 0 (default) leaves the loss
+      as it was, and the config's JSON (hence old checkpoints) without the two keys.
     - `seed`: the batches are drawn from `(seed, step)`.
     - `checkpoint_every`: steps between checkpoints.
     """
@@ -100,6 +104,8 @@ class E2EConfig:
     reference_omega: float = 5.0
     seed: int = 0
     checkpoint_every: int = 10
+    margin_weight: float = 0.0
+    ms_max: float = 2.0
 
     def __post_init__(self):
         for name in ("steps", "batch", "checkpoint_every"):
@@ -134,6 +140,18 @@ class E2EConfig:
             )
         if not (self.noise_std >= 0 and isinstance(self.delay, int) and self.delay >= 0):
             raise ValueError("E2EConfig: noise_std >= 0 (m) and delay an int >= 0 required")
+        if not (
+            isinstance(self.margin_weight, (int, float))
+            and math.isfinite(self.margin_weight)
+            and self.margin_weight >= 0
+            and isinstance(self.ms_max, (int, float))
+            and math.isfinite(self.ms_max)
+            and self.ms_max > 1
+        ):
+            raise ValueError(
+                "E2EConfig: margin_weight >= 0 and a finite ms_max > 1 required, got "
+                f"{self.margin_weight!r}, {self.ms_max!r}"
+            )
         lo, hi = self.amplitude_deg
         if not 0 <= lo <= hi < 80:
             raise ValueError(
@@ -144,6 +162,8 @@ class E2EConfig:
         d = dataclasses.asdict(self)
         d["amplitude_deg"] = list(self.amplitude_deg)
         d["push_start"] = list(self.push_start)
+        if self.margin_weight == 0:  # the loss without the term: the JSON of before it existed
+            del d["margin_weight"], d["ms_max"]
         return d
 
 
@@ -194,6 +214,83 @@ def e2e_loss(controller, params: WristParams, scenarios, effort_weight) -> jax.A
     return track + effort_weight * effort
 
 
+class MarginData(eqx.Module):
+    """What [`margin_penalty`][] needs of the plant, computed once per training run
+    ([`margin_data`][]): `z` the unit-circle points `exp(j w dt)` of a frequency grid, `plant`
+    the nominal full model's response there (disc-5 deflection per plane current, with the
+    loop's delay), `currents` the plane currents that hold the nominal poses."""
+
+    z: jax.Array
+    plant: jax.Array
+    currents: jax.Array
+
+
+def margin_data(params: WristParams, dt: float, delay: int = 0, points: int = 600) -> MarginData:
+    """[`MarginData`][] for the loop of period `dt` (s) with `delay` ticks, on `points`
+    log-spaced frequencies from 0.01 rad/s to just below Nyquist."""
+    from .._design import OPERATING_POSES_DEG, _plant_response
+    from .._plant import currents_for
+    from ..controllers.base import plane_commands_from_motor
+
+    pr = _plant_response(params, dt, delay, "deflection", float(params.marker_offset), points)
+    currents = sorted(
+        {round(float(c), 12) for pose in OPERATING_POSES_DEG
+         for c in np.asarray(plane_commands_from_motor(currents_for(params, np.radians(pose))))}
+    )  # fmt: skip
+    return MarginData(
+        z=jnp.asarray(np.exp(1j * pr.omega * dt)),
+        plant=jnp.asarray(pr.resp),
+        currents=jnp.asarray(currents),
+    )
+
+
+def margin_penalty(controller: NeuroController, data: MarginData, ms_max) -> jax.Array:
+    """`mean_c relu(Ms_c - ms_max)^2` over the holding currents `c` of `data`: `Ms_c` the
+    peak of `|1 / (1 + C_c P)|` on the grid, `C_c` the network's law linearised at zero error
+    and error rate with the integral that commands `c` (the discrete PID of the shared filters,
+    `kp + ki dt z/(z-1) + kd (1-a)/dt (z-1)/(z-a)`, `a = exp(-dt/tau_d)`; the integral found
+    by bisection, its dependence on the weights by the implicit function theorem). Differentiable in the weights;
+    what `softwrist._design.network_margins` reports, as a loss. A peak below `ms_max` on a
+    stable loop keeps the Nyquist curve `1/ms_max` away from -1 (gain margin >=
+    `ms_max/(ms_max-1)`, phase margin >= `2 asin(1/(2 ms_max))`)."""
+    if controller.features != "pid":
+        raise ValueError("margin_penalty needs a network on (e, I, D) features")
+    scales, dt = controller.scales, controller.dt
+    i_max = controller.i_max
+
+    def law(x):
+        return controller.network(x / scales)
+
+    def at(i):
+        return jnp.stack([jnp.zeros_like(i), i, jnp.zeros_like(i)])
+
+    def holding_integral(c):
+        def body(_, bracket):
+            lo, hi = bracket
+            mid = 0.5 * (lo + hi)
+            up = law(at(mid)) > c
+            return jnp.where(up, lo, mid), jnp.where(up, mid, hi)
+
+        lo, hi = jax.lax.fori_loop(0, 60, body, (-i_max, i_max))
+        i0 = jax.lax.stop_gradient(0.5 * (lo + hi))
+        # one Newton step on N(i) = c at the root: the same value, and the implicit derivative
+        # di/dw = -(dN/dw) / (dN/di) of how the operating point moves with the weights
+        slope = jax.lax.stop_gradient(jax.grad(lambda i: law(at(i)))(i0))
+        return i0 - (law(at(i0)) - c) / slope
+
+    a = jnp.exp(-dt / controller.tau_d)
+    z = data.z
+
+    def peak(c):
+        kp, ki, kd = jax.jacfwd(law)(at(holding_integral(c))).astype(z.dtype)
+        ac = a.astype(z.dtype)
+        ctrl = kp + ki * dt * z / (z - 1) + kd * (1 - ac) / dt * (z - 1) / (z - ac)
+        return jnp.max(jnp.abs(1.0 / (1.0 + ctrl * data.plant)))
+
+    ms = jax.vmap(peak)(data.currents)
+    return jnp.mean(jnp.maximum(ms - ms_max, 0.0) ** 2)
+
+
 def _trainable(controller):
     return controller.mlp
 
@@ -207,18 +304,22 @@ def _optimiser(learning_rate, clip):
 
 
 @eqx.filter_jit
-def _e2e_step(controller, opt_state, params, scenarios, hyper):
+def _e2e_step(controller, opt_state, params, scenarios, hyper, margin=None):
     # one training step: loss, gradient w.r.t. the layers, Adam update (STYLE practice 6). The
     # optimiser is built inside the trace from array hyper-parameters, so a new config does not
-    # recompile (optax closures would hash as new static arguments).
+    # recompile (optax closures would hash as new static arguments). `margin`: None, or
+    # (MarginData, weight, ms_max) for the margin term of the loss.
     effort_weight, learning_rate, clip = hyper
     optimiser = _optimiser(learning_rate, clip)
     layers, frozen = eqx.partition(_trainable(controller), eqx.is_inexact_array)
 
     def loss_fn(lay):
-        return e2e_loss(
-            _with(controller, eqx.combine(lay, frozen)), params, scenarios, effort_weight
-        )
+        ctrl = _with(controller, eqx.combine(lay, frozen))
+        loss = e2e_loss(ctrl, params, scenarios, effort_weight)
+        if margin is not None:
+            data, weight, ms_max = margin
+            loss = loss + weight * margin_penalty(ctrl, data, ms_max)
+        return loss
 
     loss, grads = eqx.filter_value_and_grad(loss_fn)(layers)
     with jax.numpy_dtype_promotion("standard"):  # optax mixes its int32 step count with floats
@@ -304,9 +405,13 @@ def train_e2e(
     hyper = tuple(
         jnp.asarray(float(v)) for v in (config.effort_weight, config.learning_rate, config.clip)
     )
+    margin = None
+    if config.margin_weight > 0:
+        data = margin_data(params, controller.dt, config.delay)
+        margin = (data, jnp.asarray(float(config.margin_weight)), jnp.asarray(float(config.ms_max)))
     for step in range(start, config.steps):
         scen = e2e_batch(config, step, dt=controller.dt)
-        controller, opt_state, loss = _e2e_step(controller, opt_state, params, scen, hyper)
+        controller, opt_state, loss = _e2e_step(controller, opt_state, params, scen, hyper, margin)
         losses.append(float(loss))
         times.append(time.perf_counter() - t0)
         done = step + 1
