@@ -56,7 +56,8 @@ def test_zero_gain_limit_is_the_base_network():
 @pytest.mark.xfail(
     strict=True,
     reason="on the credible wrist the adaptation makes the -30 % case worse (tracking RMSE "
-    "2.1e-2 m adaptive against 2.7e-3 m fixed, measured 2026-12-15)",
+    "4.2e-3 m adaptive against 3.3e-3 m fixed with the margin-trained nn_e2e, measured "
+    "2026-12-23; 2.1e-2 against 2.7e-3 m with the network before it)",
 )
 def test_adaptation_reduces_error_at_minus_30pct_stiffness():
     params = WristParams()
