@@ -158,8 +158,10 @@ def _e2e(ctx: dict, size: dict) -> dict:
     from ._episode import episode_metrics
     from ._simulate import simulate_many
     from .training import E2EConfig, train_e2e
+    from .training._e2e import SHIPPED_MARGIN_WEIGHT
 
-    cfg = E2EConfig(**size["e2e"])
+    # with the margin term the shipped nn_e2e was trained with (softwrist.training._e2e)
+    cfg = E2EConfig(**size["e2e"], margin_weight=SHIPPED_MARGIN_WEIGHT)
     with _bar("e2e", cfg.steps + 2) as bar:
         net, hist = train_e2e(ctx["networks"]["pid"], ctx["params"], config=cfg,
                               progress=lambda _: bar.update(1))  # fmt: skip

@@ -29,6 +29,7 @@ import os
 import sys
 import time
 
+from ..training._e2e import SHIPPED_MARGIN_WEIGHT
 from ._common import CLIError, bounded, integer, writable_folder
 
 __all__ = ["register", "run"]
@@ -39,14 +40,6 @@ def register(sub) -> argparse.ArgumentParser:
     add_arguments(parser)
     parser.set_defaults(func=run)
     return parser
-
-
-#: The default `--margin-weight` of the 1 kHz end-to-end training (the shipped `nn_e2e`): the
-#: smaller of the two weights tried (1 and 10) that brings the linearised loop's peak
-#: sensitivity to the baselines' design criterion, Ms <= 2, on the nominal model (measured
-#: 2026-12-23: Ms 1.99-2.18 over the six holding currents; weight 1 left 2.47-3.27;
-#: benchmarks/e2e-margin-2026-12-23.md).
-E2E_MARGIN_WEIGHT = 10.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -82,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="W",
         help="e2e: also penalise the peak sensitivity of the network's linearised loop above "
         "2 at the nominal poses' holding currents, with this weight (E2EConfig.margin_weight; "
-        f"default {E2E_MARGIN_WEIGHT:g} at 1 kHz, as the shipped nn_e2e was trained; 0 with "
+        f"default {SHIPPED_MARGIN_WEIGHT:g} at 1 kHz, as the shipped nn_e2e was trained; 0 with "
         "--rig, as the shipped nn_e2e_rig was; 0 turns it off)",
     )
     parser.add_argument(
@@ -219,7 +212,7 @@ def run(args: argparse.Namespace) -> int:
             )
         margin = args.margin_weight
         if margin is None:
-            margin = 0.0 if args.rig else E2E_MARGIN_WEIGHT
+            margin = 0.0 if args.rig else SHIPPED_MARGIN_WEIGHT
         if margin > 0:
             cfg = dataclasses.replace(cfg, margin_weight=margin)
         if args.steps is not None:

@@ -59,6 +59,12 @@ from ..controllers import NeuroController
 CHECKPOINT_FORMAT = "softwrist-e2e-checkpoint"
 CHECKPOINT_VERSION = 2
 TRACKING_SCALE = 1e-3  # m: errors in mm keep the loss O(1) for a ~15 mm step
+#: The margin weight the shipped 1 kHz `nn_e2e` was trained with (`softwrist train`'s default
+#: at 1 kHz, and `softwrist reproduce`'s): the smaller of the two weights tried (1 and 10) that
+#: brings the linearised loop's peak sensitivity to the baselines' design criterion, Ms <= 2,
+#: on the nominal model (measured 2026-12-23: Ms 1.99-2.18 over the six holding currents;
+#: weight 1 left 2.47-3.27; benchmarks/e2e-margin-2026-12-23.md).
+SHIPPED_MARGIN_WEIGHT = 10.0
 
 
 @dataclasses.dataclass(frozen=True)
