@@ -167,6 +167,16 @@ SMC_DESIGNS: dict[float, dict[str, float]] = {
 #: 1 kHz settings (gamma 1, omega 5) diverged in 12 of the 14 held-out episodes (3 ticks of
 #: delay); gamma 0.3 in 4, gamma 0.1 in none (measured 2026-12-15, `compare --robust --loop
 #: rig`). omega 3 is the reference model the rig network was trained to follow.
+#: Re-checked on 2026-12-23 on a design set of training-set cases only (nominal, every spring at
+#: 0.7 and 1.3, a 0.2 kg payload, the training's 2 N push; ulnar and extension 30 deg), gains
+#: 0.03-3, with the 1 kHz network trained with the margin term. The figure of merit was: no
+#: divergence, the most episodes settled, then the least worst settling and mean tracking RMSE.
+#: - rig: 0.1 again. 0.03 and 0.1 settle 9 of 10 (mean tracking RMSE 4.32e-3 and 4.24e-3 m);
+#:   0.3 settles 6; 1 and 3 diverge in 7 and 10.
+#: - 1 kHz: 1 again. Every gain up to 1 settles all 10; 1 has the least worst settling (2.80 s
+#:   against 3.11-3.18 s) at a higher mean tracking RMSE (2.75e-3 against 2.35e-3-2.49e-3 m);
+#:   3 diverges in 8. On this set no gain beats the fixed network's tracking RMSE (2.35e-3 m).
+#:   Adaptation shows only off the training range (benchmarks/e2e-margin-2026-12-23.md).
 ADAPTIVE_DESIGNS: dict[float, dict[str, float]] = {
     1e-3: dict(gamma=1.0, omega=5.0),
     RIG_DT: dict(gamma=0.1, omega=3.0),
