@@ -83,6 +83,7 @@ __all__ = [
     "network_linearisation",
     "network_margins",
     "pid_margins",
+    "shipped_network_margins",
     "smc_interior_gains",
     "step_figures",
     "step_settling",
@@ -826,7 +827,9 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
     marker and on the disc-5 deflection, SMC on the deflection (its internal first-mode model
     is of the deflection, `softwrist.controllers.base.nominal_model`), LQG on the marker; each
     with its margins and closed-loop poles (`summary()`) and the figures of a nonlinear
-    30 deg ulnar step ([`marker_loop`][], [`step_figures`][]) without and with a 2 N push."""
+    30 deg ulnar step ([`marker_loop`][], [`step_figures`][]) without and with a 2 N push;
+    and the shipped networks' linearised margins where they exist for `dt`
+    ([`shipped_network_margins`][])."""
     out = {"dt": dt, "delay_ticks": delay, "noise_m": noise}
     from .controllers import PID
 
@@ -850,6 +853,27 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
     out["smc_deflection"] = {**d.summary(), **check(d.controller(params), "deflection")}
     d = design_lqg(params, dt, delay, output="marker", noise=max(noise, 5e-5))
     out["lqg_marker"] = {**d.summary(), **check(d.controller(params), "marker")}
+    out.update(shipped_network_margins(params, dt, delay))
+    return out
+
+
+def shipped_network_margins(params: WristParams, dt: float, delay: int) -> dict[str, dict]:
+    """The shipped networks' [`network_margins`][] at the loop of `dt` (s) with `delay`
+    ticks, as `{"<name>_linearised_deflection": {...}}`: the operating point of least gain
+    margin, with every point under `operating_points`. Empty where no network is shipped for
+    that `dt`: they are trained, not designed, so `softwrist design` reports them and
+    designs nothing."""
+    from .controllers._adaptive import SHIPPED_NETWORKS, load_shipped_network
+
+    out: dict[str, dict] = {}
+    for name in SHIPPED_NETWORKS:
+        try:
+            nn = load_shipped_network(name, params, dt)
+        except ValueError:
+            continue
+        points = network_margins(nn, params, delay)
+        worst = min(points, key=lambda m: m["gain_margin"])
+        out[f"{name}_linearised_deflection"] = {**worst, "operating_points": points}
     return out
 
 

@@ -275,14 +275,13 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
     from .._design import (
         design_all,
         lqg_controller,
-        network_margins,
         pid_margins,
+        shipped_network_margins,
         smc_interior_gains,
     )
     from .._lti import discretise, loop_margins, plane_model
     from .._params import WristParams
     from ..controllers import SlidingMode, make_controller
-    from ..controllers._adaptive import SHIPPED_NETWORKS, load_shipped_network
     from ..controllers._designs import LQG_DESIGNS, design_for
     from ..controllers._lqg import LQG_DEFAULTS, lqg_gains
 
@@ -313,11 +312,8 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
             mats = lqg_gains(plant.a, plant.b, plant.c, dt, w["q_y"], w["q_i"], w["r"], w["w"],
                              w["noise"])  # fmt: skip
             entry[f"lqg_default_{out}"] = loop_margins(lqg_controller(mats, dt), plant).summary()
-        for name in SHIPPED_NETWORKS:
-            # linearised at each holding current of the nominal poses; the table shows the
-            # operating point of least gain margin, the entry keeps them all
-            points = network_margins(load_shipped_network(name, params, dt), params, delay)
-            worst = min(points, key=lambda m: m["gain_margin"])
-            entry[f"{name}_linearised_deflection"] = {**worst, "operating_points": points}
+        # linearised at each holding current of the nominal poses; the table shows the
+        # operating point of least gain margin, the entry keeps them all
+        entry.update(shipped_network_margins(params, dt, delay))
         loops.append(entry)
     return loops
