@@ -78,10 +78,13 @@ __all__ = [
     "design_pid",
     "design_set",
     "design_smc",
+    "holding_currents",
+    "holding_integral",
     "lqg_controller",
     "marker_loop",
     "network_linearisation",
     "network_margins",
+    "pid_frequency_response",
     "pid_margins",
     "shipped_network_margins",
     "smc_interior_gains",
@@ -117,10 +120,16 @@ def _plant_response(params, dt, delay, output, offset, points=3000) -> _PlantRes
     return _PlantResponse(plant=p, omega=w, resp=resp)
 
 
-def _pid_resp(kp, ki, kd, tau_d, dt, w):
-    z = np.exp(1j * w * dt)
-    a = math.exp(-dt / tau_d)
+def pid_frequency_response(kp, ki, kd, a, dt, z):
+    """The discrete PID of the shared filters (`softwrist.controllers.base`: integral
+    `I_k = I_{k-1} + dt e_k`, derivative filter `a = exp(-dt / tau_d)`) at the points `z` of the
+    unit circle: `kp + ki dt z/(z-1) + kd (1-a)/dt (z-1)/(z-a)`. Plain arithmetic, so numpy and
+    JAX arrays alike (the end-to-end margin term differentiates it)."""
     return kp + ki * dt * z / (z - 1) + kd * (1 - a) / dt * (z - 1) / (z - a)
+
+
+def _pid_resp(kp, ki, kd, tau_d, dt, w):
+    return pid_frequency_response(kp, ki, kd, math.exp(-dt / tau_d), dt, np.exp(1j * w * dt))
 
 
 def _quick_margins(lw):
@@ -500,45 +509,86 @@ def design_lqg(
 OPERATING_POSES_DEG = ((0.0, 0.0), (-30.0, 0.0), (30.0, 0.0), (0.0, 30.0), (0.0, -30.0))
 
 
+def holding_currents(params: WristParams, poses_deg=OPERATING_POSES_DEG) -> list[float]:
+    """The distinct plane currents (A, sorted) that hold `params` in the poses `poses_deg` (the
+    plant's inverse statics, gravity included): the operating points of [`network_margins`][]
+    and of the end-to-end training's margin term."""
+    from ._plant import currents_for
+    from .controllers.base import plane_commands_from_motor
+
+    currents: list[float] = []
+    for pose in poses_deg:
+        for c in np.asarray(plane_commands_from_motor(currents_for(params, np.radians(pose)))):
+            if not any(abs(c - d) < 1e-9 for d in currents):
+                currents.append(float(c))
+    return sorted(currents)
+
+
+def _raw_law(controller):
+    """The network's law of one plane on raw features `(e, I, D)` (m, m s, m/s) -> A."""
+    return lambda x: controller.network(x / controller.scales)
+
+
+def _features_at(integral):
+    import jax.numpy as jnp
+
+    return jnp.stack([jnp.zeros_like(integral), integral, jnp.zeros_like(integral)])
+
+
+def holding_integral(controller, current):
+    """The error integral (m s) at which a network on `(e, I, D)` features commands `current`
+    (A) with zero error and error rate: 60 bisection steps within the clamp `+-i_max` (on
+    whichever side the law rises; an unreachable current gives the nearer end), then one
+    Newton step, which leaves the value and gives the implicit derivative `dI/dw = -(dN/dw) /
+    (dN/dI)` of how the operating point moves with the weights. Traceable (JAX)."""
+    import jax
+    import jax.numpy as jnp
+
+    law = _raw_law(controller)
+
+    def n_at(i):
+        return law(_features_at(i))
+
+    i_max = jnp.asarray(controller.i_max)
+    rises_at_hi = n_at(i_max) > current
+
+    def body(_, bracket):
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        up = (n_at(mid) > current) == rises_at_hi
+        return jnp.where(up, lo, mid), jnp.where(up, mid, hi)
+
+    lo, hi = jax.lax.fori_loop(0, 60, body, (-i_max, i_max))
+    i0 = jax.lax.stop_gradient(0.5 * (lo + hi))
+    slope = jax.lax.stop_gradient(jax.grad(n_at)(i0))
+    return i0 - (n_at(i0) - current) / slope
+
+
 def network_linearisation(controller, current: float) -> dict[str, float]:
     """The neuro-controller's law `u = N(e, I, D)` of one plane linearised at zero error and
     error rate, with the error integral `I` at which it commands `current` (A): the integral
-    (m s, by bisection within the clamp `+-i_max`) and the Jacobian `(kp, ki, kd)` of `N`
-    there (A/m, A/(m s), A s/m; forward mode), so that with the network's `tau_d` the
+    (m s, [`holding_integral`][], within the clamp `+-i_max`) and the Jacobian `(kp, ki, kd)`
+    of `N` there (A/m, A/(m s), A s/m; forward mode), so that with the network's `tau_d` the
     linear law is [`softwrist._lti.pid_controller`][]. An error-only network has `ki = kd =
     0`. **Raises** `ValueError` if no integral within the clamp commands `current`."""
     import jax
     import jax.numpy as jnp
 
     n_in = int(controller.scales.shape[0])
-    i_max = float(controller.i_max) if n_in > 1 else 0.0
-
-    def law(x):  # raw features (e, I, D)[:n_in] -> current (A)
-        return controller.network(x / controller.scales)
-
-    def at(i):
-        return jnp.zeros(n_in).at[1].set(i) if n_in > 1 else jnp.zeros(1)
-
-    def residual(i):
-        return float(law(at(i))) - current
-
-    lo, hi = -i_max, i_max
+    law = _raw_law(controller)
     if n_in > 1:
-        r_lo, r_hi = residual(lo), residual(hi)
-        if r_lo * r_hi > 0:
+        i_max = float(controller.i_max)
+        ends = [float(law(_features_at(jnp.asarray(i)))) - current for i in (-i_max, i_max)]
+        if ends[0] * ends[1] > 0:
             raise ValueError(
                 f"current: the network commands {current} A at no integral within +-{i_max} m s"
             )
-        for _ in range(80):
-            mid = 0.5 * (lo + hi)
-            if (residual(mid) > 0) == (r_hi > 0):
-                hi = mid
-            else:
-                lo = mid
-    integral = 0.5 * (lo + hi)
-    g = [float(v) for v in jax.jacfwd(law)(at(integral))] + [0.0, 0.0]
-    return dict(integral_m_s=integral, kp=g[0], ki=g[1], kd=g[2],
-                current_A=float(law(at(integral))))  # fmt: skip
+        integral = float(holding_integral(controller, current))
+        x = _features_at(jnp.asarray(integral))
+    else:
+        integral, x = 0.0, jnp.zeros(1)
+    g = [float(v) for v in jax.jacfwd(law)(x)] + [0.0, 0.0]
+    return dict(integral_m_s=integral, kp=g[0], ki=g[1], kd=g[2], current_A=float(law(x)))
 
 
 def network_margins(
@@ -555,18 +605,9 @@ def network_margins(
     of that PID on the loop of `controller.dt` with `delay` ticks. A network's loop is
     nonlinear (its gains change with the integral it holds the load with), so the margins are
     those of each operating point, not a guarantee between them."""
-    from ._plant import currents_for
-    from .controllers.base import plane_commands_from_motor
-
-    currents: list[float] = []
-    for pose in poses_deg:
-        u = np.asarray(plane_commands_from_motor(currents_for(params, np.radians(pose))))
-        for c in u:
-            if not any(abs(c - d) < 1e-9 for d in currents):
-                currents.append(float(c))
     out = []
     dt, tau_d = float(controller.dt), float(controller.tau_d)
-    for c in sorted(currents):
+    for c in holding_currents(params, poses_deg):
         lin = network_linearisation(controller, c)
         m = pid_margins(params, lin["kp"], lin["ki"], lin["kd"], tau_d, dt, delay, output)
         out.append(dict(holding_current_A=c, **lin, tau_d=tau_d, **m.summary()))

@@ -234,15 +234,10 @@ class MarginData(eqx.Module):
 def margin_data(params: WristParams, dt: float, delay: int = 0, points: int = 600) -> MarginData:
     """[`MarginData`][] for the loop of period `dt` (s) with `delay` ticks, on `points`
     log-spaced frequencies from 0.01 rad/s to just below Nyquist."""
-    from .._design import OPERATING_POSES_DEG, _plant_response
-    from .._plant import currents_for
-    from ..controllers.base import plane_commands_from_motor
+    from .._design import _plant_response, holding_currents
 
     pr = _plant_response(params, dt, delay, "deflection", float(params.marker_offset), points)
-    currents = sorted(
-        {round(float(c), 12) for pose in OPERATING_POSES_DEG
-         for c in np.asarray(plane_commands_from_motor(currents_for(params, np.radians(pose))))}
-    )  # fmt: skip
+    currents = holding_currents(params)
     return MarginData(
         z=jnp.asarray(np.exp(1j * pr.omega * dt)),
         plant=jnp.asarray(pr.resp),
@@ -253,44 +248,23 @@ def margin_data(params: WristParams, dt: float, delay: int = 0, points: int = 60
 def margin_penalty(controller: NeuroController, data: MarginData, ms_max) -> jax.Array:
     """`mean_c relu(Ms_c - ms_max)^2` over the holding currents `c` of `data`: `Ms_c` the
     peak of `|1 / (1 + C_c P)|` on the grid, `C_c` the network's law linearised at zero error
-    and error rate with the integral that commands `c` (the discrete PID of the shared filters,
-    `kp + ki dt z/(z-1) + kd (1-a)/dt (z-1)/(z-a)`, `a = exp(-dt/tau_d)`; the integral found
-    by bisection, its dependence on the weights by the implicit function theorem). Differentiable in the weights;
-    what `softwrist._design.network_margins` reports, as a loss. A peak below `ms_max` on a
+    and error rate with the integral that commands `c` (`softwrist._design.holding_integral`:
+    bisection, and the implicit derivative of how that integral moves with the weights), as
+    the discrete PID of the shared filters (`softwrist._design.pid_frequency_response`).
+    Differentiable in the weights; what `softwrist._design.network_margins` reports, as a loss. A peak below `ms_max` on a
     stable loop keeps the Nyquist curve `1/ms_max` away from -1 (gain margin >=
     `ms_max/(ms_max-1)`, phase margin >= `2 asin(1/(2 ms_max))`)."""
+    from .._design import _features_at, _raw_law, holding_integral, pid_frequency_response
+
     if controller.features != "pid":
         raise ValueError("margin_penalty needs a network on (e, I, D) features")
-    scales, dt = controller.scales, controller.dt
-    i_max = controller.i_max
-
-    def law(x):
-        return controller.network(x / scales)
-
-    def at(i):
-        return jnp.stack([jnp.zeros_like(i), i, jnp.zeros_like(i)])
-
-    def holding_integral(c):
-        def body(_, bracket):
-            lo, hi = bracket
-            mid = 0.5 * (lo + hi)
-            up = law(at(mid)) > c
-            return jnp.where(up, lo, mid), jnp.where(up, mid, hi)
-
-        lo, hi = jax.lax.fori_loop(0, 60, body, (-i_max, i_max))
-        i0 = jax.lax.stop_gradient(0.5 * (lo + hi))
-        # one Newton step on N(i) = c at the root: the same value, and the implicit derivative
-        # di/dw = -(dN/dw) / (dN/di) of how the operating point moves with the weights
-        slope = jax.lax.stop_gradient(jax.grad(lambda i: law(at(i)))(i0))
-        return i0 - (law(at(i0)) - c) / slope
-
-    a = jnp.exp(-dt / controller.tau_d)
-    z = data.z
+    law, z = _raw_law(controller), data.z
+    a = jnp.exp(-controller.dt / controller.tau_d).astype(z.dtype)
 
     def peak(c):
-        kp, ki, kd = jax.jacfwd(law)(at(holding_integral(c))).astype(z.dtype)
-        ac = a.astype(z.dtype)
-        ctrl = kp + ki * dt * z / (z - 1) + kd * (1 - ac) / dt * (z - 1) / (z - ac)
+        x = _features_at(holding_integral(controller, c))
+        kp, ki, kd = jax.jacfwd(law)(x).astype(z.dtype)
+        ctrl = pid_frequency_response(kp, ki, kd, a, controller.dt, z)
         return jnp.max(jnp.abs(1.0 / (1.0 + ctrl * data.plant)))
 
     ms = jax.vmap(peak)(data.currents)
