@@ -299,10 +299,14 @@ def _sweep_scenarios(params: WristParams, members: int, duration: float = EPISOD
     return base, jnp.asarray(rng.uniform(0.5, 1.5, size=(members, 5)))
 
 
-def _sweep_fn(params, ctrl, base, chunk: int):
+def _sweep_fn(params, ctrl, base, chunk: int, products: str = "dot"):
     """Closed-loop members in chunks of `chunk` (`lax.map` over vmapped chunks): the tip
-    deflection (M, T, 2) of every member."""
+    deflection (M, T, 2) of every member. The network's layers are evaluated as `products`
+    (`TanhMLP.products`): matrix products by default, as in `softwrist sweep`."""
     from ._simulate import simulate
+    from .controllers import with_products
+
+    ctrl = with_products(ctrl, products)
 
     def one(scale):
         return simulate(
@@ -327,7 +331,8 @@ def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int
 
     run = jax.jit(_sweep_fn(params, ctrl, base, chunk), compiler_options=COMPILER_OPTIONS)
     cold, warm = _time(run, scales, repeats=3)
-    single = jax.jit(_sweep_fn(params, ctrl, base, 1), compiler_options=COMPILER_OPTIONS)
+    # the baseline runs the single-episode form of the network (`simulate`'s)
+    single = jax.jit(_sweep_fn(params, ctrl, base, 1, "sum"), compiler_options=COMPILER_OPTIONS)
     _block(single(scales[:1]))
     loop_n = min(members, 64)
     t0 = time.perf_counter()

@@ -79,6 +79,7 @@ from jaxtyping import Array, ArrayLike, Float
 from ._conventions import DIRECTIONS, direction_plane
 from ._params import WristParams
 from ._plant import (
+    N_BEND,
     WristPlant,
     _discretise,
     _sinc,
@@ -482,39 +483,42 @@ def _reference_model_matrices(omega, zeta, dt):
     return f[:2, :2], f[:2, 2]
 
 
-def _output_map(plant: WristPlant) -> Float[Array, "27 25"]:
-    """The linear part of the plant's output map, one matrix for the whole tick: rows 0-9 the
-    chord rotations `(w_i - w_{i-1}) / l_i` (plane 0, then plane 1), rows 10-19 the relative
-    disc rotations `theta_i - theta_{i-1}`, rows 20-24 the axial strains `(u_i - u_{i-1}) / l_i`,
-    rows 25-26 disc 5's rotations `theta_5` (both planes), all from the 25 modal coordinates.
-    One small matrix-vector product per tick instead of the nodal transform, the differences and
-    the disc orientations of `WristPlant.observe` (see `_tip_from_outputs`)."""
+def _output_map(plant: WristPlant) -> tuple[Float[Array, "11 10"], Float[Array, "5 5"]]:
+    """The linear part of the plant's output map, as its two blocks: `bend` (11, 10), shared by
+    both planes' 10 bending modes, rows 0-4 the chord rotations `(w_i - w_{i-1}) / l_i`, rows
+    5-9 the relative disc rotations `theta_i - theta_{i-1}`, row 10 disc 5's rotation
+    `theta_5`; `axial` (5, 5), the axial strains `(u_i - u_{i-1}) / l_i` from the 5 axial modes.
+    The dense (27, 25) map of all 25 modal coordinates is zero outside these blocks, so
+    `_outputs` does 245 products a tick instead of 675 (`benchmarks/README.md`). One small
+    product per tick instead of the nodal transform, the differences and the disc orientations
+    of `WristPlant.observe` (see `_tip_from_outputs`)."""
     phi = plant.bend.shapes  # (10 nodal, 10 modes): rows w1, theta1, ..., w5, theta5
     length = jnp.asarray(plant.params.disc_spacing)[:, None]
 
     def diff(rows):  # node i minus node i-1 (node 0, the platform, is fixed)
         return rows - jnp.concatenate([jnp.zeros_like(rows[:1]), rows[:-1]])
 
-    dw, dth, du = diff(phi[0::2]) / length, diff(phi[1::2]), diff(plant.axial.shapes) / length
-    zb, za = jnp.zeros_like(dw), jnp.zeros((5, 5), dtype=dw.dtype)
-    tip = phi[-1][None, :]
-    return jnp.concatenate([
-        jnp.concatenate([dw, zb, za], 1), jnp.concatenate([zb, dw, za], 1),
-        jnp.concatenate([dth, zb, za], 1), jnp.concatenate([zb, dth, za], 1),
-        jnp.concatenate([zb, zb, du], 1),
-        jnp.concatenate([tip, jnp.zeros_like(tip), jnp.zeros((1, 5), dtype=dw.dtype)], 1),
-        jnp.concatenate([jnp.zeros_like(tip), tip, jnp.zeros((1, 5), dtype=dw.dtype)], 1),
-    ], 0)  # fmt: skip
+    bend = jnp.concatenate([diff(phi[0::2]) / length, diff(phi[1::2]), phi[-1][None, :]])
+    return bend, diff(plant.axial.shapes) / length
 
 
-def _tip_from_outputs(y: Float[Array, "27"], length: Float[Array, "5"]) -> Float[Array, "2"]:
-    """Tip deflection (m, (2,)) from `_output_map(plant) @ q`: the constant-curvature chain of
+def _outputs(out_map, q: Float[Array, "25"]) -> tuple[Float[Array, "2 11"], Float[Array, "5"]]:
+    """`_output_map`'s outputs of the modal coordinates `q`: per plane (2, 11) and axial (5,).
+    Broadcast-multiply-reduce, not dots: under `vmap` every member has its own map (see
+    `_fast_step`)."""
+    bend, axial = out_map
+    yb = jnp.sum(bend[None, :, :] * q[: 2 * N_BEND].reshape(2, 1, N_BEND), axis=2)
+    return yb, jnp.sum(axial * q[2 * N_BEND :][None, :], axis=1)
+
+
+def _tip_from_outputs(y, length: Float[Array, "5"]) -> Float[Array, "2"]:
+    """Tip deflection (m, (2,)) from `_outputs(out_map, q)`: the constant-curvature chain of
     `WristPlant.disc_poses` with each chord direction `R(psi) e1 = (cos|c|, sinc|c| c_0,
     sinc|c| c_1)` written out for its chord rotation `c`. Equal to
     `plant.observe(state).tip_deflection` to rounding (tests/test_simulate_fast.py)."""
-    c = y[:10].reshape(2, 5)
-    dtheta = y[10:20].reshape(2, 5)
-    stretch = 1.0 + y[20:25]
+    yb, ya = y
+    c, dtheta = yb[:, :5], yb[:, 5:10]
+    stretch = 1.0 + ya
     bend = jnp.sqrt(jnp.sum(dtheta**2, axis=0) + 1e-30)  # as disc_poses (finite gradient at 0)
     c_sq = jnp.sum(c**2, axis=0)
     small = c_sq < 1e-12
@@ -615,7 +619,8 @@ def _simulate(
 
     def nominal_deflection(a):  # = reference_deflection(nominal, a), with the cheap tip map
         return _tip_from_outputs(
-            nominal_map @ nominal_plant.static_state(nominal_currents(a)).q, nominal_length
+            _outputs(nominal_map, nominal_plant.static_state(nominal_currents(a)).q),
+            nominal_length,
         )
 
     r = jax.vmap(nominal_deflection)(r_ang)  # (T, 2) m
@@ -689,13 +694,14 @@ def _simulate(
     def tick(carry, inputs):
         state, cstate, buf, k, z = carry
         ref, rate, acc, ang, wrench, nz, r_raw, jac = inputs
-        # the tick's only output products: one (27, 25) map gives the tip deflection (the
+        # the tick's only output products: the block map gives the tip deflection (the
         # controller's measurement) and disc 5's rotations (recorded; angles after the loop)
-        y = jnp.sum(out_map * state.q[None, :], axis=1)  # = out_map @ q (see _fast_step)
+        y = _outputs(out_map, state.q)
         tip = _tip_from_outputs(y, length)
+        rot = y[0][:, 10]
         sample = tip + nz[:2]
         if tau > 0:  # and the marker's orientation, with its own noise, through the same delay
-            sample = jnp.concatenate([sample, angles_from_rotations(y[25:27]) + nz[2:]])
+            sample = jnp.concatenate([sample, angles_from_rotations(rot) + nz[2:]])
         if slots == 1:
             seen = sample
         else:
@@ -727,7 +733,7 @@ def _simulate(
         t_cmd = tension_from_current(plant_params, currents)
         # one record vector per tick (one dynamic-update-slice), split after the loop
         record = jnp.concatenate(
-            [y[25:27], tip, measured, u, jnp.clip(currents, 0.0, limit), state.tension]
+            [rot, tip, measured, u, jnp.clip(currents, 0.0, limit), state.tension]
         )
 
         disc = disc_at(k)

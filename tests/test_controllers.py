@@ -199,6 +199,27 @@ def test_neuro_file_errors(tmp_path):
         NeuroController(jax.random.PRNGKey(0), features="pd")
 
 
+def test_network_products_agree():
+    """`TanhMLP.products`: the broadcast-sum and the matrix-product layers are one network, for
+    one input and under `vmap`; `with_products` switches every network of a controller and
+    keeps its weights; an unknown form is refused."""
+    from softwrist.controllers import TanhMLP, with_products
+
+    c = load_neuro_controller()
+    d = with_products(c, "dot")
+    assert c.mlp.products == "sum" and d.mlp.products == "dot"
+    assert all(a is b for a, b in zip(jax.tree.leaves(c), jax.tree.leaves(d)))
+    x = jnp.asarray(np.random.default_rng(0).normal(size=(64, 3)))
+    for f in (lambda n: n(x[0]), lambda n: jax.vmap(n)(x)):
+        a, b = f(c.mlp), f(d.mlp)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-15)
+        assert np.max(np.abs(a)) > 1e-3  # a live output, not zero
+    with pytest.raises(ValueError, match="products"):
+        with_products(c, "einsum")
+    with pytest.raises(ValueError, match="products"):
+        TanhMLP(layers=c.mlp.layers, activations=c.mlp.activations, products="x")
+
+
 def test_shipped_weights_load():
     c = load_neuro_controller()
     assert c.features == "pid" and c.layer_sizes == [3, 5, 7, 10, 1] and c.dt == 1e-3

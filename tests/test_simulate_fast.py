@@ -1,4 +1,4 @@
-"""The closed loop's fused tick (`_output_map`, `_tip_from_outputs`, `_fast_step`,
+"""The closed loop's fused tick (`_output_map`, `_outputs`, `_tip_from_outputs`, `_fast_step`,
 `_motor_currents` in `softwrist._simulate`) against the plant's own `step` / `observe` and
 `plane_to_motor`, so the loop cannot drift from the plant."""
 
@@ -7,7 +7,13 @@ import jax.numpy as jnp
 import numpy as np
 
 import softwrist as sw
-from softwrist._simulate import _fast_step, _motor_currents, _output_map, _tip_from_outputs
+from softwrist._simulate import (
+    _fast_step,
+    _motor_currents,
+    _output_map,
+    _outputs,
+    _tip_from_outputs,
+)
 from softwrist._tendon import tension_from_current
 
 
@@ -26,12 +32,12 @@ def test_output_map_equals_observe():
     rng = np.random.default_rng(0)
     for scale in (0.0, 1e-9, 1e-3, 0.3):
         s = _state(rng, scale)
-        y = m @ s.q
+        y = _outputs(m, s.q)
         out = plant.observe(s)
         np.testing.assert_allclose(
             _tip_from_outputs(y, length), out.tip_deflection, rtol=1e-12, atol=1e-18
         )
-        np.testing.assert_allclose(y[25:27], plant.tip_rotations(s), rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(y[0][:, 10], plant.tip_rotations(s), rtol=1e-12, atol=1e-18)
 
 
 def test_fast_step_and_motor_map_equal_the_plant():

@@ -112,14 +112,21 @@ def test_latin_hypercube_strata():
 
 
 # ---------------------------------------------------------------------------- execution
-def test_member_equals_single_simulate():
-    data = _study(stiffness_scale={"values": [0.8, 1.3]}, payload_kg={"values": [0.0, 0.2]})
+@pytest.mark.parametrize("name", ["pid", "nn_e2e"])
+def test_member_equals_single_simulate(name):
+    """A member equals its single `simulate`; for the network, the sweep's matrix-product
+    layers against `simulate`'s broadcast sums (`TanhMLP.products`)."""
+    grid = {"values": [0.8, 1.3]}
+    data = _study(stiffness_scale=grid, payload_kg={"values": [0.0, 0.2]})
+    if name != "pid":
+        data = _study(stiffness_scale=grid)
+        data["study"]["controllers"] = [name]
     plan = make_plan(parse_config(data))  # chunks of 2, compiled once for all these tests
     params = sw.WristParams()
     ref = sw.step_reference("ulnar", 30.0, duration=DURATION)
     from softwrist.sweep._controllers import make_controller
 
-    controller = make_controller("pid", params)
+    controller = make_controller(name, params)
     for g, members in plan.chunks:
         raw = run_group_chunk(plan, plan.groups[g], members)
         for i, m in enumerate(members):

@@ -12,6 +12,7 @@ from ._adaptive import AdaptiveNeuroController as AdaptiveNeuroController
 from ._adaptive import load_shipped_network as load_shipped_network
 from ._lqg import LQG as LQG
 from ._mlp import TanhMLP as TanhMLP
+from ._mlp import with_products as with_products
 from ._model_based import ModelBased as ModelBased
 from ._mrac import MRAC as MRAC
 from ._neuro import NeuroController as NeuroController

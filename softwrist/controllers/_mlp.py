@@ -18,10 +18,12 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 
-__all__ = ["ACTIVATIONS", "TanhMLP"]
+__all__ = ["ACTIVATIONS", "PRODUCTS", "TanhMLP", "with_products"]
 
 #: activation names per layer, as in the rig's weight format.
 ACTIVATIONS = ("tanh", "identity")
+#: how a layer's `W h` is evaluated (`TanhMLP.products`).
+PRODUCTS = ("sum", "dot")
 
 
 @final
@@ -34,11 +36,21 @@ class TanhMLP(eqx.Module):
     initialisation), or from arrays with `TanhMLP.from_arrays`.
 
     **Fields:** `layers` (tuple of `eqx.nn.Linear`), `activations` (static tuple of names from
-    `ACTIVATIONS`, one per layer).
+    `ACTIVATIONS`, one per layer), `products` (static, from `PRODUCTS`; default `"sum"`): how
+    each layer's `W h` is evaluated. The two give the same network to rounding; they differ in
+    speed only:
+    - `"sum"`, a broadcast multiply and a sum, fuses with the activation before it: the fastest
+      for one episode and for small batches (`simulate`, `compare`, the training, the HIL);
+    - `"dot"`, a matrix product, becomes one matrix-matrix product over the batch under `vmap`:
+      the fastest for wide batches (`softwrist sweep`; `benchmarks/README.md` has the A/B).
+
+    [`with_products`][softwrist.controllers.with_products] switches every network in a
+    controller.
     """
 
     layers: tuple[eqx.nn.Linear, ...]
     activations: tuple[str, ...] = eqx.field(static=True)
+    products: str = eqx.field(static=True, default="sum")
 
     def __check_init__(self):
         if len(self.layers) == 0:
@@ -48,6 +60,8 @@ class TanhMLP(eqx.Module):
         bad = [a for a in self.activations if a not in ACTIVATIONS]
         if bad:
             raise ValueError(f"unknown activation(s) {bad}; choose from {ACTIVATIONS}")
+        if self.products not in PRODUCTS:
+            raise ValueError(f"unknown products {self.products!r}; choose from {PRODUCTS}")
 
     @staticmethod
     def init(sizes: Sequence[int], key: PRNGKeyArray) -> TanhMLP:
@@ -94,17 +108,19 @@ class TanhMLP(eqx.Module):
     def _act(name: str, z):
         return jnp.tanh(z) if name == "tanh" else z
 
-    @staticmethod
-    def _affine(layer: eqx.nn.Linear, h: Float[Array, " n"]) -> Float[Array, " m"]:
-        """`layer(h)` (`W h + b`) as a broadcast multiply and a sum, not a dot: XLA:CPU fuses it
-        with the activation before it into one kernel, where a tiny dot is a kernel (and, under
-        `vmap` over planes or sweep members, a loop of tiny products) of its own. The network's
-        share of a 1 kHz tick goes from 9 kernels to 3 (`benchmarks/README.md`)."""
+    def _affine(self, layer: eqx.nn.Linear, h: Float[Array, " n"]) -> Float[Array, " m"]:
+        """`layer(h)` (`W h + b`). As `"sum"`, a broadcast multiply and a sum: XLA:CPU fuses it
+        with the activation before it into one kernel, where a tiny dot is a kernel of its own;
+        the network's share of a 1 kHz tick goes from 9 kernels to 3. As `"dot"`, one product
+        for a whole batch under `vmap` (`benchmarks/README.md`)."""
         if h.shape != layer.weight.shape[1:]:  # a broadcast would accept a wrong width silently
             raise ValueError(
                 f"the layer takes inputs of shape {layer.weight.shape[1:]}, got {h.shape}"
             )
-        z = jnp.sum(layer.weight * h[None, :], axis=1)
+        if self.products == "dot":
+            z = layer.weight @ h
+        else:
+            z = jnp.sum(layer.weight * h[None, :], axis=1)
         return z if layer.bias is None else z + layer.bias
 
     def hidden(self, x: Float[Array, " n_in"]) -> Float[Array, " h"]:
@@ -124,3 +140,18 @@ class TanhMLP(eqx.Module):
 
     def __call__(self, x: Float[Array, " n_in"]) -> Float[Array, " n_out"]:
         return self.output(self.head(self.hidden(x)))
+
+
+def with_products(tree, products: str):
+    """`tree` (a controller, or any pytree) with every [`TanhMLP`][] in it evaluating its layers
+    as `products` (`"sum"` or `"dot"`, see `TanhMLP.products`); the weights are the same
+    arrays."""
+    if products not in PRODUCTS:
+        raise ValueError(f"unknown products {products!r}; choose from {PRODUCTS}")
+
+    def switch(node):
+        if not isinstance(node, TanhMLP):
+            return node
+        return TanhMLP(layers=node.layers, activations=node.activations, products=products)
+
+    return jax.tree.map(switch, tree, is_leaf=lambda x: isinstance(x, TanhMLP))

@@ -54,6 +54,7 @@ from .._simulate import (
     simulate,
     step_reference,
 )
+from ..controllers import with_products
 from ._config import METRICS, PARAMETERS, StudyConfig
 from ._controllers import episode_metrics, make_controller
 
@@ -187,7 +188,9 @@ def run_group_chunk(
     params = WristParams() if params is None else params
     devices = jax.local_devices() if devices is None else list(devices)
     dt = 1.0 / group.rate_hz
-    controller = make_controller(group.controller, params, dt=dt)
+    # the networks' layers as matrix products: one product for the whole chunk under vmap
+    # (`TanhMLP.products`; the same network to rounding)
+    controller = with_products(make_controller(group.controller, params, dt=dt), "dot")
     ref, wrench = scenario_inputs(cfg, group.scenario, dt)
     base = make_scenario(ref, wrench=wrench, delay=group.delay)
     # the group's last chunk is padded to the size of its others (module docstring): one
