@@ -82,7 +82,6 @@ from ._plant import (
     N_BEND,
     WristPlant,
     _discretise,
-    _sinc,
     angles_from_rotations,
     build_plant,
     currents_for,
@@ -511,6 +510,46 @@ def _outputs(out_map, q: Float[Array, "25"]) -> tuple[Float[Array, "2 11"], Floa
     return yb, jnp.sum(axial * q[2 * N_BEND :][None, :], axis=1)
 
 
+# pi/2 in two parts for the range reduction of `_sin` (fdlibm's pio2_1, pio2_1t): the first
+# has 33 significant bits, so k * _PIO2_HI is exact for |k| < 2^20
+_PIO2_HI = 1.57079632673412561417e00
+_PIO2_LO = 6.07710050650619224932e-11
+# Taylor coefficients (-1)^j / (2j+1)! and (-1)^j / (2j)!, j = 1..8: on |r| <= pi/4 the first
+# term left out is below 1e-19
+_SIN_COEFFS = tuple((-1) ** j / math.factorial(2 * j + 1) for j in range(1, 9))
+_COS_COEFFS = tuple((-1) ** j / math.factorial(2 * j) for j in range(1, 10))
+
+
+def _horner(coeffs, x2):
+    acc = coeffs[-1]
+    for c in coeffs[-2::-1]:
+        acc = c + x2 * acc
+    return acc
+
+
+def _sin(x: Float[Array, "*n"]) -> Float[Array, "*n"]:
+    """`sin(x)` from elementwise arithmetic only: reduction by the nearest multiple `k` of pi/2,
+    then the sine or cosine series of the remainder by `k mod 4`. XLA:CPU evaluates float64
+    `jnp.sin` one element at a time (9 ns an element here, against 1-2 ns for arithmetic that
+    vectorises); this is within 2 ulp of it for |x| < 1e5, or 1e-21 absolute next to its zeros
+    (tests/test_simulate_fast.py)."""
+    k = jnp.round(x * (2.0 / math.pi))
+    r = (x - k * _PIO2_HI) - k * _PIO2_LO
+    r2 = r * r
+    sin_r = r + r * r2 * _horner(_SIN_COEFFS, r2)
+    cos_r = 1.0 + r2 * _horner(_COS_COEFFS, r2)
+    quadrant = jnp.mod(k, 4.0)
+    value = jnp.where((quadrant == 0.0) | (quadrant == 2.0), sin_r, cos_r)
+    return jnp.where(quadrant >= 2.0, -value, value)
+
+
+def _fast_sinc(x: Float[Array, "*n"]) -> Float[Array, "*n"]:
+    """`softwrist._plant._sinc` (`sin(x)/x`, its series below 1e-6) with `_sin`."""
+    small = jnp.abs(x) < 1e-6
+    safe = jnp.where(small, 1.0, x)
+    return jnp.where(small, 1.0 - x**2 / 6.0, _sin(safe) / safe)
+
+
 def _tip_from_outputs(y, length: Float[Array, "5"]) -> Float[Array, "2"]:
     """Tip deflection (m, (2,)) from `_outputs(out_map, q)`: the constant-curvature chain of
     `WristPlant.disc_poses` with each chord direction `R(psi) e1 = (cos|c|, sinc|c| c_0,
@@ -523,8 +562,8 @@ def _tip_from_outputs(y, length: Float[Array, "5"]) -> Float[Array, "2"]:
     c_sq = jnp.sum(c**2, axis=0)
     small = c_sq < 1e-12
     c_abs = jnp.sqrt(jnp.where(small, 1.0, c_sq))
-    sinc_c = jnp.where(small, 1.0 - c_sq / 6.0, jnp.sin(c_abs) / c_abs)
-    chord = length * stretch * _sinc(0.5 * bend) * sinc_c
+    sinc_c = jnp.where(small, 1.0 - c_sq / 6.0, _sin(c_abs) / c_abs)
+    chord = length * stretch * _fast_sinc(0.5 * bend) * sinc_c
     return jnp.sum(chord[None, :] * c, axis=1)
 
 

@@ -12,6 +12,7 @@ from softwrist._simulate import (
     _motor_currents,
     _output_map,
     _outputs,
+    _sin,
     _tip_from_outputs,
 )
 from softwrist._tendon import tension_from_current
@@ -38,6 +39,20 @@ def test_output_map_equals_observe():
             _tip_from_outputs(y, length), out.tip_deflection, rtol=1e-12, atol=1e-18
         )
         np.testing.assert_allclose(y[0][:, 10], plant.tip_rotations(s), rtol=1e-12, atol=1e-18)
+
+
+def test_vectorised_sine():
+    """`_sin` (the tick's sine from arithmetic) against numpy's to 2 ulp over the range a
+    chord rotation can take and far beyond (to 1e-21 absolute next to the zeros of sin, where
+    the two-part pi/2 leaves ~1e-26 |k|), with its derivative `cos`; inf and NaN stay NaN."""
+    rng = np.random.default_rng(2)
+    x = np.concatenate([np.linspace(-20.0, 20.0, 20001), rng.uniform(-1e5, 1e5, 20000),
+                        np.geomspace(1e-300, 1.0, 2000), [0.0, np.pi / 4, np.pi / 2, np.pi]])  # fmt: skip
+    got, want = np.asarray(_sin(jnp.asarray(x))), np.sin(x)
+    np.testing.assert_array_less(np.abs(got - want), 2 * np.spacing(np.abs(want)) + 1e-21)
+    dx = np.asarray(jax.vmap(jax.grad(_sin))(jnp.asarray(x[:20001])))
+    np.testing.assert_allclose(dx, np.cos(x[:20001]), rtol=0, atol=4e-16)
+    assert np.all(np.isnan(np.asarray(_sin(jnp.asarray([np.inf, -np.inf, np.nan])))))
 
 
 def test_fast_step_and_motor_map_equal_the_plant():
