@@ -15,6 +15,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._params import TENDON_DIRECTIONS, WristParams
 from ._plant import (
@@ -300,9 +301,10 @@ def _sweep_scenarios(params: WristParams, members: int, duration: float = EPISOD
 
 
 def _sweep_fn(params, ctrl, base, chunk: int, products: str = "dot"):
-    """Closed-loop members in chunks of `chunk` (`lax.map` over vmapped chunks): the tip
-    deflection (M, T, 2) of every member. The network's layers are evaluated as `products`
-    (`TanhMLP.products`): matrix products by default, as in `softwrist sweep`."""
+    """Closed-loop members in chunks of `chunk` (`lax.map` over vmapped `simulate`, each
+    building its plant inline): the tip deflection (M, T, 2) of every member. The network's
+    layers are evaluated as `products` (`TanhMLP.products`). The benchmarks' baseline with
+    chunk 1; the sweep itself is `_sweep_runner`."""
     from ._simulate import simulate
     from .controllers import with_products
 
@@ -320,18 +322,60 @@ def _sweep_fn(params, ctrl, base, chunk: int, products: str = "dot"):
     return run
 
 
-def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int = 32) -> dict:
+def _sweep_runner(params, ctrl, base, chunk: int, devices: int = 1):
+    """What `softwrist sweep` runs for closed-loop members: their plants built first in
+    `simulate`'s plant program (one device), then the episodes in chunks of `chunk` per device
+    (`lax.map` over vmapped chunks), the member axis sharded over the first `devices` devices,
+    the networks' layers as matrix products and `BATCH_COMPILER_OPTIONS`. `run(scales (M, 5))`
+    gives the tip deflection (M, T, 2) of every member."""
+    from ._simulate import BATCH_COMPILER_OPTIONS, _plants_many_jit, _simulate
+    from .controllers import with_products
+
+    ctrl = with_products(ctrl, "dot")
+
+    def one(plant, scale):
+        scen = eqx.tree_at(lambda s: s.stiffness_scale, base, scale)
+        return _simulate(plant, ctrl, scen, 1).tip_deflection
+
+    def per_device(plants, scales):
+        m = scales.shape[0]
+
+        def split(x):
+            return x.reshape(m // chunk, chunk, *x.shape[1:])
+
+        out = jax.lax.map(lambda a: jax.vmap(one)(*a), (jax.tree.map(split, plants), split(scales)))
+        return out.reshape(m, *out.shape[2:])
+
+    mesh = Mesh(np.array(jax.devices()[:devices]), ("members",))
+    sharding = NamedSharding(mesh, PartitionSpec("members"))
+    episodes = eqx.filter_jit(jax.vmap(per_device), compiler_options=BATCH_COMPILER_OPTIONS)
+
+    def run(scales):
+        m = scales.shape[0]
+        plants = _plants_many_jit(params, scales, jnp.zeros(m, scales.dtype), None, ctrl.dt, 1)
+
+        def put(x):
+            if not eqx.is_array(x):
+                return x
+            return jax.device_put(x.reshape(devices, m // devices, *x.shape[1:]), sharding)
+
+        out = episodes(jax.tree.map(put, plants), put(scales))
+        return out.reshape(m, *out.shape[2:])
+
+    return run
+
+
+def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int = 64) -> dict:
     """`sweep_1024` closed loop: 1024 episodes of 5 s (nn_e2e, random per-spring stiffness
-    factors in [0.5, 1.5]), vmapped in chunks of 32 (idle 2-core CPU: chunks of 8, 16, 32, 64
-    took 4.7, 4.1, 3.0, 3.8 s); baseline: a Python loop of the jitted
-    single episode, timed over 64 members and scaled to 1024 (`baseline_members`)."""
-    ctrl, _ = _closed_loop_setup(params)
-    base, scales = _sweep_scenarios(params, members)
+    factors in [0.5, 1.5]) as `softwrist sweep` runs them (`_sweep_runner`, one device, chunks
+    of 64: on the idle 2-core CPU, 512 members in chunks of 32, 64, 128, 256 took 1.64, 1.60,
+    1.66, 1.77 s); baseline: a Python loop of the jitted single episode (`simulate`'s form),
+    timed over 64 members and scaled to 1024 (`baseline_members`)."""
     from ._simulate import COMPILER_OPTIONS
 
-    run = jax.jit(_sweep_fn(params, ctrl, base, chunk), compiler_options=COMPILER_OPTIONS)
-    cold, warm = _time(run, scales, repeats=3)
-    # the baseline runs the single-episode form of the network (`simulate`'s)
+    ctrl, _ = _closed_loop_setup(params)
+    base, scales = _sweep_scenarios(params, members)
+    cold, warm = _time(_sweep_runner(params, ctrl, base, chunk), scales, repeats=3)
     single = jax.jit(_sweep_fn(params, ctrl, base, 1, "sum"), compiler_options=COMPILER_OPTIONS)
     _block(single(scales[:1]))
     loop_n = min(members, 64)
@@ -344,25 +388,18 @@ def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int
 
 
 _SHARD_SCRIPT = """
-import json, time, sys
-import jax, numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
+import json, sys
+import jax
 jax.config.update("jax_enable_x64", True)
 from softwrist._params import WristParams
-from softwrist._bench import _closed_loop_setup, _sweep_scenarios, _sweep_fn, _time
-from softwrist._simulate import COMPILER_OPTIONS
+from softwrist._bench import _closed_loop_setup, _sweep_scenarios, _sweep_runner, _time
 members, chunk = int(sys.argv[1]), int(sys.argv[2])
 params = WristParams()
 ctrl, _ = _closed_loop_setup(params)
 base, scales = _sweep_scenarios(params, members)
 out = {}
-for n in (1, 2):
-    mesh = Mesh(np.array(jax.devices()[:n]), ("members",))
-    x = jax.device_put(scales.reshape(n, -1, 5), NamedSharding(mesh, PartitionSpec("members")))
-    # each device runs its members in chunks; the member axis is split across devices
-    f = jax.jit(jax.vmap(_sweep_fn(params, ctrl, base, chunk)), compiler_options=COMPILER_OPTIONS)
-    cold, warm = _time(f, x, repeats=3)
-    out[n] = (cold, warm)
+for n in (1, 2):  # the member axis split over n devices, each running its members in chunks
+    out[n] = _time(_sweep_runner(params, ctrl, base, chunk, devices=n), scales, repeats=3)
 print(json.dumps(out))
 """
 
@@ -382,7 +419,7 @@ def _python_json(code: str, *args: str, env: dict | None = None) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def bench_sharded(params: WristParams, members: int = 256, chunk: int = 32) -> dict:
+def bench_sharded(params: WristParams, members: int = 256, chunk: int = 64) -> dict:
     """256 closed-loop members sharded over 2 host devices (`NamedSharding` on a 2-device
     `Mesh`) against the same on 1 device, in a subprocess with
     `XLA_FLAGS=--xla_force_host_platform_device_count=2`. `ratio` = 1-device / 2-device time."""

@@ -124,6 +124,12 @@ _UNROLL = 1
 #: the 2-core CPU, 256 vmapped closed-loop members 3.57 s -> 0.69 s, one episode 18.7 -> 15.5 ms
 #: (benchmarks/README.md). The option only concerns the CPU backend.
 COMPILER_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
+#: XLA options for wide batches of episodes (`softwrist sweep`): also no multi-threaded Eigen.
+#: Under `vmap` the networks' layers are matrix products (`TanhMLP.products = "dot"`), which
+#: Eigen otherwise splits over the thread pool at a cost above the product's own: 256 members in
+#: chunks of 64, back to back on the 2-core CPU, 0.97-1.08 s -> 0.80-0.82 s. One episode has no
+#: such products and is slower with the option (19 -> 31 ms), so `simulate` does not use it.
+BATCH_COMPILER_OPTIONS = {**COMPILER_OPTIONS, "xla_cpu_multi_thread_eigen": False}
 RIG_DT = 0.01
 RIG_DELAY_TICKS = 3
 RIG_NOISE_STD = 2e-4

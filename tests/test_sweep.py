@@ -192,6 +192,30 @@ def test_sharded_equals_unsharded(tmp_path):
     np.testing.assert_allclose(z["two"], z["one"], rtol=1e-9, atol=1e-9 * scale)
 
 
+_WIDE_SHARDED = """
+import jax, numpy as np
+jax.config.update("jax_enable_x64", True)
+from softwrist.sweep import make_plan, parse_config, run_group_chunk
+assert len(jax.devices()) == 2
+data = {data!r}
+plan = make_plan(parse_config(data), devices=2, chunk_size=128)
+(g, members), = plan.chunks
+raw = run_group_chunk(plan, plan.groups[g], members)
+assert raw["finite"].all() and raw["tip_deflection"].shape[0] == 128
+"""
+
+
+@pytest.mark.slow
+def test_wide_sharded_chunk_does_not_hang():
+    """64 members a device on 2 host devices: the chunk size at which building the plants
+    inside the sharded program deadlocked (two batched eigendecompositions each waiting on the
+    thread pool the other held; softwrist.sweep._run). The subprocess must finish."""
+    data = _study(stiffness_scale={"values": np.linspace(0.7, 1.3, 128).tolist()})
+    env = _env(XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    subprocess.run([sys.executable, "-c", _WIDE_SHARDED.format(data=data)], env=env,
+                   check=True, timeout=240)  # fmt: skip
+
+
 # ------------------------------------------------------------------ resume and processes
 def _rows(path):
     t = read_table(path)

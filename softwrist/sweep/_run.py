@@ -43,15 +43,16 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .._atomic import atomic_open
 from .._params import WristParams
 from .._simulate import (
-    COMPILER_OPTIONS,
+    BATCH_COMPILER_OPTIONS,
     DIRECTIONS,
     RESULTS,
     Scenario,
     SimulationResult,
+    _plants_many_jit,
+    _simulate,
     make_scenario,
     motion_reference,
     pulse_wrench,
-    simulate,
     step_reference,
 )
 from ..controllers import with_products
@@ -163,9 +164,11 @@ _RECORD = (
 )
 
 
-@eqx.filter_jit(compiler_options=COMPILER_OPTIONS)
-def _episodes(params, controller, scenarios, axes):
-    res = jax.vmap(lambda s: simulate(params, controller, s), in_axes=(axes,))(scenarios)
+@eqx.filter_jit(compiler_options=BATCH_COMPILER_OPTIONS)
+def _episodes(plants, controller, scenarios, axes):
+    res = jax.vmap(lambda p, s: _simulate(p, controller, s, 1), in_axes=(0, axes))(
+        plants, scenarios
+    )
     ok = jnp.all(jnp.isfinite(res.angles), axis=(1, 2)) & jnp.all(
         jnp.isfinite(res.tip_deflection), axis=(1, 2)
     )
@@ -218,9 +221,17 @@ def run_group_chunk(
         NamedSharding(mesh, PartitionSpec("members")),
         NamedSharding(mesh, PartitionSpec()),
     )
-    batched = jax.tree.map(lambda x, a: jax.device_put(x, whole if a is None else split), batched, axes,
-                           is_leaf=lambda x: x is None)  # fmt: skip
-    record, ok, peak = _episodes(params, controller, batched, axes)
+    # The members' plants are built first, in `simulate`'s own plant program on one device,
+    # then sharded with the scenarios. Built inside the sharded program, the batched symmetric
+    # eigendecompositions of two devices each wait for work on the thread pool that the other
+    # holds: with 2 host devices and chunks of 64 the sweep hung (2026-12-24, jaxlib 0.10.2).
+    plants = _plants_many_jit(
+        params, batched.stiffness_scale, batched.payload, None, controller.dt, 1
+    )
+    put = lambda x, a: jax.device_put(x, whole if a is None else split)
+    batched = jax.tree.map(put, batched, axes, is_leaf=lambda x: x is None)
+    plants = jax.tree.map(lambda x: put(x, 0) if eqx.is_array(x) else x, plants)
+    record, ok, peak = _episodes(plants, controller, batched, axes)
     n = len(members)
     out = {k: np.asarray(v)[:n] for k, v in record.items()}
     out["finite"] = np.asarray(ok)[:n]
