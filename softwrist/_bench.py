@@ -323,12 +323,12 @@ def _sweep_fn(params, ctrl, base, chunk: int, products: str = "dot"):
 
 
 def _sweep_runner(params, ctrl, base, chunk: int, devices: int = 1):
-    """What `softwrist sweep` runs for closed-loop members: their plants built first in
-    `simulate`'s plant program (one device), then the episodes in chunks of `chunk` per device
+    """What `softwrist sweep` runs for closed-loop members: their plants built first, one
+    member at a time on one device (`_plants_each`), then the episodes in chunks of `chunk` per device
     (`lax.map` over vmapped chunks), the member axis sharded over the first `devices` devices,
     the networks' layers as matrix products and `BATCH_COMPILER_OPTIONS`. `run(scales (M, 5))`
     gives the tip deflection (M, T, 2) of every member."""
-    from ._simulate import BATCH_COMPILER_OPTIONS, _plants_many_jit, _simulate
+    from ._simulate import BATCH_COMPILER_OPTIONS, _plants_each_jit, _simulate
     from .controllers import with_products
 
     ctrl = with_products(ctrl, "dot")
@@ -352,7 +352,7 @@ def _sweep_runner(params, ctrl, base, chunk: int, devices: int = 1):
 
     def run(scales):
         m = scales.shape[0]
-        plants = _plants_many_jit(params, scales, jnp.zeros(m, scales.dtype), None, ctrl.dt, 1)
+        plants = _plants_each_jit(params, scales, jnp.zeros(m, scales.dtype), None, ctrl.dt, 1)
 
         def put(x):
             if not eqx.is_array(x):

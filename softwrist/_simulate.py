@@ -915,6 +915,19 @@ def _plants_many(params, stiffness_scale, payload, nominal_params, dt, substeps)
     )
 
 
+def _plants_each(params, stiffness_scale, payload, nominal_params, dt, substeps):
+    """`_plants_many` one member at a time (`lax.map`), for wide batches (`softwrist sweep`):
+    jaxlib's batched symmetric eigendecomposition and Cholesky kernels split a batch over the CPU
+    thread pool and block a pool thread until it is done; two of them at once (the program runs
+    independent kernels concurrently) held both threads of this 2-core host and deadlocked, at
+    1024 members on one device and 128 on two (2026-12-24, jaxlib 0.10.2). One member at a time
+    has no batch to split."""
+    return jax.lax.map(
+        lambda a: _episode_plants(params, a[0], a[1], nominal_params, dt, substeps),
+        (stiffness_scale, payload),
+    )
+
+
 # JAX accepts compiler options on top-level jits only: the optioned entry points serve calls
 # from Python (the plants built in a program of their own first, `_episode_plants`), the plain
 # ones calls from inside another jit/grad/vmap (which take the outer jit's options, and build
@@ -923,6 +936,7 @@ _simulate_jit = eqx.filter_jit(_one_built, compiler_options=COMPILER_OPTIONS)
 _simulate_many_jit = eqx.filter_jit(_many_built, compiler_options=COMPILER_OPTIONS)
 _plants_jit = eqx.filter_jit(_episode_plants)
 _plants_many_jit = eqx.filter_jit(_plants_many)
+_plants_each_jit = eqx.filter_jit(_plants_each)
 _simulate_jit_nested = eqx.filter_jit(_one)
 _simulate_many_jit_nested = eqx.filter_jit(_many)
 
