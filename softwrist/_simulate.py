@@ -915,6 +915,11 @@ def _plants_many(params, stiffness_scale, payload, nominal_params, dt, substeps)
     )
 
 
+#: `simulate_many` builds batches of up to this many plants at once (`compare`'s are 3-14), wider
+#: ones one member at a time (`_plants_each`).
+_BATCHED_PLANTS_UP_TO = 16
+
+
 def _plants_each(params, stiffness_scale, payload, nominal_params, dt, substeps):
     """`_plants_many` one member at a time (`lax.map`), for wide batches (`softwrist sweep`):
     jaxlib's batched symmetric eigendecomposition and Cholesky kernels split a batch over the CPU
@@ -947,6 +952,8 @@ def _dispatch(many, params, controller, scenario, substeps, nominal_params):
     if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args)):
         return nested(*args)
     build, top = (_plants_many_jit, _simulate_many_jit) if many else (_plants_jit, _simulate_jit)
+    if many and jnp.shape(scenario.stiffness_scale)[0] > _BATCHED_PLANTS_UP_TO:
+        build = _plants_each_jit  # a wide batch: one plant at a time (`_plants_each`)
     plants = build(params, scenario.stiffness_scale, scenario.payload, nominal_params,
                    controller.dt, substeps)  # fmt: skip
     if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(plants)):
@@ -1005,7 +1012,10 @@ def simulate_many(
     """[`simulate`][] vmapped over a batch of scenarios (leaves with a leading batch axis, e.g.
     `jax.tree.map(lambda *x: jnp.stack(x), s1, s2)`), one compilation for the batch.
     Failures are values: each member's `status` says how it ended (`throw=True` raises if any
-    member failed). **Returns:** a [`SimulationResult`][] whose leaves have a leading batch axis."""
+    member failed). **Returns:** a [`SimulationResult`][] whose leaves have a leading batch axis.
+
+    Batches of more than 16 build their plants one member at a time before the episodes: with
+    jaxlib 0.10.2 the batched build can deadlock on the CPU thread pool (`docs/sweeps.md`)."""
     _check_args(params, controller, scenarios, substeps)
     result = _dispatch(True, params, controller, scenarios, substeps, nominal_params)
     if throw:

@@ -179,6 +179,21 @@ def test_vmap_shapes_and_rig_mode():
         stack_scenarios([rig_scenario(ref), make_scenario(ref)])
 
 
+def test_wide_batch_builds_its_plants_one_at_a_time():
+    """A batch wider than `_BATCHED_PLANTS_UP_TO` builds its plants with `_plants_each` (the
+    batched build can deadlock jaxlib's CPU thread pool, docs/sweeps.md): its members equal
+    their single episodes."""
+    n = S._BATCHED_PLANTS_UP_TO + 2
+    scales = np.linspace(0.7, 1.3, n)
+    ref = step_reference(duration=DUR)
+    batch = stack_scenarios([make_scenario(ref, stiffness_scale=k) for k in scales])
+    res = simulate_many(P, PID(P), batch)
+    for i in (0, n - 1):
+        one = simulate(P, PID(P), make_scenario(ref, stiffness_scale=scales[i]))
+        np.testing.assert_allclose(res.member(i).tip_deflection, one.tip_deflection, atol=1e-14)
+    assert np.max(np.ptp(res.tip_deflection[:, -1, :], axis=0)) > 1e-5  # the members differ
+
+
 def test_stiffness_drift_is_quasi_static_and_exact_in_its_modes():
     """`Scenario.drift`: a uniform factor on every spring keeps the mode shapes (to rounding) and
     scales the frequencies by its square root, so a drifting episode needs no change of modal
