@@ -520,8 +520,8 @@ def _outputs(out_map, q: Float[Array, "25"]) -> tuple[Float[Array, "2 11"], Floa
 # has 33 significant bits, so k * _PIO2_HI is exact for |k| < 2^20
 _PIO2_HI = 1.57079632673412561417e00
 _PIO2_LO = 6.07710050650619224932e-11
-# Taylor coefficients (-1)^j / (2j+1)!, j = 1..8, and (-1)^j / (2j)!, j = 1..9: on |r| <= pi/4 the first
-# term left out is below 1e-19
+# Taylor coefficients (-1)^j / (2j+1)!, j = 1..8, and (-1)^j / (2j)!, j = 1..9: on
+# |r| <= pi/4 the first term left out is below 1e-19
 _SIN_COEFFS = tuple((-1) ** j / math.factorial(2 * j + 1) for j in range(1, 9))
 _COS_COEFFS = tuple((-1) ** j / math.factorial(2 * j) for j in range(1, 10))
 
