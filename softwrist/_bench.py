@@ -300,35 +300,26 @@ def _sweep_scenarios(params: WristParams, members: int, duration: float = EPISOD
     return base, jnp.asarray(rng.uniform(0.5, 1.5, size=(members, 5)))
 
 
-def _sweep_fn(params, ctrl, base, chunk: int, products: str = "dot"):
-    """Closed-loop members in chunks of `chunk` (`lax.map` over vmapped `simulate`, each
-    building its plant inline): the tip deflection (M, T, 2) of every member. The network's
-    layers are evaluated as `products` (`TanhMLP.products`). The benchmarks' baseline with
-    chunk 1; the sweep itself is `_sweep_runner`."""
+def _member_fn(params, ctrl, base):
+    """The sweep benchmarks' baseline: one closed-loop member as `simulate` runs it (its plant
+    built inline, the network's broadcast sums). `run(scale (5,))` gives its tip deflection
+    (T, 2)."""
     from ._simulate import simulate
-    from .controllers import with_products
 
-    ctrl = with_products(ctrl, products)
-
-    def one(scale):
-        return simulate(
-            params, ctrl, eqx.tree_at(lambda s: s.stiffness_scale, base, scale)
-        ).tip_deflection
-
-    def run(scales):
-        m = scales.shape[0]
-        return jax.lax.map(jax.vmap(one), scales.reshape(m // chunk, chunk, 5)).reshape(m, -1, 2)
+    def run(scale):
+        scen = eqx.tree_at(lambda s: s.stiffness_scale, base, scale)
+        return simulate(params, ctrl, scen).tip_deflection
 
     return run
 
 
 def _sweep_runner(params, ctrl, base, chunk: int, devices: int = 1):
-    """What `softwrist sweep` runs for closed-loop members: their plants built first, one
-    member at a time on one device (`_plants_each`), then the episodes in chunks of `chunk` per device
-    (`lax.map` over vmapped chunks), the member axis sharded over the first `devices` devices,
-    the networks' layers as matrix products and `BATCH_COMPILER_OPTIONS`. `run(scales (M, 5))`
-    gives the tip deflection (M, T, 2) of every member."""
-    from ._simulate import BATCH_COMPILER_OPTIONS, _plants_each_jit, _simulate
+    """What `softwrist sweep` runs for closed-loop members: their plants built first on one
+    device (`_plants_many`), then the episodes in chunks of `chunk` per device (`lax.map` over
+    vmapped chunks), the member axis sharded over the first `devices` devices, the networks'
+    layers as matrix products and `BATCH_COMPILER_OPTIONS`. `run(scales (M, 5))` gives the tip
+    deflection (M, T, 2) of every member."""
+    from ._simulate import BATCH_COMPILER_OPTIONS, _plants_many_jit, _simulate
     from .controllers import with_products
 
     ctrl = with_products(ctrl, "dot")
@@ -352,7 +343,7 @@ def _sweep_runner(params, ctrl, base, chunk: int, devices: int = 1):
 
     def run(scales):
         m = scales.shape[0]
-        plants = _plants_each_jit(params, scales, jnp.zeros(m, scales.dtype), None, ctrl.dt, 1)
+        plants = _plants_many_jit(params, scales, jnp.zeros(m, scales.dtype), None, ctrl.dt, 1)
 
         def put(x):
             if not eqx.is_array(x):
@@ -376,12 +367,12 @@ def bench_sweep_closed_loop(params: WristParams, members: int = 1024, chunk: int
     ctrl, _ = _closed_loop_setup(params)
     base, scales = _sweep_scenarios(params, members)
     cold, warm = _time(_sweep_runner(params, ctrl, base, chunk), scales, repeats=3)
-    single = jax.jit(_sweep_fn(params, ctrl, base, 1, "sum"), compiler_options=COMPILER_OPTIONS)
-    _block(single(scales[:1]))
+    single = jax.jit(_member_fn(params, ctrl, base), compiler_options=COMPILER_OPTIONS)
+    _block(single(scales[0]))
     loop_n = min(members, 64)
     t0 = time.perf_counter()
     for k in range(loop_n):
-        _block(single(scales[k : k + 1]))
+        _block(single(scales[k]))
     baseline = (time.perf_counter() - t0) * members / loop_n
     return dict(cold_s=cold, warm_s=warm, baseline_s=baseline, ratio=baseline / warm, baseline_members=loop_n,
                 target_warm_s=0.5, target_ratio=20.0)  # fmt: skip

@@ -909,28 +909,23 @@ def _many_built(plants, controller, scenarios, substeps):
     return jax.vmap(lambda p, s: _simulate(p, controller, s, substeps))(plants, scenarios)
 
 
-def _plants_many(params, stiffness_scale, payload, nominal_params, dt, substeps):
-    return jax.vmap(lambda k, m: _episode_plants(params, k, m, nominal_params, dt, substeps))(
-        stiffness_scale, payload
-    )
-
-
-#: `simulate_many` builds batches of up to this many plants at once (`compare`'s are 3-14), wider
-#: ones one member at a time (`_plants_each`).
+#: Batches of up to this many plants are built at once (`vmap`; `compare`'s are 3-14), wider ones
+#: one member at a time (`lax.map`; `softwrist sweep`'s chunks, wide `simulate_many` batches).
+#: jaxlib's batched symmetric eigendecomposition and Cholesky kernels split a batch over the CPU
+#: thread pool and block a pool thread until it is done; two of them at once (the program runs
+#: independent kernels concurrently) held both threads of this 2-core host and deadlocked, at
+#: 1024 members on one device and 128 on two (2026-12-24, jaxlib 0.10.2). One member at a time
+#: has no batch to split.
 _BATCHED_PLANTS_UP_TO = 16
 
 
-def _plants_each(params, stiffness_scale, payload, nominal_params, dt, substeps):
-    """`_plants_many` one member at a time (`lax.map`), for wide batches (`softwrist sweep`):
-    jaxlib's batched symmetric eigendecomposition and Cholesky kernels split a batch over the CPU
-    thread pool and block a pool thread until it is done; two of them at once (the program runs
-    independent kernels concurrently) held both threads of this 2-core host and deadlocked, at
-    1024 members on one device and 128 on two (2026-12-24, jaxlib 0.10.2). One member at a time
-    has no batch to split."""
-    return jax.lax.map(
-        lambda a: _episode_plants(params, a[0], a[1], nominal_params, dt, substeps),
-        (stiffness_scale, payload),
-    )
+def _plants_many(params, stiffness_scale, payload, nominal_params, dt, substeps):
+    def one(k, m):
+        return _episode_plants(params, k, m, nominal_params, dt, substeps)
+
+    if jnp.shape(stiffness_scale)[0] <= _BATCHED_PLANTS_UP_TO:
+        return jax.vmap(one)(stiffness_scale, payload)
+    return jax.lax.map(lambda a: one(*a), (stiffness_scale, payload))
 
 
 # JAX accepts compiler options on top-level jits only: the optioned entry points serve calls
@@ -941,7 +936,6 @@ _simulate_jit = eqx.filter_jit(_one_built, compiler_options=COMPILER_OPTIONS)
 _simulate_many_jit = eqx.filter_jit(_many_built, compiler_options=COMPILER_OPTIONS)
 _plants_jit = eqx.filter_jit(_episode_plants)
 _plants_many_jit = eqx.filter_jit(_plants_many)
-_plants_each_jit = eqx.filter_jit(_plants_each)
 _simulate_jit_nested = eqx.filter_jit(_one)
 _simulate_many_jit_nested = eqx.filter_jit(_many)
 
@@ -952,8 +946,6 @@ def _dispatch(many, params, controller, scenario, substeps, nominal_params):
     if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args)):
         return nested(*args)
     build, top = (_plants_many_jit, _simulate_many_jit) if many else (_plants_jit, _simulate_jit)
-    if many and jnp.shape(scenario.stiffness_scale)[0] > _BATCHED_PLANTS_UP_TO:
-        build = _plants_each_jit  # a wide batch: one plant at a time (`_plants_each`)
     plants = build(params, scenario.stiffness_scale, scenario.payload, nominal_params,
                    controller.dt, substeps)  # fmt: skip
     if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(plants)):

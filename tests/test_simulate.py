@@ -180,7 +180,7 @@ def test_vmap_shapes_and_rig_mode():
 
 
 def test_wide_batch_builds_its_plants_one_at_a_time():
-    """A batch wider than `_BATCHED_PLANTS_UP_TO` builds its plants with `_plants_each` (the
+    """A batch wider than `_BATCHED_PLANTS_UP_TO` builds its plants one member at a time (the
     batched build can deadlock jaxlib's CPU thread pool, docs/sweeps.md): its members equal
     their single episodes."""
     n = S._BATCHED_PLANTS_UP_TO + 2

@@ -48,7 +48,7 @@ from .._simulate import (
     RESULTS,
     Scenario,
     SimulationResult,
-    _plants_each_jit,
+    _plants_many_jit,
     _simulate,
     make_scenario,
     motion_reference,
@@ -221,11 +221,11 @@ def run_group_chunk(
         NamedSharding(mesh, PartitionSpec("members")),
         NamedSharding(mesh, PartitionSpec()),
     )
-    # The members' plants are built first, one member at a time on one device
-    # (`_plants_each`, which says why), then sharded with the scenarios: batched inside the
-    # sharded program, jaxlib's eigendecompositions of two devices deadlocked (2 host devices,
-    # chunks of 64; 2026-12-24, jaxlib 0.10.2).
-    plants = _plants_each_jit(
+    # The members' plants are built first on one device (`_plants_many`: one member at a time
+    # past `_BATCHED_PLANTS_UP_TO`, which says why), then sharded with the scenarios: batched
+    # inside the sharded program, jaxlib's eigendecompositions of two devices deadlocked (2 host
+    # devices, chunks of 64; 2026-12-24, jaxlib 0.10.2).
+    plants = _plants_many_jit(
         params, batched.stiffness_scale, batched.payload, None, controller.dt, 1
     )
     put = lambda x, a: jax.device_put(x, whole if a is None else split)

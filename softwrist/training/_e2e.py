@@ -251,9 +251,9 @@ def margin_penalty(controller: NeuroController, data: MarginData, ms_max) -> jax
     and error rate with the integral that commands `c` (`softwrist._design.holding_integral`:
     bisection, and the implicit derivative of how that integral moves with the weights), as
     the discrete PID of the shared filters (`softwrist._design.pid_frequency_response`).
-    Differentiable in the weights; what `softwrist._design.network_margins` reports, as a loss. A peak below `ms_max` on a
-    stable loop keeps the Nyquist curve `1/ms_max` away from -1 (gain margin >=
-    `ms_max/(ms_max-1)`, phase margin >= `2 asin(1/(2 ms_max))`)."""
+    Differentiable in the weights; what `softwrist._design.network_margins` reports, as a
+    loss. A peak below `ms_max` on a stable loop keeps the Nyquist curve `1/ms_max` away from
+    -1 (gain margin >= `ms_max/(ms_max-1)`, phase margin >= `2 asin(1/(2 ms_max))`)."""
     from .._design import _features_at, _raw_law, holding_integral, pid_frequency_response
 
     if controller.features != "pid":
