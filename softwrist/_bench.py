@@ -68,13 +68,15 @@ def _input_sequence(n: int, params: WristParams) -> np.ndarray:
 def episode(params: WristParams, currents: jax.Array, method: str = "parallel") -> jax.Array:
     """Open-loop episode: bending angles (T, 2) for held currents (T, 4) at 1 kHz.
 
-    `method="parallel"`: [`softwrist.WristPlant.rollout`][]'s blocked parallel solution;
-    `"sequential"`: a `lax.scan` of `step` recording the (linear) tip rotations, turned into
-    angles after the loop. Both give the same angles to rounding.
+    `method` is [`softwrist.WristPlant.rollout`][]'s: `"parallel"`, the modes' recurrence as a
+    blocked two-level scan; `"sequential"`, as a `lax.scan` over the ticks (each with the
+    tendon and load forces computed before the loop). `"step"`: a `lax.scan` of `step`
+    recording the (linear) tip rotations, which the sequential rollout replaced in this
+    benchmark on 2026-12-24. All give the same angles to rounding.
     """
     plant = WristPlant(params, dt=DT)
-    if method == "parallel":
-        return jax.vmap(plant.angles)(plant.rollout(plant.init(), currents))
+    if method != "step":
+        return jax.vmap(plant.angles)(plant.rollout(plant.init(), currents, method=method))
 
     def body(state, current):
         state = plant.step(state, current)
@@ -214,6 +216,7 @@ def bench_grad(params: WristParams) -> dict:
 BENCHMARKS = {
     "episode_5s_1khz": bench_episode,
     "episode_5s_1khz_sequential": lambda p: bench_episode(p, "sequential"),
+    "episode_5s_1khz_step": lambda p: bench_episode(p, "step"),
     "sweep_1024": bench_sweep,
     "grad_vs_forward": bench_grad,
 }
@@ -529,7 +532,7 @@ def bench_identify(params: WristParams, duration: float = EPISODE_S) -> dict:
     theta0 = jnp.zeros(len(names))
 
     def fit(jacobian):
-        return _fit._solve(theta0, data, params, names, timing, None, jnp.zeros(()), 1e-8, 100,
+        return _fit._solve(theta0, data, params, names, timing, None, jnp.zeros(()), _fit.FIT_RTOL, 100,
                            jacobian)  # fmt: skip
 
     cold, warm = _time(fit, "forward", repeats=3)

@@ -131,25 +131,63 @@ class _Discrete(eqx.Module):
     g_exp: Float[Array, "n 2"]
 
 
-def _discretise(omega, damping, tau, dt) -> _Discrete:
-    def one(om, c):
-        z = jnp.zeros(())
-        # states (q, v, held input, decaying input e^{-t/tau})
-        a = jnp.array(
-            [
-                [z, 1.0, z, z],
-                [-(om**2), -c, 1.0, 1.0],
-                [z, z, z, z],
-                [z, z, z, -1.0 / tau],
-            ]
-        )
-        # stiff modes (c_n dt, omega_n^2 dt of 1e5-1e6 at a 10 ms tick) need more than the
-        # default 16 squarings, beyond which jax returns NaN
-        f = jax.scipy.linalg.expm(a * dt, max_squarings=64)
-        return f[:2, :2], f[:2, 2], f[:2, 3]
+#: Taylor degree and the scaled norm bound of [`_expm`][]: the truncation error of the scaled
+#: exponential is at most `0.5**15 / 15! = 2.3e-17`, below float64's rounding
+_EXPM_DEGREE = 14
+_EXPM_THETA = 0.5
+#: the most squarings [`_expm`][] does: a 1-norm up to `0.5 * 2**64`, as `max_squarings=64` of
+#: `jax.scipy.linalg.expm` (stiff modes, `c_n dt` and `omega_n^2 dt` of 1e5-1e6 at a 10 ms tick,
+#: need ~21; jax's default of 16 gives NaN beyond it)
+_EXPM_MAX_SQUARINGS = 64
 
-    e, gc, ge = jax.vmap(one)(omega, damping)
-    return _Discrete(e=e, g_const=gc, g_exp=ge)
+
+def _matmul_small(x, y):
+    # a broadcast-multiply-reduce, not a dot: a batch of tiny dots is a loop of GEMMs on CPU,
+    # this fuses and vectorises over the batch
+    return jnp.sum(x[..., :, :, None] * y[..., None, :, :], axis=-2)
+
+
+def _expm(a: Float[Array, "n k k"]) -> Float[Array, "n k k"]:
+    """`expm` of each of a batch of small matrices: scaling and squaring with a Taylor series
+    (Moler & Van Loan, "Nineteen dubious ways...", SIAM Review 45, 2003, method 3). Each matrix
+    is scaled by `2**-s`, with `s` the least that brings its 1-norm under `_EXPM_THETA`, the
+    degree-`_EXPM_DEGREE` series is summed by Horner's rule and squared `s` times. Every
+    product is elementwise over the batch, and the squarings run a fixed
+    `_EXPM_MAX_SQUARINGS` times (masked per matrix), so the whole is a few fused loops that
+    reverse-mode differentiates. It replaces `jax.scipy.linalg.expm`, whose Pade solve and
+    squarings are batched tiny dots: 0.9 of the 1.4 ms that building a plant took on this
+    project's CPU (tests/test_plant.py checks the two agree)."""
+    k = a.shape[-1]
+    norm = jax.lax.stop_gradient(jnp.max(jnp.sum(jnp.abs(a), axis=-2), axis=-1))
+    tiny = jnp.finfo(a.dtype).tiny
+    s = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(norm, tiny) / _EXPM_THETA)), 0, _EXPM_MAX_SQUARINGS)
+    x = a * jnp.exp2(-s)[:, None, None]
+    eye = jnp.broadcast_to(jnp.eye(k, dtype=a.dtype), a.shape)
+    r = eye + x / _EXPM_DEGREE
+    for j in range(_EXPM_DEGREE - 1, 0, -1):
+        r = eye + _matmul_small(x, r) / j
+
+    def square(i, r):
+        return jnp.where((i < s)[:, None, None], _matmul_small(r, r), r)
+
+    return jax.lax.fori_loop(0, _EXPM_MAX_SQUARINGS, square, r)
+
+
+def _discretise(omega, damping, tau, dt) -> _Discrete:
+    z = jnp.zeros_like(omega)
+    one, minus = jnp.ones_like(omega), jnp.full_like(omega, -1.0 / tau)
+    # states (q, v, held input, decaying input e^{-t/tau}), one (4, 4) matrix per mode
+    a = jnp.stack(
+        [
+            jnp.stack([z, one, z, z], -1),
+            jnp.stack([-(omega**2), -damping, one, one], -1),
+            jnp.stack([z, z, z, z], -1),
+            jnp.stack([z, z, z, minus], -1),
+        ],
+        -2,
+    )
+    f = _expm(a * dt)
+    return _Discrete(e=f[:, :2, :2], g_const=f[:, :2, 2], g_exp=f[:, :2, 3])
 
 
 # Layout of the stacked modal vector: plane-0 bending modes, plane-1 bending modes, axial modes.
@@ -212,6 +250,26 @@ def _blocked_affine_recurrence(e, bq, bv, block=None):
     q = q.swapaxes(0, 1).reshape(nblocks * block, m)[:n]
     v = v.swapaxes(0, 1).reshape(nblocks * block, m)[:n]
     return q, v
+
+
+#: ticks per iteration of [`_sequential_affine_recurrence`][]'s scan: 1.6 against 3.2 ms for a
+#: 5000-tick episode unrolled 4 and 1 times (2-core CPU, 2026-12-24); 8 and more are slower
+_SEQUENTIAL_UNROLL = 4
+
+
+def _sequential_affine_recurrence(e, bq, bv):
+    """[`_blocked_affine_recurrence`][]'s `x_{k+1} = E x_k + b_k` (x_0 = 0) as a plain scan over
+    the ticks (depth T): its body is the modes' 2x2 update written out elementwise, every input
+    product done before the loop. **Returns:** `(q, v)`, each (T, m)."""
+    a, b, c, d = e[:, 0, 0], e[:, 0, 1], e[:, 1, 0], e[:, 1, 1]
+
+    def body(x, inputs):
+        q, v = x
+        q, v = a * q + b * v + inputs[0], c * q + d * v + inputs[1]
+        return (q, v), (q, v)
+
+    zero = jnp.zeros(bq.shape[1], dtype=bq.dtype)
+    return jax.lax.scan(body, (zero, zero), (bq, bv), unroll=_SEQUENTIAL_UNROLL)[1]
 
 
 class WristState(eqx.Module):
@@ -510,23 +568,20 @@ class WristPlant(eqx.Module):
     ) -> WristState:
         """Open-loop simulation: the states after each of `T` ticks (leaves with a leading `T`).
 
-        `method="sequential"` is a `lax.scan` of [`step`][]. `method="parallel"` gives the same
-        states (to rounding) by exploiting linearity: the tendon lag and every mode are affine
+        Both methods give the states of a `lax.scan` of [`step`][] (to rounding;
+        tests/test_plant.py) by exploiting linearity: the tendon lag and every mode are affine
         recurrences with known inputs once the currents are known, so the tendon lag is solved
-        with a parallel prefix (`lax.associative_scan`) and the modes with a blocked two-level
-        scan of depth ~2 sqrt(T). Only for open loop: a
+        with a parallel prefix (`lax.associative_scan`) and the tendon and load forces of every
+        tick are computed before the modes' recurrence (two products over the whole episode).
+        `method="parallel"` solves the modes' recurrence with a blocked two-level scan of depth
+        ~2 sqrt(T); `method="sequential"` with a `lax.scan` over the ticks whose body is the
+        modes' exact update alone (unrolled by `_SEQUENTIAL_UNROLL`). Only for open loop: a
         controller in the loop needs `step`.
         """
         currents = jnp.asarray(currents)
         if currents.ndim != 2 or currents.shape[1] != 4:
             raise ValueError(f"currents must have shape (T, 4), got {currents.shape}")
-        if method == "sequential":
-            if wrench is None:
-                body = lambda s, c: (lambda n: (n, n))(self.step(s, c))
-                return jax.lax.scan(body, state, currents)[1]
-            body = lambda s, cw: (lambda n: (n, n))(self.step(s, cw[0], wrench=cw[1]))
-            return jax.lax.scan(body, state, (currents, jnp.asarray(wrench)))[1]
-        if method != "parallel":
+        if method not in ("parallel", "sequential"):
             raise ValueError(f"method must be 'parallel' or 'sequential', got {method!r}")
         n = currents.shape[0]
         t_cmd = jax.vmap(lambda c: tension_from_current(self.params, c))(currents)  # (T, 4)
@@ -552,7 +607,10 @@ class WristPlant(eqx.Module):
         bv = gc[None, :, 1] * u_const + ge[None, :, 1] * u_exp
         bq = bq.at[0].add(e[:, 0, 0] * state.q + e[:, 0, 1] * state.v)
         bv = bv.at[0].add(e[:, 1, 0] * state.q + e[:, 1, 1] * state.v)
-        q, v = _blocked_affine_recurrence(e, bq, bv)
+        if method == "parallel":
+            q, v = _blocked_affine_recurrence(e, bq, bv)
+        else:
+            q, v = _sequential_affine_recurrence(e, bq, bv)
         times = state.time + self.dt * jnp.arange(1, n + 1, dtype=state.time.dtype)
         return WristState(q=q, v=v, tension=tension, time=times)
 

@@ -82,6 +82,7 @@ from ._plant import (
     N_BEND,
     WristPlant,
     _discretise,
+    _expm,
     angles_from_rotations,
     build_plant,
     currents_for,
@@ -484,7 +485,7 @@ def reference_deflection(params: WristParams, angles: Float[ArrayLike, "2"]) -> 
 def _reference_model_matrices(omega, zeta, dt):
     # exact zero-order-hold discretisation of (y, y') with input w^2 r
     a = jnp.array([[0.0, 1.0, 0.0], [-(omega**2), -2 * zeta * omega, omega**2], [0.0, 0.0, 0.0]])
-    f = jax.scipy.linalg.expm(a * dt)
+    f = _expm((a * dt)[None])[0]
     return f[:2, :2], f[:2, 2]
 
 

@@ -273,6 +273,53 @@ def test_step_with_other_dt_equals_two_half_steps():
     np.testing.assert_allclose(np.asarray(one.q), np.asarray(two.q), rtol=1e-10, atol=1e-16)
 
 
+def _mode_matrices(params, dt):
+    plant = sw.WristPlant(params, dt=dt)
+    tau = float(params.motor_time_constant)
+    return np.stack(
+        [
+            np.array([[0, 1, 0, 0], [-(w**2), -c, 1, 1], [0, 0, 0, 0], [0, 0, 0, -1 / tau]]) * dt
+            for w, c in zip(np.asarray(plant.omega), np.asarray(plant.damping))
+        ]
+    )
+
+
+@pytest.mark.parametrize(("scale", "dt"), [(0.05, 1e-4), (1.0, 1e-3), (1.0, 1e-2), (20.0, 1e-2)])
+def test_mode_exponential_against_scipy(scale, dt):
+    # every mode's (4, 4) augmented matrix, soft to stiff (c_n dt up to ~2e3, omega_n^2 dt up
+    # to ~2e7 at scale 20 and 10 ms): _expm against scipy's expm, each row to its own norm
+    # (entries e^{-c dt} of 1e-40 carry no relative accuracy in either). Measured 2026-12-24:
+    # 3e-14 (scale 0.05, 0.1 ms) to 2.3e-9 (scale 20, 10 ms); jax.scipy.linalg.expm, which
+    # _expm replaced, is 1e-7-2.6e-7 off at 10 ms
+    from softwrist._plant import _expm
+
+    a = _mode_matrices(P.replace(spring_stiffness=P.spring_stiffness * scale), dt)
+    want = np.stack([scipy.linalg.expm(m) for m in a])
+    got = np.asarray(_expm(jnp.asarray(a)))
+    err = np.max(np.abs(got - want) / np.linalg.norm(want, axis=-1, keepdims=True))
+    assert err < 1e-8
+
+
+def test_mode_exponential_derivative_against_finite_differences():
+    # the derivative (reverse mode, through the masked squarings) of a smooth functional of the
+    # discretisation, against central differences of scipy's expm
+    from softwrist._plant import _expm
+
+    a0 = _mode_matrices(P, 1e-3)
+    direction = np.random.default_rng(0).normal(size=a0.shape) * np.abs(a0)
+
+    def value(a):
+        f = scipy.linalg.expm
+        return sum(float(np.sum(f(m)[:2, :2]) + 1e6 * np.sum(f(m)[:2, 2:])) for m in a)
+
+    grad = jax.grad(lambda a: jnp.sum(_expm(a)[:, :2, :2]) + 1e6 * jnp.sum(_expm(a)[:, :2, 2:]))(
+        jnp.asarray(a0)
+    )
+    h = 1e-6
+    fd = (value(a0 + h * direction) - value(a0 - h * direction)) / (2 * h)
+    np.testing.assert_allclose(float(jnp.sum(grad * direction)), fd, rtol=1e-7)
+
+
 # ----------------------------------------------------------------------- gradients
 @jax.jit
 def _tip_angle(stiffness):
@@ -384,18 +431,28 @@ def test_plane_commands_map_to_paper_pairs():
         np.testing.assert_array_equal(np.sign(np.asarray(out.angles)), np.sign(command))
 
 
-def test_parallel_rollout_equals_sequential():
+@pytest.mark.parametrize("method", ["parallel", "sequential"])
+def test_rollout_equals_a_scan_of_step(method):
     plant = sw.WristPlant(P.replace(gravity=np.array([0.0, 0.0, -9.81])))
     rng = np.random.default_rng(3)
     currents = jnp.asarray(rng.uniform(-0.2, 0.9, size=(777, 4)))
     wrench = jnp.asarray(rng.normal(0.0, 0.2, size=(777, 4)))
     start = plant.step(plant.init(), currents[0])
-    run = jax.jit(lambda s, c, w, m: plant.rollout(s, c, w, method=m), static_argnums=3)
-    par = run(start, currents, wrench, "parallel")
-    seq = run(start, currents, wrench, "sequential")
-    for a, b in [(par.q, seq.q), (par.v, seq.v), (par.tension, seq.tension), (par.time, seq.time)]:
+    run = jax.jit(lambda s, c, w: plant.rollout(s, c, w, method=method))
+    got = run(start, currents, wrench)
+
+    @jax.jit
+    def steps(s, c, w):  # the reference: one `step` a tick
+        return jax.lax.scan(lambda x, cw: (lambda n: (n, n))(plant.step(x, *cw[:1], wrench=cw[1])),
+                            s, (c, w))[1]  # fmt: skip
+
+    want = steps(start, currents, wrench)
+    # measured 2026-12-24, largest difference over the largest value: parallel 5.4e-15 (v),
+    # sequential 2.1e-15 (v)
+    for a, b in [(got.q, want.q), (got.v, want.v), (got.tension, want.tension),
+                 (got.time, want.time)]:  # fmt: skip
         np.testing.assert_allclose(
-            np.asarray(a), np.asarray(b), rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(b)))
+            np.asarray(a), np.asarray(b), rtol=0, atol=2e-14 * float(jnp.max(jnp.abs(b)))
         )
     with pytest.raises(ValueError, match="currents"):
         plant.rollout(start, jnp.zeros((10, 3)))

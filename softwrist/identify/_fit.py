@@ -50,6 +50,15 @@ from ._logs import LogData
 Z95 = 1.959963984540054  # two-sided 95 % point of the standard normal
 CHI2_95 = 3.841458820694124  # 95 % point of chi-square with 1 degree of freedom
 _RESIDUAL_UNIT = 1e-3  # m: residuals in mm keep the normal equations well scaled
+#: Levenberg-Marquardt's default tolerance (relative and absolute) on the log-parameters: a
+#: factor to 1e-6, far inside the intervals a log gives (the 5 s benchmark log's 95 %: +-6.3e-4
+#: on the stiffness factor, +-2 % on the damping) and far above what the loss's rounding
+#: resolves. At 1e-8 the fit of that log
+#: stopped on rounding noise: the damping's log-factor wandered by 2e-8 from step to step at a
+#: loss constant to 1e-12, and the fit took 8 to 34 steps depending on the last bit of the log
+#: (34 steps, 0.44 s, against 10 steps, 0.10 s, at 1e-6, the estimate unchanged to 1e-8;
+#: measured 2026-12-24)
+FIT_RTOL = 1e-6
 
 
 def parameter_names(per_spring: bool, hand_mass: bool) -> tuple[str, ...]:
@@ -223,7 +232,7 @@ def identify(
     hand_mass: bool = False,
     base: WristParams | None = None,
     tolerance: float = 0.05,
-    rtol: float = 1e-8,
+    rtol: float = FIT_RTOL,
     max_steps: int = 100,
 ) -> Identification:
     """Fit the parameters of the module docstring to `logs` (see [`read_logs`][]).
@@ -231,7 +240,8 @@ def identify(
     **Arguments:** `per_spring` (five spring factors instead of one scale), `hand_mass` (also fit
     the hand mass), `base` (the nominal parameters the factors apply to; default
     `WristParams()`), `tolerance` (relative 95 % half-width below which a parameter counts as
-    identifiable), `rtol` (Levenberg-Marquardt tolerance on the log-parameters), `max_steps`.
+    identifiable), `rtol` (Levenberg-Marquardt tolerance on the log-parameters; `FIT_RTOL`),
+    `max_steps`.
     **Returns** an [`Identification`][]; `seconds` is the wall time of the fit and its
     covariance (warm when the same log shapes were fitted before in this process)."""  # fmt: skip
     if not 0 < tolerance < 1:
@@ -284,7 +294,7 @@ def profile_interval(
     rss = []
     for v in grid:
         _, r, _, _, _ = _solve(
-            free0, data, ident.base, ident.names, timing, index, jnp.asarray(v), 1e-8, 100
+            free0, data, ident.base, ident.names, timing, index, jnp.asarray(v), FIT_RTOL, 100
         )
         r = np.asarray(r)
         rss.append(float(r @ r))
