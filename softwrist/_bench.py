@@ -173,7 +173,10 @@ def bench_sweep(params: WristParams, members: int = 1024) -> dict:
 
     def final_angles(k):  # the whole episode's angles (T, 2) for one stiffness vector
         p = eqx.tree_at(lambda q: q.spring_stiffness, params, k)
-        return episode(p, currents, "sequential")
+        # a scan of step: under vmap its per-tick working set stays in cache, where the
+        # rollouts' (T, 25) input forces per member do not (256 members, chunks of 32,
+        # 2026-12-24: 0.36 s against 0.62 s sequential and 0.79 s parallel)
+        return episode(p, currents, "step")
 
     # members in chunks of 32 (lax.map over vmapped chunks): the per-tick working set stays in
     # cache; one vmap over all 1024 is ~3x slower on this CPU
@@ -201,9 +204,9 @@ def bench_grad(params: WristParams) -> dict:
     currents = jnp.asarray(_input_sequence(n, params))
     target = jnp.zeros((n, 2)).at[:, 0].set(-0.5)
 
-    def loss(k):
+    def loss(k):  # through the rollout's default (parallel) method, as identify runs it
         p = eqx.tree_at(lambda q: q.spring_stiffness, params, k)
-        return jnp.mean((episode(p, currents, "sequential") - target) ** 2)
+        return jnp.mean((episode(p, currents, "parallel") - target) ** 2)
 
     k0 = jnp.asarray(params.spring_stiffness)
     fwd = jax.jit(loss)

@@ -576,7 +576,9 @@ class WristPlant(eqx.Module):
         `method="parallel"` solves the modes' recurrence with a blocked two-level scan of depth
         ~2 sqrt(T); `method="sequential"` with a `lax.scan` over the ticks whose body is the
         modes' exact update alone (unrolled by `_SEQUENTIAL_UNROLL`). Only for open loop: a
-        controller in the loop needs `step`.
+        controller in the loop needs `step`. Under `vmap` over many members a `lax.scan` of
+        `step` can be faster than either, its working set per tick staying in cache where the
+        methods' `(T, 25)` forces per member do not (`softwrist bench`'s `sweep_1024`).
         """
         currents = jnp.asarray(currents)
         if currents.ndim != 2 or currents.shape[1] != 4:
