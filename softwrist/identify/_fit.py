@@ -53,11 +53,10 @@ _RESIDUAL_UNIT = 1e-3  # m: residuals in mm keep the normal equations well scale
 #: Levenberg-Marquardt's default tolerance (relative and absolute) on the log-parameters: a
 #: factor to 1e-6, far inside the intervals a log gives (the 5 s benchmark log's 95 %: +-6.3e-4
 #: on the stiffness factor, +-2 % on the damping) and far above what the loss's rounding
-#: resolves. At 1e-8 the fit of that log
-#: stopped on rounding noise: the damping's log-factor wandered by 2e-8 from step to step at a
-#: loss constant to 1e-12, and the fit took 8 to 34 steps depending on the last bit of the log
-#: (34 steps, 0.44 s, against 10 steps, 0.10 s, at 1e-6, the estimate unchanged to 1e-8;
-#: measured 2026-12-24)
+#: resolves. At 1e-8 the fit of that log stopped on rounding noise: the damping's log-factor
+#: wandered by 2e-8 from step to step at a loss constant to 1e-12, and the fit took 8 to 34
+#: steps depending on the last bits of the log (34 steps, 0.44 s, against 10 steps, 0.10 s, at
+#: 1e-6, the estimate unchanged to 1e-8; measured 2026-12-24)
 FIT_RTOL = 1e-6
 
 
