@@ -119,7 +119,7 @@ def test_step_iae_of_an_unstable_loop_is_inf():
 
 def test_plant_is_finite_at_the_rig_tick():
     # the stiff axial mode of the credible spring (omega 9 krad/s, c 16e3 1/s) needs more than
-    # jax's default 16 squarings in expm at a 10 ms tick
+    # the 16 squarings of jax's default expm at a 10 ms tick (the plant's _expm does up to 64)
     plant = sw.WristPlant(CREDIBLE, dt=0.01)
     assert np.all(np.isfinite(np.asarray(plant.disc.e))) and np.all(
         np.isfinite(np.asarray(plant.disc.g_exp))
