@@ -156,7 +156,7 @@ def _expm(a: Float[Array, "n k k"]) -> Float[Array, "n k k"]:
     `_EXPM_MAX_SQUARINGS` times (masked per matrix), so the whole is a few fused loops that
     reverse-mode differentiates. It replaces `jax.scipy.linalg.expm`, whose Pade solve and
     squarings are batched tiny dots: 0.9 of the 1.4 ms that building a plant took on this
-    project's CPU (tests/test_plant.py checks the two agree)."""
+    project's CPU (tests/test_plant.py checks it against SciPy's `expm`)."""
     k = a.shape[-1]
     norm = jax.lax.stop_gradient(jnp.max(jnp.sum(jnp.abs(a), axis=-2), axis=-1))
     tiny = jnp.finfo(a.dtype).tiny

@@ -309,12 +309,14 @@ def test_mode_exponential_derivative_against_finite_differences():
     direction = np.random.default_rng(0).normal(size=a0.shape) * np.abs(a0)
 
     def value(a):
-        f = scipy.linalg.expm
-        return sum(float(np.sum(f(m)[:2, :2]) + 1e6 * np.sum(f(m)[:2, 2:])) for m in a)
+        fs = [scipy.linalg.expm(m) for m in a]
+        return sum(float(np.sum(f[:2, :2]) + 1e6 * np.sum(f[:2, 2:])) for f in fs)
 
-    grad = jax.grad(lambda a: jnp.sum(_expm(a)[:, :2, :2]) + 1e6 * jnp.sum(_expm(a)[:, :2, 2:]))(
-        jnp.asarray(a0)
-    )
+    def functional(a):
+        f = _expm(a)
+        return jnp.sum(f[:, :2, :2]) + 1e6 * jnp.sum(f[:, :2, 2:])
+
+    grad = jax.grad(functional)(jnp.asarray(a0))
     h = 1e-6
     fd = (value(a0 + h * direction) - value(a0 - h * direction)) / (2 * h)
     np.testing.assert_allclose(float(jnp.sum(grad * direction)), fd, rtol=1e-7)
@@ -443,7 +445,7 @@ def test_rollout_equals_a_scan_of_step(method):
 
     @jax.jit
     def steps(s, c, w):  # the reference: one `step` a tick
-        return jax.lax.scan(lambda x, cw: (lambda n: (n, n))(plant.step(x, *cw[:1], wrench=cw[1])),
+        return jax.lax.scan(lambda x, cw: (lambda n: (n, n))(plant.step(x, cw[0], wrench=cw[1])),
                             s, (c, w))[1]  # fmt: skip
 
     want = steps(start, currents, wrench)
