@@ -3,6 +3,8 @@
 Public API; implementation lives in private modules.
 """
 
+# first, before any import computes with jax: small loops compiled as one function (XLA_FLAGS)
+from . import _xla_flags as _xla_flags
 from . import beam as beam
 from . import controllers as controllers
 from . import figures as figures
