@@ -226,18 +226,23 @@ BENCHMARKS = {
 
 
 def run_benchmarks(names=None, progress=None) -> dict:
-    """Run the named benchmarks (default: all) in float64 and return their results."""
+    """Run the named benchmarks (default: all) in float64 and return their results, each with
+    `xla_small_loops` (whether `XLA_FLAGS` carries the small-loop option)."""
     params = WristParams()
     table = {**BENCHMARKS, **_extra_benchmarks()}
     names = list(table) if names is None else list(names)
     unknown = set(names) - set(table)
     if unknown:
         raise ValueError(f"unknown benchmark(s) {sorted(unknown)}; known: {sorted(table)}")
+    from ._xla_flags import small_loop_flag_active
+
+    # every entry says whether XLA compiled small loops as one function (softwrist/_xla_flags.py)
+    small_loops = small_loop_flag_active()
     results = {}
     for name in names:
         if progress is not None:
             progress(name)
-        results[name] = table[name](params)
+        results[name] = {**table[name](params), "xla_small_loops": small_loops}
     return results
 
 

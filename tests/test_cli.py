@@ -49,6 +49,7 @@ def test_bench_json(capsys):
     entry = out["grad_vs_forward"]
     assert set(entry) >= {"warm_s", "cold_s", "baseline_s", "ratio"}
     assert entry["warm_s"] > 0 and entry["ratio"] > 0
+    assert entry["xla_small_loops"] is True  # import softwrist set it (softwrist/_xla_flags.py)
     assert main(["bench", "no_such_benchmark"]) == 2
 
 
