@@ -69,10 +69,10 @@ def episode(params: WristParams, currents: jax.Array, method: str = "parallel") 
     """Open-loop episode: bending angles (T, 2) for held currents (T, 4) at 1 kHz.
 
     `method` is [`softwrist.WristPlant.rollout`][]'s: `"parallel"`, the modes' recurrence as a
-    blocked two-level scan; `"sequential"`, as a `lax.scan` over the ticks (each with the
-    tendon and load forces computed before the loop). `"step"`: a `lax.scan` of `step`
-    recording the (linear) tip rotations, which the sequential rollout replaced in this
-    benchmark on 2026-12-24. All give the same angles to rounding.
+    blocked two-level scan; `"sequential"`, a `lax.scan` of `step` with the angles mapped after
+    the loop (from the evening of 2026-12-24; that morning, a scan of the modes' recurrence
+    alone with the forces computed before it). `"step"`: a `lax.scan` of `step` recording the
+    (linear) tip rotations. All give the same angles to rounding.
     """
     plant = WristPlant(params, dt=DT)
     if method != "step":

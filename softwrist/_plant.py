@@ -252,26 +252,6 @@ def _blocked_affine_recurrence(e, bq, bv, block=None):
     return q, v
 
 
-#: ticks per iteration of [`_sequential_affine_recurrence`][]'s scan: 1.6 against 3.2 ms for a
-#: 5000-tick episode unrolled 4 and 1 times (2-core CPU, 2026-12-24); 8 and more are slower
-_SEQUENTIAL_UNROLL = 4
-
-
-def _sequential_affine_recurrence(e, bq, bv):
-    """[`_blocked_affine_recurrence`][]'s `x_{k+1} = E x_k + b_k` (x_0 = 0) as a plain scan over
-    the ticks (depth T): its body is the modes' 2x2 update written out elementwise, every input
-    product done before the loop. **Returns:** `(q, v)`, each (T, m)."""
-    a, b, c, d = e[:, 0, 0], e[:, 0, 1], e[:, 1, 0], e[:, 1, 1]
-
-    def body(x, inputs):
-        q, v = x
-        q, v = a * q + b * v + inputs[0], c * q + d * v + inputs[1]
-        return (q, v), (q, v)
-
-    zero = jnp.zeros(bq.shape[1], dtype=bq.dtype)
-    return jax.lax.scan(body, (zero, zero), (bq, bv), unroll=_SEQUENTIAL_UNROLL)[1]
-
-
 class WristState(eqx.Module):
     """State of the plant.
 
@@ -568,23 +548,30 @@ class WristPlant(eqx.Module):
     ) -> WristState:
         """Open-loop simulation: the states after each of `T` ticks (leaves with a leading `T`).
 
-        Both methods give the states of a `lax.scan` of [`step`][] (to rounding;
-        tests/test_plant.py) by exploiting linearity: the tendon lag and every mode are affine
-        recurrences with known inputs once the currents are known, so the tendon lag is solved
-        with a parallel prefix (`lax.associative_scan`) and the tendon and load forces of every
-        tick are computed before the modes' recurrence (two products over the whole episode).
-        `method="parallel"` solves the modes' recurrence with a blocked two-level scan of depth
-        ~2 sqrt(T); `method="sequential"` with a `lax.scan` over the ticks whose body is the
-        modes' exact update alone (unrolled by `_SEQUENTIAL_UNROLL`). Only for open loop: a
-        controller in the loop needs `step`. Under `vmap` over many members a `lax.scan` of
-        `step` can be faster than either, its working set per tick staying in cache where the
-        methods' `(T, 25)` forces per member do not (`softwrist bench`'s `sweep_1024`).
+        `method="sequential"` is a `lax.scan` of [`step`][]. `method="parallel"` gives the same
+        states (to rounding; tests/test_plant.py) by exploiting linearity: the tendon lag and
+        every mode are affine recurrences with known inputs once the currents are known, so the
+        tendon lag is solved with a parallel prefix (`lax.associative_scan`), the tendon and load
+        forces of every tick are computed before the modes' recurrence (two products over the
+        whole episode), and the recurrence is a blocked two-level scan of depth ~2 sqrt(T): the
+        form to differentiate (identification goes through it). With the small-loop option that
+        `import softwrist` sets (`softwrist/_xla_flags.py`) the scan of `step` is the faster
+        forward run: 0.84-1.0 ms for 5000 ticks against 1.2-2.0 ms (2-core CPU, 2026-12-24);
+        without it 4-9 ms. Only for open loop: a controller in the loop needs `step`.
         """
         currents = jnp.asarray(currents)
         if currents.ndim != 2 or currents.shape[1] != 4:
             raise ValueError(f"currents must have shape (T, 4), got {currents.shape}")
         if method not in ("parallel", "sequential"):
             raise ValueError(f"method must be 'parallel' or 'sequential', got {method!r}")
+        if method == "sequential":
+            xs = (currents, None if wrench is None else jnp.asarray(wrench))
+
+            def tick(s, x):
+                s = self.step(s, x[0], wrench=x[1])
+                return s, s
+
+            return jax.lax.scan(tick, state, xs)[1]
         n = currents.shape[0]
         t_cmd = jax.vmap(lambda c: tension_from_current(self.params, c))(currents)  # (T, 4)
         # tension recurrence T_{k+1} = lag T_k + (1 - lag) t_cmd_k
@@ -609,10 +596,7 @@ class WristPlant(eqx.Module):
         bv = gc[None, :, 1] * u_const + ge[None, :, 1] * u_exp
         bq = bq.at[0].add(e[:, 0, 0] * state.q + e[:, 0, 1] * state.v)
         bv = bv.at[0].add(e[:, 1, 0] * state.q + e[:, 1, 1] * state.v)
-        if method == "parallel":
-            q, v = _blocked_affine_recurrence(e, bq, bv)
-        else:
-            q, v = _sequential_affine_recurrence(e, bq, bv)
+        q, v = _blocked_affine_recurrence(e, bq, bv)
         times = state.time + self.dt * jnp.arange(1, n + 1, dtype=state.time.dtype)
         return WristState(q=q, v=v, tension=tension, time=times)
 

@@ -449,8 +449,9 @@ def test_rollout_equals_a_scan_of_step(method):
                             s, (c, w))[1]  # fmt: skip
 
     want = steps(start, currents, wrench)
-    # measured 2026-12-24, largest difference over the largest value: parallel 5.4e-15 (v),
-    # sequential 2.1e-15 (v)
+    # measured 2026-12-24, largest difference over the largest value: parallel 5.4e-15 (v).
+    # "sequential" is a scan of `step` itself (since the small-loop option made it the faster
+    # form), so for it this checks what the method passes on: start, wrench, times
     for a, b in [(got.q, want.q), (got.v, want.v), (got.tension, want.tension),
                  (got.time, want.time)]:  # fmt: skip
         np.testing.assert_allclose(
