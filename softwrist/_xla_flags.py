@@ -27,6 +27,7 @@ closed loop took 11.9, 8.9 and 10.7 ms; 1e7 is the value kept.
 from __future__ import annotations
 
 import os
+import warnings
 
 #: bytes a loop body may touch per iteration and still be compiled as one function (module
 #: docstring); every loop of one episode (a few kB) and of a sweep chunk (~1 MB) is under it.
@@ -46,13 +47,33 @@ def small_loop_flag(flags: str, environ_opt_out: str | None) -> str | None:
     return f"{flags} --xla_backend_extra_options={OPTION}={SMALL_LOOP_BYTES}".strip()
 
 
+def _backend_started() -> bool:
+    """Whether JAX has started a backend in this process (jax's private check; False where it
+    is not there)."""
+    try:
+        from jax._src import xla_bridge
+    except ImportError:  # pragma: no cover - another jax layout
+        return False
+    check = getattr(xla_bridge, "backends_are_initialized", None)
+    return bool(check()) if callable(check) else False
+
+
 def apply_small_loop_flag() -> bool:
     """Append the option to `os.environ["XLA_FLAGS"]` (see `small_loop_flag`); True where it
-    was appended."""
+    was appended. Warns where JAX's backend already started: XLA read its flags then, so this
+    process keeps XLA's default (its subprocesses get the option)."""
     new = small_loop_flag(os.environ.get("XLA_FLAGS", ""), os.environ.get(OPT_OUT))
     if new is None:
         return False
     os.environ["XLA_FLAGS"] = new
+    if _backend_started():
+        warnings.warn(
+            "softwrist was imported after JAX's first computation, so XLA's small-loop option "
+            f"({OPTION}) does not apply in this process and episodes run 2-7x slower: import "
+            f"softwrist first, or set {OPT_OUT}=0 to silence this",
+            RuntimeWarning,
+            stacklevel=3,
+        )
     return True
 
 

@@ -36,3 +36,20 @@ def test_the_option_reaches_xla_in_this_process():
 
     text = jax.jit(run).lower(jnp.zeros((50, 4))).compile().as_text()
     assert 'xla_cpu_small_call="true"' in text
+
+
+def test_importing_after_the_first_computation_warns():
+    # a fresh interpreter that computes with jax before `import softwrist`: XLA has read its
+    # flags, so the option cannot apply there, and the user is told
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", X.OPT_OUT)}
+    code = "import jax.numpy as jnp; jnp.ones(2) + 1; import softwrist"
+    for prelude, warns in ((code, True), ("import softwrist", False)):
+        proc = subprocess.run(
+            [sys.executable, "-W", "always", "-c", prelude], env=env, capture_output=True, text=True
+        )
+        assert proc.returncode == 0, proc.stderr
+        assert ("small-loop option" in proc.stderr) is warns, proc.stderr
