@@ -69,7 +69,7 @@ def apply_small_loop_flag() -> bool:
     if _backend_started():
         warnings.warn(
             "softwrist was imported after JAX's first computation, so XLA's small-loop option "
-            f"({OPTION}) does not apply in this process and episodes run 2-7x slower: import "
+            f"({OPTION}) does not apply in this process and episodes run up to 7x slower: import "
             f"softwrist first, or set {OPT_OUT}=0 to silence this",
             RuntimeWarning,
             stacklevel=3,
