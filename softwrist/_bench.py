@@ -26,6 +26,7 @@ from ._plant import (
     angles_from_rotations,
     currents_for,
 )
+from ._xla_flags import small_loop_flag_active
 
 EPISODE_S = 5.0
 DT = 1e-3
@@ -174,8 +175,9 @@ def bench_sweep(params: WristParams, members: int = 1024) -> dict:
     def final_angles(k):  # the whole episode's angles (T, 2) for one stiffness vector
         p = eqx.tree_at(lambda q: q.spring_stiffness, params, k)
         # a scan of step: under vmap its per-tick working set stays in cache, where the
-        # rollouts' (T, 25) input forces per member do not (256 members, chunks of 32,
-        # 2026-12-24: 0.36 s against 0.62 s sequential and 0.79 s parallel)
+        # parallel rollout's (T, 25) input forces per member do not (256 members, chunks of
+        # 32, 2026-12-24: 0.36 s against 0.79 s parallel, and 0.62 s for that morning's
+        # sequential rollout, which computed the forces first too)
         return episode(p, currents, "step")
 
     # members in chunks of 32 (lax.map over vmapped chunks): the per-tick working set stays in
@@ -234,8 +236,6 @@ def run_benchmarks(names=None, progress=None) -> dict:
     unknown = set(names) - set(table)
     if unknown:
         raise ValueError(f"unknown benchmark(s) {sorted(unknown)}; known: {sorted(table)}")
-    from ._xla_flags import small_loop_flag_active
-
     # every entry says whether XLA compiled small loops as one function (softwrist/_xla_flags.py)
     small_loops = small_loop_flag_active()
     results = {}

@@ -556,8 +556,8 @@ class WristPlant(eqx.Module):
         whole episode), and the recurrence is a blocked two-level scan of depth ~2 sqrt(T): the
         form to differentiate (identification goes through it). With the small-loop option that
         `import softwrist` sets (`softwrist/_xla_flags.py`) the scan of `step` is the faster
-        forward run: 0.84-1.0 ms for 5000 ticks against 1.2-2.0 ms (2-core CPU, 2026-12-24);
-        without it 4-9 ms. Only for open loop: a controller in the loop needs `step`.
+        forward run: 0.84-1.0 ms for 5000 ticks against 1.2-2.0 ms for `"parallel"` (2-core CPU,
+        2026-12-24); without the option the scan takes 4-9 ms. Only for open loop: a controller in the loop needs `step`.
         """
         currents = jnp.asarray(currents)
         if currents.ndim != 2 or currents.shape[1] != 4:

@@ -82,5 +82,5 @@ def small_loop_flag_active() -> bool:
     return OPTION in os.environ.get("XLA_FLAGS", "")
 
 
-#: whether `import softwrist` appended the option (it runs first in `softwrist/__init__.py`)
-APPLIED = apply_small_loop_flag()
+# on import: this module is the first that `softwrist/__init__.py` imports
+apply_small_loop_flag()

@@ -1,5 +1,9 @@
 """The small-loop option that `import softwrist` appends to XLA_FLAGS (softwrist/_xla_flags.py)."""
 
+import os
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import pytest
@@ -41,10 +45,6 @@ def test_the_option_reaches_xla_in_this_process():
 def test_importing_after_the_first_computation_warns():
     # a fresh interpreter that computes with jax before `import softwrist`: XLA has read its
     # flags, so the option cannot apply there, and the user is told
-    import os
-    import subprocess
-    import sys
-
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", X.OPT_OUT)}
     code = "import jax.numpy as jnp; jnp.ones(2) + 1; import softwrist"
     for prelude, warns in ((code, True), ("import softwrist", False)):
