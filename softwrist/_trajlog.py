@@ -94,6 +94,12 @@ _RIG_UNITS = {
     "orientation_correction": "m",
 }
 _RIG_EXTRAS = (*_RIG_UNITS, "target_valid", "flags")
+# the firmware's reply to each tick, kept under the names of the HIL log's (the position-driven
+# input of identification, `softwrist.identify`): runtime field -> (extra, unit)
+_RIG_FIRMWARE = {
+    "positions": ("step_positions", "steps"),
+    "uptime_ms": ("firmware_uptime_ms", "ms"),
+}
 _HEADER_MEMBER = "header"
 # what a damaged zip archive raises from numpy/zipfile/zlib besides ValueError (measured by
 # fuzzing: a flipped byte in a member's compressed stream, its header or the central directory)
@@ -252,7 +258,10 @@ class Trajectory:
         the core columns, and the measurement moves to the extras `measured_angles` /
         `measured_tip_deflection`. `reference_deflection` (m) is always kept, so
         `softwrist.episode_metrics` measures settling against the same reference as in
-        simulation."""
+        simulation. The firmware's reply to each tick, its step `positions` and its clock
+        `uptime_ms`, becomes the extras `step_positions` (steps) and `firmware_uptime_ms` (ms):
+        what identification drives the position-driven plant with (`softwrist.identify`); a HIL
+        run's `extras` (the positions its plant was given) take precedence."""
         n = len(arrays["time"])
         if n == 0:
             raise ValueError("the run recorded no ticks")
@@ -266,6 +275,9 @@ class Trajectory:
         }  # fmt: skip
         ex = {k: arrays[k] for k in _RIG_EXTRAS if k in arrays}
         un = {k: v for k, v in _RIG_UNITS.items() if k in ex}
+        for field, (name, unit) in _RIG_FIRMWARE.items():
+            if field in arrays:
+                ex[name], un[name] = np.asarray(arrays[field], dtype=np.int64), unit
         if truth is not None:
             ex["measured_angles"], ex["measured_tip_deflection"] = (
                 core["angles"],

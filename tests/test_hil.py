@@ -366,10 +366,13 @@ def test_identify_hidden_scale_from_a_hil_excitation_run(tmp_path, capsys):
     on a wrist with its springs at 0.9, and `softwrist identify` of its log recovers the
     factor within 3 % (issue 10's HIL target). Overruns do not spoil it: the log holds the
     plant's own clock and the tensions the firmware's positions gave. Measured 2026-12-15
-    (8.5 s plan, 361 of 900 ticks overran on a loaded host): 0.8999-0.9000 (95 %)."""
+    (8.5 s plan, 361 of 900 ticks overran on a loaded host): 0.8999-0.9000 (95 %). The same
+    run read as a hardware log (`rig_log_data`: the camera's tip, the firmware's positions and
+    clock, no plant truth) gives the same fit: 0.90024 both ways on 2026-12-24 (6.2 s plan)."""
     import json
 
     from softwrist.cli import main
+    from softwrist.identify import identify, rig_log_data
     from softwrist_rig.plan import load_plan
 
     plan_file, log = tmp_path / "plan.npz", tmp_path / "hil.npz"
@@ -389,3 +392,15 @@ def test_identify_hidden_scale_from_a_hil_excitation_run(tmp_path, capsys):
     assert main(["identify", str(log), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert abs(out["stiffness_scale"] / truth - 1) < 0.03, out
+    # the same run read as the hardware would log it: the camera's tip as the core column,
+    # the firmware's step positions and clock, no plant truth (`rig_log_data`)
+    hil = load_trajectory(log)
+    as_rig = Trajectory(
+        time=hil.time, reference=hil.reference, angles=hil.extras["measured_angles"],
+        tip_deflection=hil.extras["measured_tip_deflection"], currents=hil.currents,
+        tensions=np.zeros_like(hil.tensions),
+        header={"source": "rig", "metadata": {"runtime": hil.header["metadata"]["runtime"]}},
+        extras={k: hil.extras[k] for k in ("step_positions", "firmware_uptime_ms")},
+    )  # fmt: skip
+    ident = identify([rig_log_data(as_rig, "as rig")])
+    assert abs(ident.factors["stiffness_scale"] / truth - 1) < 0.03, ident.factors

@@ -395,6 +395,7 @@ class RigRuntime:
                     control_dt=control_dt,
                     orientation_correction=correction.value,
                     positions=status.positions,
+                    uptime_ms=int(status.uptime_ms),
                     firmware_flags=int(status.flags),
                     tick_cost=self.clock() - now,
                 )
@@ -592,6 +593,7 @@ _FIELDS = {
     "flags": ((), np.uint8),
     "control_dt": ((), np.float64),
     "positions": ((4,), np.int64),
+    "uptime_ms": ((), np.int64),
     "firmware_flags": ((), np.uint8),
     "tick_cost": ((), np.float64),
     "orientation_correction": ((2,), np.float64),

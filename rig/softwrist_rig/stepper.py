@@ -147,6 +147,21 @@ class TendonStepperMap:
         """Whether any motor's current was clipped at `current_limit`."""
         return bool(np.any(np.asarray(currents) + self.pretension_current > self.current_limit))
 
+    def tension_from_steps(self, positions) -> np.ndarray:
+        """Step positions (..., 4) (motors 1, 2, 4, 5) -> tensions (..., 4) in N: the inverse of
+        :meth:`steps_from_tension`, ``x = direction (p - zero_steps) / steps_per_mm`` mm of
+        tendon wound in and ``T = clip(tendon_stiffness (x - pretension_offset_mm), 0,
+        max_tension)`` (to within half a step of the commanded tension once a target is
+        reached; on the way the firmware's motion profile)."""
+        p = np.asarray(positions, dtype=np.float64)
+        if p.ndim < 1 or p.shape[-1] != 4:
+            raise ValueError(
+                f"positions must have shape (..., 4) (motors 1, 2, 4, 5), got {p.shape}"
+            )
+        x_mm = np.asarray(self.direction) * (p - np.asarray(self.zero_steps)) / self.steps_per_mm
+        t = self.tendon_stiffness * (x_mm - self.pretension_offset_mm)
+        return np.clip(t, 0.0, self.max_tension)
+
     def steps_from_tension(self, tensions) -> np.ndarray:
         """(4,) tensions in N -> (4,) int64 absolute step targets."""
         t = np.asarray(tensions, dtype=np.float64)
@@ -168,6 +183,23 @@ class TendonStepperMap:
         d = dataclasses.asdict(self)
         d["direction"], d["zero_steps"] = list(self.direction), list(self.zero_steps)
         return d
+
+    @classmethod
+    def from_dict(cls, section, where: str = "tendon_stepper") -> TendonStepperMap:
+        """The map of a ``tendon_stepper`` dict (a rig config's section, or the ``stepper`` of a
+        run's header, :meth:`to_dict`); ``ValueError`` naming `where` for anything else."""
+        if not isinstance(section, dict):
+            raise ValueError(
+                f"{where}: a tendon_stepper section is a JSON object, got {type(section).__name__}"
+            )
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(section) - known)
+        if unknown:
+            raise ValueError(f"{where}: unknown tendon_stepper field(s) {', '.join(unknown)}")
+        try:
+            return cls(**section)
+        except (TypeError, ValueError, OverflowError) as e:
+            raise ValueError(f"{where}: {e}") from e
 
 
 def _int_tuple(values, name: str, bound: int, n: int = 4) -> tuple[int, ...]:
@@ -230,11 +262,4 @@ def load_rig_config(path: str | os.PathLike) -> TendonStepperMap:
     section = doc.get("tendon_stepper")
     if not isinstance(section, dict):
         raise ValueError(f"{path}: missing 'tendon_stepper' section")
-    known = {f.name for f in dataclasses.fields(TendonStepperMap)}
-    unknown = sorted(set(section) - known)
-    if unknown:
-        raise ValueError(f"{path}: unknown tendon_stepper field(s) {', '.join(unknown)}")
-    try:
-        return TendonStepperMap(**section)
-    except (TypeError, ValueError, OverflowError) as e:
-        raise ValueError(f"{path}: {e}") from e
+    return TendonStepperMap.from_dict(section, str(path))

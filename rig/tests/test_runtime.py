@@ -390,6 +390,22 @@ def test_stepper_model_and_config(tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(ValueError, match="unknown tendon_stepper field"):
         load_rig_config(path)
+    # positions -> tension inverts the map to within half a step, for any leading shape
+    t_all = np.array([[0.0, 10.0, 30.0, 62.5], [5.0, 0.0, 1.0, 40.0]])
+    steps_all = np.array([m.steps_from_tension(t) for t in t_all])
+    np.testing.assert_allclose(
+        m.tension_from_steps(steps_all), t_all, atol=0.5 * m.tendon_stiffness / m.steps_per_mm
+    )
+    assert m.tension_from_steps(np.full(4, -(10**6))).tolist() == [0.0, 62.5, 0.0, 0.0]
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., 4\)"):
+        m.tension_from_steps(np.zeros(3))
+    assert TendonStepperMap.from_dict(m.to_dict()) == m
+    with pytest.raises(ValueError, match="^log: unknown tendon_stepper field"):
+        TendonStepperMap.from_dict({**m.to_dict(), "gear": 2}, "log")
+    with pytest.raises(ValueError, match="^log: tendon_stiffness must be"):
+        TendonStepperMap.from_dict({**m.to_dict(), "tendon_stiffness": -1}, "log")
+    with pytest.raises(ValueError, match="JSON object"):
+        TendonStepperMap.from_dict([1, 2], "log")
     with pytest.raises(ValueError, match="beyond max_abs_steps"):
         TendonStepperMap(tendon_stiffness=0.001)
     with pytest.raises(ValueError, match="direction"):
@@ -841,5 +857,7 @@ def test_pipelined_dry_run(estimator, tracker, spec):
     np.testing.assert_array_equal(records[False]["positions"], records[False]["targets"])
     np.testing.assert_array_equal(records[True]["positions"][1:], records[True]["targets"][:-1])
     np.testing.assert_array_equal(records[True]["positions"][0], 0)  # the first tick's status
+    for arrays in records.values():  # the replies' clock, kept for identification
+        assert arrays["uptime_ms"].dtype == np.int64 and np.all(np.diff(arrays["uptime_ms"]) >= 0)
     with pytest.raises(ValueError, match="pipeline"):
         RigRuntime(link, None, tracker, estimator, MLPController(spec), pipeline=1)  # type: ignore[arg-type]

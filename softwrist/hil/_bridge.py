@@ -43,11 +43,7 @@ def tension_from_steps(stepper: TendonStepperMap, positions) -> np.ndarray:
     p = np.asarray(positions, dtype=np.float64)
     if p.shape != (4,):
         raise ValueError(f"positions must have shape (4,) (motors 1, 2, 4, 5), got {p.shape}")
-    x_mm = (
-        np.asarray(stepper.direction) * (p - np.asarray(stepper.zero_steps)) / stepper.steps_per_mm
-    )
-    t = stepper.tendon_stiffness * (x_mm - stepper.pretension_offset_mm)
-    return np.clip(t, 0.0, stepper.max_tension)
+    return stepper.tension_from_steps(p)
 
 
 class BridgeState(eqx.Module):

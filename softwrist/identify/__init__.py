@@ -39,6 +39,7 @@ from ._logs import hil_log_data as hil_log_data
 from ._logs import log_data as log_data
 from ._logs import measured_log as measured_log
 from ._logs import read_logs as read_logs
+from ._logs import rig_log_data as rig_log_data
 from ._logs import save_measured_log as save_measured_log
 from ._params_json import load_params_json as load_params_json
 from ._params_json import save_params_json as save_params_json

@@ -23,6 +23,21 @@ log's metadata `plant_start` is `"static"`, every `softwrist rig sim` log since 
 starts its plant at rest in the equilibrium of its first tick's tension, and so does the fit
 (`start`); older logs start straight at rest with slack tendons (`WristPlant.init`).
 
+**Rig logs** ([`rig_log_data`][]): the rig's steppers are position-driven too, and the
+tensions a `softwrist rig run` log records are the ones its controller *asked* for (the tendon
+map's model of its currents), not what the tendons carried: identification uses instead the
+firmware's reply to each tick, its step positions (extra `step_positions`) on its millisecond
+clock (`firmware_uptime_ms`), turned into tension by the run's own tendon map (the log's
+`metadata.runtime.stepper`, `softwrist_rig.stepper.TendonStepperMap.tension_from_steps`),
+interpolated as for a HIL log. The measurement is the camera's tip deflection at that tick,
+taken to be at the firmware's time of the reply. On the HIL that is exact (its camera renders
+the plant at the reply's time); on hardware the frame is a few ms older (exposure, transfer,
+the tick's work), and the tendon path's length change with the bend is not in the tendon map
+(`softwrist.hil`): both are errors of the model, which the residual shows, not of the reading.
+A rig run starts with the steppers at rest, so its fit starts at rest in the static
+equilibrium of the first reply's tension (a `plant_start` in the metadata overrides it). Rig
+logs written before the replies were kept are refused with that reason.
+
 **Where the plant starts.** A log whose metadata says `plant_start: "static"` starts its fit
 at rest in the static equilibrium of its first recorded tendon tensions: every `softwrist
 simulate` log (the simulator starts each episode held, and its 2 s pre-roll ends at rest; the
@@ -56,7 +71,7 @@ class LogData:
     (True where the marker was seen), `dt` (s), `offset` (0 or 1: ticks before sample 0),
     `actuation`: `"current"` (the plant's motor model turns `currents` into tension) or
     `"tension"` (`currents` holds tendon tensions (T, 4) N, applied without lag: the
-    position-driven steppers of a HIL log, see [`hil_log_data`][]); `start`: `None` (the plant
+    position-driven steppers of a HIL or rig log, see [`hil_log_data`][], [`rig_log_data`][]); `start`: `None` (the plant
     starts straight at rest, `WristPlant.init`) or the tendon tensions (4,) N whose static
     equilibrium it starts in (a held start: the log's first recorded tensions)."""
 
@@ -114,14 +129,49 @@ def log_data(traj: Trajectory, path: str = "log") -> LogData:
     )
 
 
-def _plant_start(traj: Trajectory, path: str) -> str:
+def _plant_start(traj: Trajectory, path: str, default: str = "rest") -> str:
     """The log's `plant_start` metadata: `"rest"` (straight at rest, slack tendons:
-    `WristPlant.init`; logs that do not say) or `"static"` (at rest in the static equilibrium of
-    the first sample's tendon tensions)."""
-    start = traj.header.get("metadata", {}).get("plant_start", "rest")
+    `WristPlant.init`) or `"static"` (at rest in the static equilibrium of the first sample's
+    tendon tensions); `default` for logs that do not say."""
+    start = traj.header.get("metadata", {}).get("plant_start", default)
     if start not in ("rest", "static"):
         raise ValueError(f"{path}: metadata: plant_start must be 'rest' or 'static', got {start!r}")
     return start
+
+
+#: The plant substep of the position-driven logs' fit (s): softwrist.hil.PLANT_DT, the HIL
+#: plant's step and the firmware's millisecond clock (identify does not import softwrist.hil).
+_MS = 1e-3
+
+
+def _on_ms_grid(path: str, clock: str, ms, tension, y, signal: str):
+    """A position-driven log on the 1 ms grid of its clock (module docstring): `ms` (T,) the
+    ticks' milliseconds from 0, `tension` (T, 4) N each tick's, `y` (T, 2) m its measurement
+    (NaN where unseen). **Returns** `(inputs (M, 4), measured (M, 2), mask (M,))`."""
+    if ms.ndim != 1 or ms.shape[0] != tension.shape[0] or ms[0] != 0 or np.any(np.diff(ms) < 0):
+        raise ValueError(f"{path}: {clock}: must start at 0 and never decrease")
+    if not np.all(np.isfinite(tension)):
+        raise ValueError(f"{path}: tensions: NaN or inf in the known input")
+    total = int(ms[-1])
+    if total < MIN_SAMPLES:
+        raise ValueError(f"{path}: {clock}: {total} ms; identification needs {MIN_SAMPLES}")
+    # tension of substep j (1-based) in the advance (ms[k-1], ms[k]]: linear from tick k-1's to
+    # tick k's, reached at the advance's last substep (softwrist.hil.EmulatedWrist.step)
+    j = np.arange(1, total + 1)
+    k = np.searchsorted(ms, j, side="left")  # the advance that contains substep j
+    n = np.maximum(ms[k] - ms[k - 1], 1)
+    frac = ((j - ms[k - 1]) / n)[:, None]
+    inputs = tension[k - 1] + frac * (tension[k] - tension[k - 1])
+    measured = np.zeros((total, 2))
+    mask = np.zeros(total, dtype=bool)
+    seen = (ms > 0) & np.all(np.isfinite(y), axis=1)
+    # sample at ms m is the state after m substeps: index m - 1 of the fit's prediction (offset
+    # 1); of two ticks on the same millisecond the later one is kept
+    measured[ms[seen] - 1] = y[seen]
+    mask[ms[seen] - 1] = True
+    if mask.sum() < MIN_SAMPLES:
+        raise ValueError(f"{path}: {signal}: only {int(mask.sum())} samples seen")
+    return inputs, measured, mask
 
 
 def hil_log_data(traj: Trajectory, path: str = "hil log", *, signal: str = "measured") -> LogData:
@@ -137,48 +187,77 @@ def hil_log_data(traj: Trajectory, path: str = "hil log", *, signal: str = "meas
     for name in ("plant_time", "measured_tip_deflection"):
         if name not in traj.extras:
             raise ValueError(f"{path}: {name}: missing (not a softwrist.hil log)")
-    dt = 1e-3  # the HIL plant's substep, softwrist.hil.PLANT_DT (identify does not import hil)
-    ms = np.rint(np.asarray(traj.extras["plant_time"], np.float64) / dt).astype(np.int64)
-    if ms.ndim != 1 or ms.shape[0] != traj.num_samples or ms[0] != 0 or np.any(np.diff(ms) < 0):
-        raise ValueError(f"{path}: plant_time: must start at 0 and never decrease")
+    ms = np.rint(np.asarray(traj.extras["plant_time"], np.float64) / _MS).astype(np.int64)
+    if ms.ndim != 1 or ms.shape[0] != traj.num_samples:
+        raise ValueError(f"{path}: plant_time: must hold one time per sample")
     tension = np.asarray(traj.tensions, np.float64)
-    if not np.all(np.isfinite(tension)):
-        raise ValueError(f"{path}: tensions: NaN or inf in the known input")
-    total = int(ms[-1])
-    if total < MIN_SAMPLES:
-        raise ValueError(f"{path}: plant_time: {total} ms; identification needs {MIN_SAMPLES}")
-    # tension of substep j (1-based) in the advance (ms[k-1], ms[k]]: linear from tick k-1's to
-    # tick k's, reached at the advance's last substep (softwrist.hil.EmulatedWrist.step)
-    j = np.arange(1, total + 1)
-    k = np.searchsorted(ms, j, side="left")  # the advance that contains substep j
-    n = np.maximum(ms[k] - ms[k - 1], 1)
-    frac = ((j - ms[k - 1]) / n)[:, None]
-    inputs = tension[k - 1] + frac * (tension[k] - tension[k - 1])
     y = traj.extras["measured_tip_deflection"] if signal == "measured" else traj.tip_deflection
-    y = np.asarray(y, np.float64)
-    measured = np.zeros((total, 2))
-    mask = np.zeros(total, dtype=bool)
-    seen = (ms > 0) & np.all(np.isfinite(y), axis=1)
-    # sample at ms m is the state after m substeps: index m - 1 of the fit's prediction (offset
-    # 1); of two ticks on the same millisecond the later one is kept
-    measured[ms[seen] - 1] = y[seen]
-    mask[ms[seen] - 1] = True
-    if mask.sum() < MIN_SAMPLES:
-        raise ValueError(f"{path}: measured_tip_deflection: only {int(mask.sum())} samples seen")
+    name = "measured_tip_deflection" if signal == "measured" else "tip_deflection"
+    inputs, measured, mask = _on_ms_grid(
+        path, "plant_time", ms, tension, np.asarray(y, np.float64), name
+    )
     start = tension[0].copy() if _plant_start(traj, path) == "static" else None
-    return LogData(path, inputs, measured, mask, dt, 1, "hil", actuation="tension", start=start)
+    return LogData(path, inputs, measured, mask, _MS, 1, "hil", actuation="tension", start=start)
+
+
+def rig_log_data(traj: Trajectory, path: str = "rig log") -> LogData:
+    """A log of the rig itself (`softwrist rig run --log`, source `"rig"`) as identification
+    data (module docstring, "Rig logs"): the input is the tension that the firmware's step
+    positions give through the run's tendon map, on the firmware's millisecond clock, and the
+    measurement is the camera's tip deflection (NaN where the marker was lost). **Raises**
+    `ValueError("<path>: <field>: <what is wrong>")`."""
+    from softwrist_rig.stepper import TendonStepperMap
+
+    if traj.header.get("source") != "rig":
+        raise ValueError(f"{path}: header: source is {traj.header.get('source')!r}, not 'rig'")
+    for name in ("step_positions", "firmware_uptime_ms"):
+        if name not in traj.extras:
+            raise ValueError(
+                f"{path}: {name}: missing (a rig log without the firmware's replies, written "
+                "before softwrist kept them: the rig is position-driven, and identification "
+                "needs the step positions and their clock)"
+            )
+    section = traj.header.get("metadata", {}).get("runtime", {}).get("stepper")
+    if section is None:
+        raise ValueError(
+            f"{path}: metadata: runtime.stepper missing (the tendon map that turns the step "
+            "positions into tension)"
+        )
+    stepper = TendonStepperMap.from_dict(section, f"{path}: metadata: runtime.stepper")
+    positions = np.asarray(traj.extras["step_positions"])
+    if positions.shape != (traj.num_samples, 4):
+        raise ValueError(
+            f"{path}: step_positions: shape {positions.shape}, expected ({traj.num_samples}, 4)"
+        )
+    up = np.asarray(traj.extras["firmware_uptime_ms"], np.int64)
+    if up.shape != (traj.num_samples,):
+        raise ValueError(f"{path}: firmware_uptime_ms: must hold one time per sample")
+    # the firmware's clock is a 32-bit millisecond counter: a step back by most of 2^32 is its
+    # wrap (every 49.7 days), any other step back a broken log
+    steps = np.diff(up)
+    steps = np.where(steps < -(2**31), steps + 2**32, steps)
+    ms = np.concatenate([[0], np.cumsum(steps)]).astype(np.int64)
+    tension = stepper.tension_from_steps(positions)
+    inputs, measured, mask = _on_ms_grid(
+        path, "firmware_uptime_ms", ms, tension, np.asarray(traj.tip_deflection), "tip_deflection"
+    )
+    if not np.any(inputs != 0):
+        raise ValueError(f"{path}: step_positions: every tendon slack, the log holds no excitation")
+    start = tension[0].copy() if _plant_start(traj, path, "static") == "static" else None
+    return LogData(path, inputs, measured, mask, _MS, 1, "rig", actuation="tension", start=start)
 
 
 def read_logs(paths: list[str]) -> list[LogData]:
-    """Load and check logs (module docstring; `rig sim` logs through [`hil_log_data`][]); all
-    must share one rate."""
+    """Load and check logs (module docstring; `rig sim` logs through [`hil_log_data`][], `rig
+    run` logs through [`rig_log_data`][]); all must share one rate."""
     if not paths:
         raise ValueError("LOG: give at least one trajectory log")
     out = []
     for p in paths:
         traj = load_trajectory(p)
-        # a hardware-in-the-loop log (`rig sim --log`) is put on the plant's 1 ms grid first
-        read = hil_log_data if traj.header.get("source") == "hil" else log_data
+        # the position-driven logs (`rig sim --log`, `rig run --log`) are put on the plant's
+        # 1 ms grid first
+        read = {"hil": hil_log_data, "rig": rig_log_data}.get(traj.header.get("source"), log_data)
         d = read(traj, os.fspath(p))
         if out and abs(d.dt - out[0].dt) > 1e-9 * out[0].dt:
             raise ValueError(
