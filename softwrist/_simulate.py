@@ -583,21 +583,14 @@ def _motor_currents(u: Float[Array, "2"]) -> Float[Array, "4"]:
 
 def _fast_step(plant: WristPlant, gains: Float[Array, "25 8"], state, t_cmd, wrench, disc=None):
     """`plant.step(state, currents, wrench=wrench)` with `t_cmd = tension_from_current(params,
-    currents)` given, and the two input products (held force, decaying tendon force) done as one
-    `(25, 8) @ (8, 2)` product; the same update otherwise (tests/test_simulate_fast.py). `disc`:
-    another per-mode discretisation in the plant's modal coordinates (the drift's), default the
-    plant's own."""
-    rhs = jnp.stack(
-        [
-            jnp.concatenate([t_cmd, wrench]),
-            jnp.concatenate([state.tension - t_cmd, jnp.zeros_like(wrench)]),
-        ],
-        1,
-    )
-    # broadcast-multiply-reduce, not a dot: under vmap every member has its own gains, and a
+    currents)` given: the held force `gains @ (t_cmd, wrench)` and the decaying tendon force
+    `gains[:, :4] @ (tension - t_cmd)`; the same update otherwise (tests/test_simulate_fast.py).
+    `disc`: another per-mode discretisation in the plant's modal coordinates (the drift's),
+    default the plant's own."""
+    # broadcast-multiply-reduce, not dots: under vmap every member has its own gains, and a
     # batched tiny dot is a loop of GEMVs on CPU while this fuses and vectorises over members
-    forces = jnp.sum(gains[:, :, None] * rhs[None, :, :], axis=1)
-    u_const, u_exp = forces[:, 0] + plant.gravity, forces[:, 1]
+    u_const = jnp.sum(gains * jnp.concatenate([t_cmd, wrench])[None, :], axis=1) + plant.gravity
+    u_exp = jnp.sum(gains[:, :4] * (state.tension - t_cmd)[None, :], axis=1)
     disc = plant.disc if disc is None else disc
     e, gc, ge = disc.e, disc.g_const, disc.g_exp
     q, v = state.q, state.v
