@@ -160,6 +160,32 @@ def test_mrac_lyapunov_solution():
     assert jnp.all(jnp.linalg.eigvalsh(p) > 0)
 
 
+def test_mrac_without_feedback_adaptation_adapts_only_the_reference_gain_and_the_load():
+    """`MRAC(adapt_feedback=False)` (the rig's design): k_y, k_v stay at their nominal matching
+    values while k_r and k_b follow the law; with the default every gain moves."""
+    from softwrist.controllers import Observation
+
+    def obs(k):  # a moving measurement, so that every regressor is nonzero
+        return Observation(
+            reference=jnp.array([0.01, -0.005]), reference_rate=jnp.zeros(2),
+            reference_accel=jnp.zeros(2), reference_angle=jnp.zeros(2),
+            measurement=jnp.array([0.004, 0.002]) * (1 + 0.1 * k),
+        )  # fmt: skip
+
+    moved = {}
+    for adapt in (True, False):
+        c = MRAC(sw.WristParams(), dt=0.01, adapt_feedback=adapt)
+        state = c.init()
+        for k in range(20):
+            _, state = c.step(state, obs(k))
+        theta, theta0 = np.asarray(state.law.theta), np.asarray(c.theta0)
+        moved[adapt] = np.abs(theta - theta0) > 1e-9
+    assert moved[True].all()
+    assert not moved[False][:, :2].any() and moved[False][:, 2:].all()
+    with pytest.raises(ValueError, match="adapt_feedback must be True or False"):
+        MRAC(sw.WristParams(), adapt_feedback=1)  # type: ignore[arg-type]
+
+
 def test_neuro_file_roundtrip(tmp_path):
     c = NeuroController(jax.random.PRNGKey(3), features="error")
     path = tmp_path / "w.eqx"

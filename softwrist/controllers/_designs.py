@@ -63,6 +63,20 @@ settled and steady-state error under 1e-3 rad.
   diverged in 4 of 14 (the 0.3 kg payload and the 3 N push), against 13 before; no point of a
   second grid that added a 0.2 kg payload and the training's 2 N push to the design set
   settled those, nor did holding the gains within 0.25 A/m of nominal (docs/controllers.md).
+  **Replaced 2026-12-24** by the law with its state-feedback gains held at their nominal
+  matching values (`MRAC(adapt_feedback=False)`: only the reference gain and the load adapt),
+  chosen on the wider design set of training-set cases only (the nominal plant, the 12 plants
+  of `softwrist._design.design_set`, the training's 2 N push at 1.5 s and at 2 s; ulnar and
+  extension 30 deg: 30 episodes, 6 s) by the most episodes settled, then the least worst
+  settling, over `omega` 4-8 rad/s, `gamma` 2-10, `tau_d` 0.1-0.3 s, `sigma` 0.003-0.03 1/s:
+  `omega` 6, `gamma` 6, `tau_d` 0.1 s, `sigma` 0.01 1/s. On that set it diverges in none and
+  settles all 30 (worst 4.54 s, median 2.30 s, worst steady-state error 0.26 mm); the design
+  above diverged in 12 and settled 17, and every neighbour of the choice (`omega` 5-6,
+  `gamma` 5-6, `tau_d` 0.1-0.15 s) diverged in none. Nominal 30 deg steps: 2.00 s (ulnar) /
+  2.17 s (extension), against 1.40 / 1.04 s. Held out (`compare --robust --loop rig`): diverged
+  in none of 14 (was 4), but the 0.5x springs no longer settle in 5 s (the idle plane swings
+  to 1.16 rad on the ulnar step) and the 0.3 kg payload's idle plane sags to 0.65 rad before
+  it settles (`benchmarks/robust-2026-12-24-rig-mrac.md`).
 - Model-based (`MODEL_DESIGNS`): its feedback is the rig PID's full-model design (the loop is
   the PID's: the feed-forward acts on the reference alone), and its feed-forward follows the
   target through a critically damped filter (`feedforward_omega` 4 rad/s, chosen from 3-8),
@@ -184,8 +198,8 @@ ADAPTIVE_DESIGNS: dict[float, dict[str, float]] = {
 
 #: dt (s) -> MRAC settings at the rig's loop (see the module docstring); the 1 kHz loop keeps
 #: the class defaults.
-MRAC_DESIGNS: dict[float, dict[str, float]] = {
-    RIG_DT: dict(omega=5.0, gamma=5.0, tau_d=0.1, sigma=0.01),
+MRAC_DESIGNS: dict[float, dict[str, Any]] = {
+    RIG_DT: dict(omega=6.0, gamma=6.0, tau_d=0.1, sigma=0.01, adapt_feedback=False),
 }
 #: dt (s) -> the model-based law's settings at the rig's loop: the rig PID's gains as its
 #: feedback and a filtered feed-forward (see the module docstring).

@@ -64,6 +64,15 @@ class MRAC(AbstractFilteredController):
     in amperes as the other terms), `sigma = 0.05 1/s` (a 20 s leak: slow next to the 1.2 s
     model), bounds `+-|theta_0| + 5 A/m` (gains) and `u_g +- I_lim` (bias), `tau_d = 0.05 s` as
     for PID.
+
+    **`adapt_feedback=False`** (the rig's loop, `MRAC_DESIGNS`): the state-feedback gains `k_y`,
+    `k_v` keep their nominal matching values `theta_0` and only the reference gain `k_r` and the
+    load `k_b` adapt (their rows of `Gamma` are zero; the law above is unchanged for the rest,
+    and it is the full law for a plant whose `a0`, `a1` are the model's). The feedback then
+    stays the nominal design, whose loop the delay and the unmodelled modes leave stable, while
+    the adaptation takes up the load and the input gain. At the rig's 100 Hz with 30 ms of
+    delay, adapting `k_y`, `k_v` as well diverged on 10 of the 28 design-set episodes
+    (`softwrist.controllers._designs`).
     """
 
     a_m: Float[Array, "2 2"]
@@ -89,6 +98,7 @@ class MRAC(AbstractFilteredController):
         signal_scale: float = 0.01,
         sigma: float = 0.05,
         tau_d: float = 0.05,
+        adapt_feedback: bool = True,
     ):
         params, self.dt = design_point(
             params, dt, omega=omega, zeta=zeta, gamma=gamma, signal_scale=signal_scale
@@ -112,7 +122,13 @@ class MRAC(AbstractFilteredController):
         self.bound = jnp.concatenate(
             [jnp.broadcast_to(jnp.abs(gains) + 5.0, (2, 3)), jnp.full((2, 1), limit)], axis=1
         )
-        self.gamma = gamma * jnp.array([1.0, 1.0 / w**2, 1.0, signal_scale**2]) / signal_scale**2
+        if not isinstance(adapt_feedback, bool):
+            raise ValueError(f"adapt_feedback must be True or False, got {adapt_feedback!r}")
+        # adapt_feedback=False: k_y, k_v stay at theta_0 (no adaptation gain), only k_r, k_b adapt
+        adapted = jnp.array([1.0, 1.0, 1.0, 1.0] if adapt_feedback else [0.0, 0.0, 1.0, 1.0])
+        self.gamma = (
+            gamma * adapted * jnp.array([1.0, 1.0 / w**2, 1.0, signal_scale**2]) / signal_scale**2
+        )
         self.sigma = jnp.asarray(sigma, dtype=float)
         self.tau_d = as_scalar("tau_d", tau_d)
         self.i_max = jnp.asarray(jnp.inf)  # MRAC integrates nothing of the error
