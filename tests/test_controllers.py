@@ -3,7 +3,9 @@ the paper's PID gains, the neuro-controller's weight file."""
 
 import json
 import os
+from typing import final
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -23,6 +25,7 @@ from softwrist._simulate import (
 from softwrist.controllers import (
     MRAC,
     PID,
+    AbstractController,
     NeuroController,
     load_neuro_controller,
     save_neuro_controller,
@@ -255,3 +258,60 @@ def test_shipped_weights_load():
 def test_pid_bad_arguments(kw):
     with pytest.raises(ValueError):
         PID(**kw)
+
+
+@final
+class _Echo(AbstractController):
+    # returns the reference it is given, and keeps the whole observation as its state
+    dt: float = eqx.field(static=True)
+
+    def init(self):
+        z = jnp.zeros(2)
+        return sw.controllers.Observation(z, z, z, z, z)
+
+    def step(self, state, obs):
+        return obs.reference, obs
+
+
+def test_smoothed_reference_is_the_critically_damped_step_from_the_first_measurement():
+    """`SmoothedReference` hands its controller the exact solution of `y'' = w^2 (r - y) - 2 w
+    y'` from rest at the first measurement, `y = r + (m0 - r)(1 + w t) e^(-w t)`, its
+    derivative `-(m0 - r) w^2 t e^(-w t)` and the model's `y''`; later measurements do not
+    move it and are passed on as they are."""
+    from softwrist.controllers import SmoothedReference
+
+    dt, w = 0.01, 3.0
+    ctrl = SmoothedReference(_Echo(dt=dt), omega=w)
+    r = jnp.array([0.02, -0.01])
+    m0 = jnp.array([-0.003, 0.001])
+    state = ctrl.init()
+    step = eqx.filter_jit(ctrl.step)
+    rng = np.random.default_rng(0)
+    for k in range(300):
+        t = k * dt
+        meas = m0 if k == 0 else jnp.asarray(rng.normal(0.0, 0.01, 2))
+        obs = sw.controllers.Observation(r, jnp.zeros(2), jnp.zeros(2), 5 * r, meas)
+        u, state = step(state, obs)
+        seen = state.inner
+        y = r + (m0 - r) * (1 + w * t) * np.exp(-w * t)
+        rate = -(m0 - r) * w**2 * t * np.exp(-w * t)
+        np.testing.assert_allclose(seen.reference, y, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(u, y, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(seen.reference_rate, rate, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(
+            seen.reference_accel, w**2 * (r - y) - 2 * w * rate, rtol=0, atol=1e-12
+        )
+        np.testing.assert_array_equal(seen.measurement, meas)
+        np.testing.assert_array_equal(seen.reference_angle, 5 * r)
+
+
+def test_smoothed_reference_bad_input():
+    from softwrist.controllers import SmoothedReference
+
+    with pytest.raises(ValueError, match="inner must be a controller"):
+        SmoothedReference(PID(dt=1e-3).__dict__)  # type: ignore[arg-type]
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="omega"):
+            SmoothedReference(PID(dt=1e-3), omega=bad)
+    with pytest.raises(ValueError, match="zeta"):
+        SmoothedReference(PID(dt=1e-3), zeta=0.0)

@@ -110,14 +110,17 @@ def test_robust_scenarios_bad_input():
 
 # (controller, loop) pairs that miss the mark on the nominal credible wrist (measured
 # 2026-12-15): the rig-rate PID has its slowest closed-loop pole at -0.52 rad/s and is 0.05 rad
-# off after 5 s; the SMC does not settle at the rig's loop, and at 1 kHz it settles (0.85 s)
+# off after 5 s; at 1 kHz the SMC settles (0.85 s)
 # but leaves 1.4e-4 m (3.5e-3 rad) after 5 s, against the 4.3e-5 m that 1e-3 rad of bend is:
 # the integral of its sliding surface (lam^2 int e, interior ki/kp = eta lam / (lam + 2 eta) =
 # 0.98 1/s) is too slow. (It left 3.9e-5 m while its law ignored gravity and the hand sagged
 # 38.5 deg in the other plane; with the hand's weight in its model the other plane holds.)
 # The model-based law at the rig's loop (its design of 2026-12-20) settles in 1.63 s but leaves
 # 8.8e-5 m after 5 s, against 4.3e-5 m: the rig PID that is its feedback integrates slowly.
-_MISSED = {("pid", "rig"), ("smc", "rig"), ("smc", "1kHz"), ("model", "rig")}
+# The rig SMC meets it since it follows a smoothed reference (2026-12-24, SMC_REFERENCE_OMEGA):
+# 2.09 s, 4.1e-5 m (9.0e-4 rad), 0.4 % overshoot; on the raw step it overshot 83 % and did not
+# settle. (The extension step settles in 2.03 s but leaves 2.1e-4 m: not met there.)
+_MISSED = {("pid", "rig"), ("smc", "1kHz"), ("model", "rig")}
 
 
 @pytest.mark.parametrize(
@@ -241,3 +244,23 @@ def test_rig_mrac_survives_the_held_out_payload_and_push():
     for d in ("ulnar", "extension"):
         assert rows[("payload_0.3kg", d)]["settling_time_s"] < 3.0, rows[("payload_0.3kg", d)]
         assert rows[("push_3N_0.5s_at_1.2s", d)]["settling_time_s"] is not None
+
+
+def test_rig_smc_survives_the_held_out_weak_springs():
+    """The rig SMC on its smoothed reference (`SMC_REFERENCE_OMEGA`, chosen on training-set
+    cases only) does not diverge on the held-out 0.5x springs, on which the same sliding-mode
+    law fed the raw step diverges in both directions (measured 2026-12-24: the bend left 0.44 /
+    0.48 rad off after 5 s, ulnar / extension, instead of diverging; it does not settle)."""
+    from softwrist.controllers import SlidingMode, SmoothedReference
+
+    cases = [c for c in R.HELD_OUT_CASES if c.name == "scale_0.5"]
+
+    def raw(name, params, dt):
+        c = sw.make_controller(name, params, dt=dt)
+        assert isinstance(c, SmoothedReference) and isinstance(c.inner, SlidingMode)
+        return c.inner
+
+    for make, expected in ((None, "successful"), (raw, "diverged")):
+        res = R.run_robust(("smc",), loops=("rig",), cases=cases, make=make)
+        rows = res["rig"]["smc"]["cases"]
+        assert len(rows) == 2 and all(r["status"] == expected for r in rows), rows

@@ -142,6 +142,7 @@ __all__ = [
     "MRAC_DESIGNS",
     "PID_DESIGNS",
     "SMC_DESIGNS",
+    "SMC_REFERENCE_OMEGA",
     "design_for",
 ]
 
@@ -175,6 +176,17 @@ SMC_DESIGNS: dict[float, dict[str, float]] = {
     RIG_DT: dict(lam=1.293072491101266, eta=1.0279284192968465, k=1.9432149681544912,
                  tau_d=0.9999135084371128, i_max=5.65304227161833),
 }  # fmt: skip
+#: dt (s) -> the `omega` (rad/s) of the `SmoothedReference` that the registry's SMC follows at
+#: that loop (none at 1 kHz). At the rig's loop the raw step drives the law, through its `y_d`,
+#: `y_d'` and `2 lam e'` terms, from the first tick to the current limit, and with 3 ticks of
+#: delay that sets the wrist moving faster than the layer can catch: on the held-out set the
+#: 0.5x springs diverged in both directions. Chosen 2026-12-24 on a design set of training-set
+#: cases only (the nominal plant, the 12 of `softwrist._design.design_set`, the training's 2 N
+#: push for 0.3 s at 1.5 s and at 2 s; 30 deg ulnar and extension steps, 6 s: 30 episodes):
+#: raw 0 diverged, 3 settled, median settling of those 5.97 s; omega 2 / 3 / 4 / 5 / 6 / 8: 0
+#: diverged each, 5 / 5 / 5 / 5 / 5 / 4 settled, median 2.98 / 2.10 / 2.91 / 4.18 / 5.39 / 5.47 s
+#: (`benchmarks/robust-2026-12-24-rig-smc.md`).
+SMC_REFERENCE_OMEGA: dict[float, float] = {RIG_DT: 3.0}
 
 #: dt (s) -> the online adaptation's settings (`AdaptiveNeuroController`: gain `gamma` 1/s,
 #: reference model `omega` rad/s) on the shipped network of that loop. At the rig's loop the

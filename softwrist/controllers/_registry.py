@@ -20,6 +20,7 @@ from ._designs import (
     MRAC_DESIGNS,
     PID_DESIGNS,
     SMC_DESIGNS,
+    SMC_REFERENCE_OMEGA,
     design_for,
 )
 from ._lqg import LQG
@@ -27,6 +28,7 @@ from ._model_based import ModelBased
 from ._mrac import MRAC
 from ._pid import PID
 from ._smc import SlidingMode
+from ._trajectory import SmoothedReference
 from .base import AbstractController, resolve_params
 
 __all__ = [
@@ -74,7 +76,9 @@ def _pid(params: WristParams, dt: float) -> AbstractController:
 
 def _smc(params: WristParams, dt: float) -> AbstractController:
     design = design_for(SMC_DESIGNS, dt)
-    return SlidingMode(params, dt=dt) if design is None else SlidingMode(params, dt=dt, **design)
+    smc = SlidingMode(params, dt=dt) if design is None else SlidingMode(params, dt=dt, **design)
+    omega = design_for(SMC_REFERENCE_OMEGA, dt)
+    return smc if omega is None else SmoothedReference(smc, omega=omega)
 
 
 def _lqg(params: WristParams, dt: float) -> AbstractController:
@@ -106,7 +110,11 @@ register_controller(
 register_controller(
     "nn_adaptive", _shipped("nn_e2e", adaptive=True), "nn_e2e with online last-layer adaptation"
 )
-register_controller("smc", _smc, "sliding mode, integral surface, boundary layer")
+register_controller(
+    "smc",
+    _smc,
+    "sliding mode, integral surface, boundary layer (at the rig's loop on a smoothed reference)",
+)
 register_controller(
     "mrac",
     lambda p, dt: MRAC(p, dt=dt, **(design_for(MRAC_DESIGNS, dt) or {})),

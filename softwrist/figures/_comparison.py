@@ -281,7 +281,7 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
     )
     from .._lti import discretise, loop_margins, plane_model
     from .._params import WristParams
-    from ..controllers import SlidingMode, make_controller
+    from ..controllers import SlidingMode, SmoothedReference, make_controller
     from ..controllers._designs import LQG_DESIGNS, design_for
     from ..controllers._lqg import LQG_DEFAULTS, lqg_gains
 
@@ -298,6 +298,8 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
             m = pid_margins(params, *gains, dt, delay, output)
             entry[f"pid_default_{output}"] = m.summary()
         smc = make_controller("smc", params, dt=dt)
+        if isinstance(smc, SmoothedReference):  # the rig's: the reference path, not the loop
+            smc = smc.inner
         assert isinstance(smc, SlidingMode)
         eta = float(smc.k) / float(smc.phi)  # the layer's bandwidth, phi = k / eta
         interior = smc_interior_gains(smc.model, float(smc.lam), eta)
