@@ -315,3 +315,71 @@ def test_smoothed_reference_bad_input():
             SmoothedReference(PID(dt=1e-3), omega=bad)
     with pytest.raises(ValueError, match="zeta"):
         SmoothedReference(PID(dt=1e-3), zeta=0.0)
+
+
+@final
+class _Zero(AbstractController):
+    dt: float = eqx.field(static=True)
+
+    def init(self):
+        return jnp.zeros(())
+
+    def step(self, state, obs):
+        return jnp.zeros(2), state
+
+
+def _model_response(model, u_of_tick, y0, n, dt):
+    # the nominal model y'' + a1 y' + a0 (y - y_g) = b u with u held over each tick, stepped
+    # exactly (scipy's matrix exponential, independent of the controller's own)
+    import scipy.linalg
+
+    a0, a1, b = float(model.a0), float(model.a1), float(model.b)
+    yg = np.asarray(model.gravity_offset, dtype=float)
+    big = np.zeros((3, 3))
+    big[:2, :2] = [[0.0, 1.0], [-a0, -a1]]
+    big[1, 2] = 1.0
+    f = scipy.linalg.expm(big * dt)
+    x = np.stack([np.asarray(y0, dtype=float), np.zeros(2)])
+    ys = []
+    for k in range(n):
+        ys.append(x[0].copy())
+        x = f[:2, :2] @ x + np.outer(f[:2, 2], b * u_of_tick(k, x[0]) + a0 * yg)
+    return np.array(ys)
+
+
+def test_smoothed_reference_feedforward_inverts_the_nominal_model():
+    """With a controller that adds nothing, `SmoothedReference(feedforward=params)`'s current
+    alone drives the nominal first-mode model (stepped exactly with the current held over each
+    tick) along the trajectory to 3e-5 of the step, where without it the model does not
+    move."""
+    from softwrist.controllers import SmoothedReference, nominal_model
+
+    p, dt = sw.WristParams(), 1e-3
+    model = nominal_model(p)
+    ctrl = SmoothedReference(_Zero(dt=dt), omega=12.0, feedforward=p)
+    step = eqx.filter_jit(ctrl.step)
+    r = np.array([0.03, -0.02])  # well inside the current limit
+    y0 = np.asarray(model.gravity_offset)  # at rest with no current
+    state = ctrl.init()
+    desired = []
+
+    def u_of_tick(k, y):
+        nonlocal state
+        desired.append(np.asarray(state.x[0]) if k else y.copy())
+        obs = sw.controllers.Observation(
+            jnp.asarray(r), jnp.zeros(2), jnp.zeros(2), jnp.zeros(2), jnp.asarray(y)
+        )
+        u, state = step(state, obs)
+        assert np.all(np.abs(np.asarray(u)) < p.current_limit)  # not limited
+        return np.asarray(u)
+
+    y = _model_response(model, u_of_tick, y0, 1000, dt)
+    err = np.abs(y - np.array(desired))
+    # measured 4.5e-7 m on this 3 cm step (1.5e-5 of it); evaluated at the tick's start
+    # instead of its middle, the held current lags by half a tick and the lightly damped mode
+    # (zeta 0.05) builds that up to 1.8e-4 m
+    assert err.max() <= 3e-5 * np.abs(r - y0).max(), err.max()
+    assert np.abs(y[-1] - r).max() < 1e-3 * np.abs(r - y0).max()
+    # without it, the model does not move
+    bare = _model_response(model, lambda k, y: np.zeros(2), y0, 1000, dt)
+    assert np.abs(bare[-1] - r).max() > 0.9 * np.abs(r - y0).min()

@@ -9,7 +9,15 @@ import jax.numpy as jnp
 import jax.scipy.linalg
 from jaxtyping import Array, Float
 
-from .base import AbstractController, Observation, check_positive
+from .._params import WristParams
+from .base import (
+    AbstractController,
+    Observation,
+    SecondOrderModel,
+    as_scalar,
+    check_positive,
+    nominal_model,
+)
 
 
 class SmoothedState(eqx.Module):
@@ -36,28 +44,62 @@ class SmoothedReference(AbstractController):
     Give it the raw target (`Scenario.prefilter` off, the default): a prefiltered one would be
     filtered twice.
 
+    **Feed-forward** (`feedforward=params`): the current that makes the nominal first-mode
+    model ([`nominal_model`][]`(params)`, `y'' + a1 y' + a0 (y - y_g) = b u`) follow that
+    trajectory, `u_ff = (y_d'' + a1 y_d' + a0 (y_d - y_g)) / b` at the middle of the tick over
+    which it is held (to 1.5e-5 of a 3 cm step on the model itself; at the tick's start the
+    held current lags half a tick, 1.8e-4 m), is added to `inner`'s
+    current (the sum limited to `params.current_limit`): `inner` is left only the model's
+    error to correct, a two-degree-of-freedom loop. The model leaves out the higher modes, which
+    give the disc-5 deflection its right-half-plane zero (docs/model.md), and the 10 ms motor
+    lag; adding the lag's term `tau u_ff'` was tried
+    and made the worst of the four 30 deg steps worse (`benchmarks/nominal-ff-2026-12-24.md`).
+
     **Arguments:** `inner` (any controller), `omega` (rad/s, default 5: the simulator's
-    reference model), `zeta` (default 1)."""
+    reference model), `zeta` (default 1), `feedforward` (default `None`: none; else the
+    `WristParams` whose nominal model it inverts)."""
 
     inner: AbstractController
     omega: Float[Array, ""]
     zeta: Float[Array, ""]
     phi: Float[Array, "2 2"]
     gam: Float[Array, "2"]
+    phi_half: Float[Array, "2 2"]
+    gam_half: Float[Array, "2"]
+    model: SecondOrderModel | None
+    current_limit: Float[Array, ""] | None
     dt: float = eqx.field(static=True)
 
-    def __init__(self, inner: AbstractController, *, omega: float = 5.0, zeta: float = 1.0):
+    def __init__(
+        self,
+        inner: AbstractController,
+        *,
+        omega: float = 5.0,
+        zeta: float = 1.0,
+        feedforward: WristParams | None = None,
+    ):
         if not isinstance(inner, AbstractController):
             raise ValueError(f"inner must be a controller, got {type(inner).__name__}")
         check_positive("omega", omega)
         check_positive("zeta", zeta)
+        if feedforward is not None and not isinstance(feedforward, WristParams):
+            raise ValueError(
+                f"feedforward must be WristParams or None, got {type(feedforward).__name__}"
+            )
         self.inner, self.dt = inner, inner.dt
+        if feedforward is None:
+            self.model, self.current_limit = None, None
+        else:
+            self.model = nominal_model(feedforward)
+            self.current_limit = as_scalar("current_limit", feedforward.current_limit)
         w, z = float(omega), float(zeta)
         self.omega, self.zeta = jnp.asarray(w), jnp.asarray(z)
         # exact zero-order hold of (y_d, y_d') with the input r held over the tick
         a = jnp.array([[0.0, 1.0, 0.0], [-(w**2), -2 * z * w, w**2], [0.0, 0.0, 0.0]])
         f = jax.scipy.linalg.expm(a * inner.dt)
         self.phi, self.gam = f[:2, :2], f[:2, 2]
+        h = jax.scipy.linalg.expm(a * (0.5 * inner.dt))
+        self.phi_half, self.gam_half = h[:2, :2], h[:2, 2]
 
     def init(self) -> SmoothedState:
         return SmoothedState(x=jnp.zeros((2, 2)), started=jnp.zeros(()), inner=self.inner.init())
@@ -79,5 +121,13 @@ class SmoothedReference(AbstractController):
             measurement=obs.measurement,
         )
         u, inner = self.inner.step(state.inner, smooth)
+        if self.model is not None and self.current_limit is not None:
+            # the trajectory half a tick on: the current held over the tick is the model's
+            # inverse at the tick's middle, which follows it to O(dt^2), not O(dt)
+            m = self.model
+            y_h, rate_h = self.phi_half @ x + self.gam_half[:, None] * r[None, :]
+            accel_h = self.omega**2 * (r - y_h) - 2 * self.zeta * self.omega * rate_h
+            u_ff = (accel_h + m.a1 * rate_h + m.a0 * (y_h - m.gravity_offset)) / m.b
+            u = jnp.clip(u + u_ff, -self.current_limit, self.current_limit)
         x_new = self.phi @ x + self.gam[:, None] * r[None, :]
         return u, SmoothedState(x=x_new, started=jnp.ones(()), inner=inner)
