@@ -46,14 +46,15 @@ class SmoothedReference(AbstractController):
 
     **Feed-forward** (`feedforward=params`): the current that makes the nominal first-mode
     model ([`nominal_model`][]`(params)`, `y'' + a1 y' + a0 (y - y_g) = b u`) follow that
-    trajectory, `u_ff = (y_d'' + a1 y_d' + a0 (y_d - y_g)) / b` at the middle of the tick over
-    which it is held (to 1.5e-5 of a 3 cm step on the model itself; at the tick's start the
-    held current lags half a tick, 1.8e-4 m), is added to `inner`'s
-    current (the sum limited to `params.current_limit`): `inner` is left only the model's
-    error to correct, a two-degree-of-freedom loop. The model leaves out the higher modes, which
-    give the disc-5 deflection its right-half-plane zero (docs/model.md), and the 10 ms motor
-    lag; adding the lag's term `tau u_ff'` was tried
-    and made the worst of the four 30 deg steps worse (`benchmarks/nominal-ff-2026-12-24.md`).
+    trajectory, `u_ff = (y_d'' + a1 y_d' + a0 (y_d - y_g)) / b`, evaluated at the middle of the
+    tick over which it is held, is added to `inner`'s current (the sum limited to
+    `params.current_limit`), so that `inner` is left only the model's error to correct: a
+    two-degree-of-freedom loop. On the model itself it follows a 3 cm step's trajectory to
+    1.5e-5 of the step (evaluated at the tick's start, the held current lags half a tick:
+    1.8e-4 m). The model leaves out the higher modes, which give the disc-5 deflection its
+    right-half-plane zero (docs/model.md), and the 10 ms motor lag; adding the lag's term
+    `tau u_ff'` was tried and made the worst of the four 30 deg steps worse
+    (`benchmarks/nominal-ff-2026-12-24.md`).
 
     **Arguments:** `inner` (any controller), `omega` (rad/s, default 5: the simulator's
     reference model), `zeta` (default 1), `feedforward` (default `None`: none; else the
