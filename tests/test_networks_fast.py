@@ -2,6 +2,7 @@
 trained on: the default credible wrist (gravity, pre-roll), 30 deg ulnar, 1 kHz, 3 s episodes
 (the compare scenarios, shortened). The slow `test_full_comparison_deterministic` covers 5 s."""
 
+import numpy as np
 import pytest
 
 from softwrist import WristParams
@@ -89,22 +90,28 @@ def test_shipped_networks_by_loop():
             load_shipped_network(name, dt=0.005)
 
 
-def test_nn_e2e_with_the_model_feedforward_on_a_fast_reference():
-    """Issue 9's nominal target, approached with a second degree of freedom: the shipped
-    `nn_e2e` behind `SmoothedReference(omega=12, feedforward=params)` (the reference model
-    settles in 0.486 s, under the 0.5 s the target allows it) on the 30 deg ulnar step, 1 kHz,
-    RMSE against that same reference model (`prefilter_omega`). Measured on 3 s (5 s: 0.438 s,
-    6.4e-10 m, 3.17e-4 m, against nn_e2e alone 1.42 s, 8.2e-9 m, 1.57e-3 m): settling and the
-    steady state meet the target; the tracking RMSE misses its 3e-4 m by 6-9 % over the four
-    directions (benchmarks/nominal-ff-2026-12-24.md), so the bound here is the measured one."""
+def test_nn_e2e_with_the_model_feedforward_meets_the_nominal_target():
+    """Issue 9's nominal target with a second degree of freedom: the shipped `nn_e2e` behind
+    `SmoothedReference(omega=10, zeta=0.9, feedforward=params)` (a reference model that settles
+    in 0.470 s, under the 0.5 s the target allows it) on the 30 deg ulnar step, 1 kHz, 5 s, the
+    RMSE against that same reference model (`prefilter_omega`, `prefilter_zeta`). Measured:
+    0.444 s, 6.4e-10 m, 2.47e-4 m (nn_e2e alone: 1.42 s, 8.2e-9 m, 1.57e-3 m against its 5
+    rad/s model; benchmarks/nominal-ff-2026-12-24.md): the target's own bounds, which the
+    loop meets with 11 %, 5 orders and 18 % to spare."""
     import softwrist as sw
     from softwrist.controllers import SmoothedReference
 
     p = WristParams()
-    ctrl = SmoothedReference(sw.make_controller("nn_e2e", p, dt=1e-3), omega=12.0, feedforward=p)
-    ref = sw.step_reference("ulnar", 30.0, duration=3.0, dt=1e-3)
-    res = sw.simulate(p, ctrl, sw.make_scenario(ref, prefilter_omega=12.0))
+    nn = sw.make_controller("nn_e2e", p, dt=1e-3)
+    ctrl = SmoothedReference(nn, omega=10.0, zeta=0.9, feedforward=p)
+    ref = sw.step_reference("ulnar", 30.0, duration=5.0, dt=1e-3)
+    res = sw.simulate(p, ctrl, sw.make_scenario(ref, prefilter_omega=10.0, prefilter_zeta=0.9))
     m = sw.episode_metrics(res, 0)
-    assert m["settling_time_s"] is not None and m["settling_time_s"] < 0.5, m
-    assert m["steady_state_error_m"] < 1e-4, m
-    assert m["tracking_rmse_m"] < 4.3e-4, m
+    assert m["settling_time_s"] is not None and m["settling_time_s"] <= 0.5, m
+    assert m["steady_state_error_m"] <= 1e-4, m
+    assert m["tracking_rmse_m"] <= 3e-4, m
+    # the reference model itself settles inside 0.5 s: its 2 % band about the step
+    ym, r = np.asarray(res.reference_model)[:, 0], np.asarray(res.reference_deflection)[:, 0]
+    step = r[-1] - ym[0]
+    outside = np.nonzero(np.abs(ym - r[-1]) > 0.02 * abs(step))[0]
+    assert (outside[-1] + 1) * 1e-3 <= 0.5
