@@ -229,3 +229,20 @@ def test_train_rig_writes_the_rig_loop_network(tmp_path, capsys):
     assert out["dt"] == 0.01 and out["n_samples"] == 8 * 300 and out["R_all"] > 0.99
     net = load_neuro_controller(tmp_path / "nn_lm_rig.eqx")
     assert net.dt == 0.01 and not (tmp_path / "nn_lm.eqx").exists()
+
+
+def test_simulate_feedforward_and_the_rig_networks(capsys):
+    """`--feedforward` runs the two-degree-of-freedom loop (benchmarks/nominal-ff-2026-12-24.md:
+    nn_e2e settles the nominal 30 deg ulnar step in 0.444 s); `--rig` runs the shipped rig
+    networks (it refused every network before they were shipped); `--feedforward` with
+    `--prefilter` is a one-line error."""
+    base = ["simulate", "--controller", "nn_e2e", "--json"]
+    assert main([*base, "--feedforward", "--duration", "2"]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["status"] == "successful" and m["settling_time_s"] < 0.5, m
+    assert m["steady_state_error_m"] < 1e-4, m
+    assert main([*base, "--rig", "--duration", "1"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == "successful"
+    assert main([*base, "--feedforward", "--prefilter"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--feedforward and --prefilter" in err[0]

@@ -85,6 +85,14 @@ def register(sub) -> argparse.ArgumentParser:
         "--prefilter", action="store_true", help="feed the controller the reference-model output"
     )
     p.add_argument(
+        "--feedforward",
+        action="store_true",
+        help="two degrees of freedom: the controller follows its own 10 rad/s, zeta 0.9 "
+        "trajectory to the target with the nominal model's feed-forward current added "
+        "(softwrist.controllers.SmoothedReference; chosen at 1 kHz); the metrics' reference "
+        "model is that trajectory",
+    )
+    p.add_argument(
         "--seed", type=integer("--seed", 0, 2**32 - 1), default=0, help="noise seed (default 0)"
     )
     p.add_argument(
@@ -161,7 +169,7 @@ def _run_closed_loop(args) -> int:
         step_reference,
     )
     from .._trajlog import Trajectory, save_trajectory
-    from ..controllers import make_controller
+    from ..controllers import FEEDFORWARD_REFERENCE, SmoothedReference, make_controller
 
     params = WristParams()
     dt = RIG_DT if args.rig else 1e-3
@@ -177,23 +185,33 @@ def _run_closed_loop(args) -> int:
     wrench = (
         pulse_wrench(n, dt, force=args.disturbance, direction=push) if args.disturbance else None
     )
+    if args.feedforward and args.prefilter:
+        raise CLIError("--feedforward and --prefilter both filter the reference: give one of them")
+    reference_model = {}
+    if args.feedforward:
+        reference_model = {
+            "prefilter_omega": FEEDFORWARD_REFERENCE["omega"],
+            "prefilter_zeta": FEEDFORWARD_REFERENCE["zeta"],
+        }
     scen = make_scenario(
         ref, wrench=wrench, stiffness_scale=args.stiffness_scale, payload=args.payload,
         noise_std=RIG_NOISE_STD if args.rig else 0.0, delay=RIG_DELAY_TICKS if args.rig else 0,
         prefilter=args.prefilter, seed=args.seed, orientation_tau=args.orientation_tau,
+        **reference_model,
     )  # fmt: skip
-    if args.controller.startswith("nn") and args.rig:
-        raise CLIError(
-            "--rig with --controller nn needs weights fitted at 100 Hz (not shipped yet)"
-        )
-    ctrl = make_controller(args.controller, params, dt=dt)
+    try:
+        ctrl = make_controller(args.controller, params, dt=dt)
+    except ValueError as err:  # e.g. a network shipped for another loop
+        raise CLIError(str(err)) from None
+    if args.feedforward:
+        ctrl = SmoothedReference(ctrl, feedforward=params, **FEEDFORWARD_REFERENCE)
     res = simulate(params, ctrl, scen, throw=False)
     metrics = episode_metrics(res, plane)
     if args.save and args.noise_std is not None:
         from ..identify import save_measured_log
 
         meta = {"controller": args.controller, "direction": direction, "angle_deg": args.angle, "motion": args.motion,
-                "stiffness_scale": args.stiffness_scale, "dt_s": dt,
+                "stiffness_scale": args.stiffness_scale, "dt_s": dt, "feedforward": args.feedforward,
                 "orientation_tau_s": args.orientation_tau, "metrics": metrics}  # fmt: skip
         save_measured_log(args.save, res, args.noise_std, args.seed, params=params, metadata=meta)
     elif args.save:
@@ -201,7 +219,8 @@ def _run_closed_loop(args) -> int:
             "controller": args.controller, "direction": direction, "angle_deg": args.angle,
             "motion": args.motion, "stiffness_scale": args.stiffness_scale,
             "disturbance_N": args.disturbance, "payload_kg": args.payload, "rig": args.rig,
-            "prefilter": args.prefilter, "seed": args.seed, "dt_s": dt,
+            "prefilter": args.prefilter, "feedforward": args.feedforward, "seed": args.seed,
+            "dt_s": dt,
             "orientation_tau_s": args.orientation_tau, "metrics": metrics,
         }  # fmt: skip
         save_trajectory(

@@ -19,6 +19,14 @@ from .base import (
     nominal_model,
 )
 
+#: The two-degree-of-freedom loop's reference model (`SmoothedReference(omega=..., zeta=...,
+#: feedforward=params)`; `softwrist simulate --feedforward`): 10 rad/s, zeta 0.9, which settles
+#: in 0.470 s with 0.15 % overshoot. Chosen at 1 kHz on the nominal 30 deg steps behind the
+#: shipped `nn_e2e`, for issue 9's target (settling <= 0.5 s, tracking RMSE <= 0.3 mm, a
+#: reference model inside 0.5 s): critically damped at 12 rad/s the loop tracked to 0.32 mm, at
+#: zeta 0.8-0.85 it overshot past the 2 % band (benchmarks/nominal-ff-2026-12-24.md).
+FEEDFORWARD_REFERENCE: dict[str, float] = {"omega": 10.0, "zeta": 0.9}
+
 
 class SmoothedState(eqx.Module):
     """The trajectory generator's state `x = (y_d, y_d')` (2 states, 2 planes), whether it has
