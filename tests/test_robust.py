@@ -264,3 +264,19 @@ def test_rig_smc_survives_the_held_out_weak_springs():
         res = R.run_robust(("smc",), loops=("rig",), cases=cases, make=make)
         rows = res["rig"]["smc"]["cases"]
         assert len(rows) == 2 and all(r["status"] == expected for r in rows), rows
+
+
+@pytest.mark.slow  # every controller at both loops on the whole held-out set: ~90 s
+def test_no_controller_diverges_on_the_held_out_set():
+    """Issue 9's first criterion, on every episode of the held-out set at both loops
+    (correction off): measured 2026-12-24 after the rig MRAC's and SMC's changes, 0 of 14
+    diverged for each of the 9 controllers at each loop (benchmarks/robust-2026-12-24b.md;
+    before them the rig SMC diverged in 2 and the rig MRAC in 4)."""
+    res = R.run_robust()
+    for loop, ctrls in res.items():
+        for name, entry in ctrls.items():
+            assert entry["available"], (loop, name, entry)
+            bad = [
+                (r["case"], r["direction"]) for r in entry["cases"] if r["status"] != "successful"
+            ]
+            assert not bad, (loop, name, bad)
