@@ -50,6 +50,7 @@ from .base import (
     ErrorFilterState,
     Observation,
     check_positive,
+    reference_model_zoh,
 )
 
 __all__ = [
@@ -108,11 +109,8 @@ class AdaptiveNeuroController(AbstractFilteredController):
         self.gamma = jnp.asarray(gamma, dtype=float)
         self.theta_max = jnp.asarray(theta_max, dtype=float)
         self.dt = base.dt
-        w, z = float(omega), float(zeta)
-        a = jnp.array([[0.0, 1.0, 0.0], [-(w**2), -2 * z * w, w**2], [0.0, 0.0, 0.0]])
-        f = jax.scipy.linalg.expm(a * self.dt)  # exact ZOH of (y_m, y_m') with input y_d
-        self.model_phi = f[:2, :2]
-        self.model_gamma = f[:2, 2]
+        # exact ZOH of (y_m, y_m') with input y_d
+        self.model_phi, self.model_gamma = reference_model_zoh(omega, zeta, self.dt)
 
     # the feature filter is the base network's
     @property

@@ -6,7 +6,6 @@ from typing import final
 
 import equinox as eqx
 import jax.numpy as jnp
-import jax.scipy.linalg
 from jaxtyping import Array, Float
 
 from .._params import WristParams
@@ -17,6 +16,7 @@ from .base import (
     as_scalar,
     check_positive,
     nominal_model,
+    reference_model_zoh,
 )
 
 #: The two-degree-of-freedom loop's reference model (`SmoothedReference(omega=..., zeta=...,
@@ -101,14 +101,13 @@ class SmoothedReference(AbstractController):
         else:
             self.model = nominal_model(feedforward)
             self.current_limit = as_scalar("current_limit", feedforward.current_limit)
-        w, z = float(omega), float(zeta)
-        self.omega, self.zeta = jnp.asarray(w), jnp.asarray(z)
-        # exact zero-order hold of (y_d, y_d') with the input r held over the tick
-        a = jnp.array([[0.0, 1.0, 0.0], [-(w**2), -2 * z * w, w**2], [0.0, 0.0, 0.0]])
-        f = jax.scipy.linalg.expm(a * inner.dt)
-        self.phi, self.gam = f[:2, :2], f[:2, 2]
-        h = jax.scipy.linalg.expm(a * (0.5 * inner.dt))
-        self.phi_half, self.gam_half = h[:2, :2], h[:2, 2]
+        self.omega, self.zeta = jnp.asarray(float(omega)), jnp.asarray(float(zeta))
+        self.phi, self.gam = reference_model_zoh(omega, zeta, inner.dt)
+        self.phi_half, self.gam_half = reference_model_zoh(omega, zeta, 0.5 * inner.dt)
+
+    def _accel(self, r, y, rate):
+        # the trajectory's y_d'' (the model's right-hand side)
+        return self.omega**2 * (r - y) - 2 * self.zeta * self.omega * rate
 
     def init(self) -> SmoothedState:
         return SmoothedState(x=jnp.zeros((2, 2)), started=jnp.zeros(()), inner=self.inner.init())
@@ -121,7 +120,7 @@ class SmoothedReference(AbstractController):
         start = jnp.stack([obs.measurement, jnp.zeros_like(r)])
         x = jnp.where(state.started > 0, state.x, start)
         y_d, rate = x[0], x[1]
-        accel = self.omega**2 * (r - y_d) - 2 * self.zeta * self.omega * rate
+        accel = self._accel(r, y_d, rate)
         smooth = Observation(
             reference=y_d,
             reference_rate=rate,
@@ -135,7 +134,7 @@ class SmoothedReference(AbstractController):
             # inverse at the tick's middle, which follows it to O(dt^2), not O(dt)
             m = self.model
             y_h, rate_h = self.phi_half @ x + self.gam_half[:, None] * r[None, :]
-            accel_h = self.omega**2 * (r - y_h) - 2 * self.zeta * self.omega * rate_h
+            accel_h = self._accel(r, y_h, rate_h)
             u_ff = (accel_h + m.a1 * rate_h + m.a0 * (y_h - m.gravity_offset)) / m.b
             u = jnp.clip(u + u_ff, -self.current_limit, self.current_limit)
         x_new = self.phi @ x + self.gam[:, None] * r[None, :]

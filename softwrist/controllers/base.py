@@ -31,6 +31,7 @@ from typing import Any
 
 import equinox as eqx
 import jax.numpy as jnp
+import jax.scipy.linalg
 from jaxtyping import Array, ArrayLike, Float
 
 from .._params import WristParams
@@ -107,6 +108,19 @@ def error_filter_update(
     d = a * state.derivative + (1.0 - a) * diff
     i = jnp.clip(state.integral + x * dt, -jnp.asarray(i_max), i_max)
     return ErrorFilterState(integral=i, derivative=d, previous=x, started=jnp.ones(2))
+
+
+def reference_model_zoh(
+    omega: float, zeta: float, dt: float
+) -> tuple[Float[Array, "2 2"], Float[Array, "2"]]:
+    """The exact zero-order-hold step of the second-order reference model
+    `y'' = omega^2 (r - y) - 2 zeta omega y'` over `dt` (s), the target `r` held: `x+ = phi x +
+    gam r` with `x = (y, y')`. **Returns** `(phi, gam)`. (The simulator's own prefilter, whose
+    `omega` and `zeta` are traced scenario fields, steps with the plant's batched `_expm`.)"""
+    w, z = float(omega), float(zeta)
+    a = jnp.array([[0.0, 1.0, 0.0], [-(w**2), -2 * z * w, w**2], [0.0, 0.0, 0.0]])
+    f = jax.scipy.linalg.expm(a * dt)
+    return f[:2, :2], f[:2, 2]
 
 
 def check_positive(name: str, value, *, allow_zero: bool = False, allow_inf: bool = False) -> None:
