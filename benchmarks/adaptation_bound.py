@@ -68,11 +68,15 @@ def _run(scale: float, variant: str, oracle: bool) -> list[dict]:
     def make(name, p, dt):
         nn = make_controller("nn_e2e", p, dt=dt)
         if variant == "model_ff":
-            ff = p.replace(spring_stiffness=jnp.asarray(p.spring_stiffness) * scale) if oracle else p
+            ff = (
+                p.replace(spring_stiffness=jnp.asarray(p.spring_stiffness) * scale) if oracle else p
+            )
             return SmoothedReference(nn, omega=10.0, zeta=0.9, feedforward=ff)
         if not oracle:
             return nn
-        return OracleStiffness(nn, p, scale, "measurement" if variant == "feedback" else "reference")
+        return OracleStiffness(
+            nn, p, scale, "measurement" if variant == "feedback" else "reference"
+        )
 
     case = HeldOutCase(f"scale_{scale}", stiffness_scale=(scale,) * 5)
     res = run_robust(["nn_e2e"], loops=("1kHz",), params=params, cases=(case,), make=make)
@@ -90,7 +94,7 @@ def main(out: str | None = None) -> dict:
                     "off": {k: a[k] for k in METRICS}, "oracle": {k: b[k] for k in METRICS},
                     "status": [a["status"], b["status"]],
                 })  # fmt: skip
-                f = lambda k: (b[k] / a[k]) if (a[k] and b[k] is not None) else float("nan")  # noqa: E731
+                f = lambda k, a=a, b=b: (b[k] / a[k]) if (a[k] and b[k] is not None) else float("nan")
                 print(
                     f"{variant:>9} s={scale} {a['direction']:>9}: RMSE x{f('rmse_m'):.3f}, "
                     f"tracking x{f('tracking_rmse_m'):.3f}, settling {a['settling_time_s']} -> "

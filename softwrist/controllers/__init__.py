@@ -25,6 +25,8 @@ from ._registry import controller_names as controller_names
 from ._registry import make_controller as make_controller
 from ._registry import register_controller as register_controller
 from ._smc import SlidingMode as SlidingMode
+from ._stiffness import AdaptiveFeedforward as AdaptiveFeedforward
+from ._stiffness import AdaptiveFeedforwardState as AdaptiveFeedforwardState
 from ._trajectory import FEEDFORWARD_REFERENCE as FEEDFORWARD_REFERENCE
 from ._trajectory import SmoothedReference as SmoothedReference
 from ._trajectory import SmoothedState as SmoothedState

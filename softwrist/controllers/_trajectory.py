@@ -109,6 +109,15 @@ class SmoothedReference(AbstractController):
         # the trajectory's y_d'' (the model's right-hand side)
         return self.omega**2 * (r - y) - 2 * self.zeta * self.omega * rate
 
+    def midtick(
+        self, x: Float[Array, "2 2"], r: Float[Array, "2"]
+    ) -> tuple[Float[Array, "2"], Float[Array, "2"], Float[Array, "2"]]:
+        """The trajectory half a tick on from the state `x = (y_d, y_d')` towards the target
+        `r`: `(y_d, y_d', y_d'')` there, where a current held over the tick inverts a model to
+        O(dt^2) (a feed-forward's evaluation point)."""
+        y_h, rate_h = self.phi_half @ x + self.gam_half[:, None] * r[None, :]
+        return y_h, rate_h, self._accel(r, y_h, rate_h)
+
     def init(self) -> SmoothedState:
         return SmoothedState(x=jnp.zeros((2, 2)), started=jnp.zeros(()), inner=self.inner.init())
 
@@ -133,8 +142,7 @@ class SmoothedReference(AbstractController):
             # the trajectory half a tick on: the current held over the tick is the model's
             # inverse at the tick's middle, which follows it to O(dt^2), not O(dt)
             m = self.model
-            y_h, rate_h = self.phi_half @ x + self.gam_half[:, None] * r[None, :]
-            accel_h = self._accel(r, y_h, rate_h)
+            y_h, rate_h, accel_h = self.midtick(x, r)
             u_ff = (accel_h + m.a1 * rate_h + m.a0 * (y_h - m.gravity_offset)) / m.b
             u = jnp.clip(u + u_ff, -self.current_limit, self.current_limit)
         x_new = self.phi @ x + self.gam[:, None] * r[None, :]

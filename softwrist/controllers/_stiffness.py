@@ -1,0 +1,230 @@
+"""The two-degree-of-freedom loop with an online estimate of the plant: `AdaptiveFeedforward`."""
+
+from __future__ import annotations
+
+from typing import final
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from .._params import WristParams
+from ._trajectory import SmoothedReference, SmoothedState
+from .base import (
+    AbstractController,
+    Observation,
+    SecondOrderModel,
+    as_scalar,
+    check_positive,
+    nominal_model,
+)
+
+__all__ = ["AdaptiveFeedforward", "AdaptiveFeedforwardState"]
+
+
+class AdaptiveFeedforwardState(eqx.Module):
+    """The estimator's filter states `x` (2 planes, 7: the motor's lagged command `w`, then
+    `F[w]` and its first two derivatives, then `F[y]` and its first two derivatives), the
+    estimate `theta` (2 planes, `(s, mu, d)`), its covariance `cov`, the commands of the last
+    `delay + 1` ticks `history` (oldest first), whether the first tick has been seen
+    (`started`), the ticks seen up to the warm-up (`ticks`), and the trajectory generator's state
+    (`trajectory`, which carries the wrapped controller's)."""
+
+    x: Float[Array, "2 7"]
+    theta: Float[Array, "2 3"]
+    cov: Float[Array, "2 3 3"]
+    history: Float[Array, "n 2"]
+    started: Float[Array, ""]
+    ticks: Int[Array, ""]
+    trajectory: SmoothedState
+
+
+def _filter_matrices(lam: float, tau_m: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    # states: w (tau_m w' = u - w), F[w], F[w]', F[w]'', F[y], F[y]', F[y]'' with
+    # F = lam^3 / (p + lam)^3; inputs (u, y), held over the tick; exact discretisation
+    a = np.zeros((9, 9))
+    a[0, 0], a[0, 7] = -1.0 / tau_m, 1.0 / tau_m
+    for first, source in ((1, 0), (4, 8)):
+        a[first, first + 1] = 1.0
+        a[first + 1, first + 2] = 1.0
+        a[first + 2, first : first + 3] = (-(lam**3), -3 * lam**2, -3 * lam)
+        a[first + 2, source] += lam**3
+    f = np.asarray(jax.scipy.linalg.expm(jnp.asarray(a * dt)))
+    return f[:7, :7], f[:7, 7:]
+
+
+@final
+class AdaptiveFeedforward(AbstractController):
+    """[`SmoothedReference`][]'s feed-forward loop whose model of the plant is estimated online.
+
+    `inner` follows the smooth trajectory `y_d` of [`SmoothedReference`][] (`omega`, `zeta`), and
+    the current that makes the *estimated* first-mode model follow it is added,
+
+        u = u_inner + (mu y_d'' + a1 y_d' + s a0 y_d - a0 y_g) / b,
+
+    at the middle of each tick. `a0`, `a1`, `b`, `y_g` are the nominal model's
+    ([`nominal_model`][]`(params)`); per plane the estimate scales its spring (`s`, 1 on the
+    nominal plant) and its inertia (`mu`, 1 on the nominal plant). With `adapt=False` the
+    estimate stays at `(1, 1)` and the loop is `SmoothedReference(inner, omega, zeta,
+    feedforward=params)` exactly: the same loop with adaptation off.
+
+    **Estimator** (per plane). The plant's first mode with its springs scaled by `s`, its inertia
+    by `mu`, and the hand's weight and any load in `d` (m/s^2):
+
+        mu y'' + a1 y' + s a0 y = b w + d,    tau_m w' = u - w,
+
+    `w` the motor's lagged command (`params.motor_time_constant`). Filtered through
+    `F = lam^3 / (p + lam)^3` so that no measured signal is differentiated,
+    `z = b F[w] - a1 F[y]' = s (a0 F[y]) + mu F[y]'' + d` is linear in `theta = (s, mu, d)`, which
+    a Kalman filter estimates from a random walk of intensity `q` per second (springs that
+    fatigue or warm, a load picked up) and a residual variance `r` (what the first mode leaves
+    out). The command fed to it is the one held over the interval the measurement describes,
+    `delay` ticks before it. It starts at the nominal plant (`d = -a0 y_g`) with standard
+    deviations `prior` (`s`, `mu`) and `prior_d`, and does not update for the filter's
+    warm-up, `ceil(8 / (lam dt))` ticks, while the filters still remember the state they were
+    started in (the simulator's 2 s hold covers it). `d` is estimated so that a load does not
+    read as a stiffness; it is not fed forward: the network's integral takes up loads as it was
+    trained to, and two integrators on one load fight. `s` is kept in `[s_min, s_max]`, `mu`
+    in `[mu_min, mu_max]`.
+
+    Why this loop and not another: handed the true spring scale, restoring the trained loop by
+    feedback or feeding the spring current forward on the raw step each lose RMSE on some of
+    the springs, while this loop gains on every scale (`benchmarks/adaptation-bound-2026-12-24.md`).
+
+    **Arguments:** `inner` (any controller), `params` (the nominal plant), `omega` (rad/s),
+    `zeta` (the trajectory), `adapt` (default `True`), `lam` (rad/s, default 5), `q` ((3,),
+    default `(1e-3, 1e-3, 1e-2)`: a 10 % change of `s` or `mu` within about 10 s), `r`
+    ((m/s^2)^2, default 1e-3), `prior` (default 0.3: the training set's springs are 0.7-1.3
+    times nominal), `prior_d` (m/s^2, default 1), `delay` (ticks, default 0; the rig's loop:
+    `RIG_DELAY_TICKS`), `s_min`, `s_max` (default 0.3, 3), `mu_min`, `mu_max` (default 0.5, 3).
+    """
+
+    trajectory: SmoothedReference
+    model: SecondOrderModel
+    phi: Float[Array, "7 7"]
+    gam: Float[Array, "7 2"]
+    q: Float[Array, "3"]
+    r: Float[Array, ""]
+    cov0: Float[Array, "3 3"]
+    low: Float[Array, "2"]
+    high: Float[Array, "2"]
+    current_limit: Float[Array, ""]
+    adapt: bool = eqx.field(static=True)
+    delay: int = eqx.field(static=True)
+    warmup: int = eqx.field(static=True)
+    dt: float = eqx.field(static=True)
+
+    def __init__(
+        self,
+        inner: AbstractController,
+        params: WristParams,
+        *,
+        omega: float = 10.0,
+        zeta: float = 0.9,
+        adapt: bool = True,
+        lam: float = 5.0,
+        q: tuple[float, float, float] = (1e-3, 1e-3, 1e-2),
+        r: float = 1e-3,
+        prior: float = 0.3,
+        prior_d: float = 1.0,
+        delay: int = 0,
+        s_min: float = 0.3,
+        s_max: float = 3.0,
+        mu_min: float = 0.5,
+        mu_max: float = 3.0,
+    ):
+        if not isinstance(inner, AbstractController):
+            raise ValueError(f"inner must be a controller, got {type(inner).__name__}")
+        if not isinstance(params, WristParams):
+            raise ValueError(f"params must be WristParams, got {type(params).__name__}")
+        for name, v in (("lam", lam), ("r", r), ("prior", prior), ("prior_d", prior_d)):
+            check_positive(name, v)
+        if len(q) != 3:
+            raise ValueError(f"q must be (q_s, q_mu, q_d), got {q!r}")
+        for name, v in zip(("q_s", "q_mu", "q_d"), q, strict=True):
+            check_positive(name, v, allow_zero=True)
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise ValueError(f"delay must be a whole number of ticks >= 0, got {delay!r}")
+        for lo, hi, what in ((s_min, s_max, "s"), (mu_min, mu_max, "mu")):
+            if not 0 < lo < 1 < hi:
+                raise ValueError(f"need 0 < {what}_min < 1 < {what}_max, got {lo}, {hi}")
+        self.trajectory = SmoothedReference(inner, omega=omega, zeta=zeta)
+        self.dt, self.delay, self.adapt = inner.dt, delay, bool(adapt)
+        # the filter's initial transient (~ (lam t)^2 exp(-lam t) / 2) is 1 % at lam t = 8
+        self.warmup = int(np.ceil(8.0 / (lam * inner.dt)))
+        self.model = nominal_model(params)
+        tau_m = float(as_scalar("motor_time_constant", params.motor_time_constant))
+        phi, gam = _filter_matrices(float(lam), tau_m, inner.dt)
+        self.phi, self.gam = jnp.asarray(phi), jnp.asarray(gam)
+        self.q = jnp.asarray(q, dtype=float) * inner.dt
+        self.r = jnp.asarray(float(r))
+        self.cov0 = jnp.diag(jnp.asarray([prior**2, prior**2, prior_d**2], dtype=float))
+        self.low = jnp.asarray([s_min, mu_min], dtype=float)
+        self.high = jnp.asarray([s_max, mu_max], dtype=float)
+        self.current_limit = as_scalar("current_limit", params.current_limit)
+
+    def init(self) -> AdaptiveFeedforwardState:
+        m = self.model
+        theta = jnp.stack([jnp.ones(2), jnp.ones(2), -m.a0 * m.gravity_offset], axis=1)
+        return AdaptiveFeedforwardState(
+            x=jnp.zeros((2, 7)),
+            theta=theta,
+            cov=jnp.broadcast_to(self.cov0, (2, 3, 3)),
+            history=jnp.zeros((self.delay + 1, 2)),
+            started=jnp.zeros(()),
+            ticks=jnp.zeros((), dtype=jnp.int32),
+            trajectory=self.trajectory.init(),
+        )
+
+    def estimate(
+        self, state: AdaptiveFeedforwardState, y: Float[Array, "2"]
+    ) -> tuple[Float[Array, "2 7"], Float[Array, "2 3"], Float[Array, "2 3 3"]]:
+        """One tick of the estimator on the measurement `y` (m): the next filter states, the
+        estimate `theta` (2 planes, `(s, mu, d)`) and its covariance."""
+        m = self.model
+        # the first tick starts the filters at rest at the measurement, held by the model
+        w0 = m.a0 * (y - m.gravity_offset) / m.b
+        zero = jnp.zeros_like(y)
+        start = jnp.stack([w0, w0, zero, zero, y, zero, zero], axis=1)
+        x = jnp.where(state.started > 0, state.x, start)
+        u_seen = jnp.where(state.started > 0, state.history[0], w0)
+        x = x @ self.phi.T + jnp.stack([u_seen, y], axis=1) @ self.gam.T
+        z = m.b * x[:, 1] - m.a1 * x[:, 5]
+        reg = jnp.stack([m.a0 * x[:, 4], x[:, 6], jnp.ones_like(y)], axis=1)  # (2, 3)
+        cov = state.cov + jnp.diag(self.q)[None]
+        pr = jnp.einsum("pij,pj->pi", cov, reg)
+        gain = pr / (jnp.sum(reg * pr, axis=1) + self.r)[:, None]
+        theta = state.theta + gain * (z - jnp.sum(reg * state.theta, axis=1))[:, None]
+        cov = cov - gain[:, :, None] * pr[:, None, :]
+        theta = theta.at[:, :2].set(jnp.clip(theta[:, :2], self.low[None], self.high[None]))
+        warm = state.ticks >= self.warmup
+        return x, jnp.where(warm, theta, state.theta), jnp.where(warm, cov, state.cov)
+
+    def step(
+        self, state: AdaptiveFeedforwardState, obs: Observation
+    ) -> tuple[Float[Array, "2"], AdaptiveFeedforwardState]:
+        m, traj = self.model, state.trajectory
+        y = obs.measurement
+        if self.adapt:
+            x, theta, cov = self.estimate(state, y)
+        else:
+            x, theta, cov = state.x, state.theta, state.cov
+        # the trajectory where SmoothedReference starts it, half a tick on
+        xd = jnp.where(traj.started > 0, traj.x, jnp.stack([y, jnp.zeros_like(y)]))
+        y_h, rate_h, accel_h = self.trajectory.midtick(xd, obs.reference)
+        u_inner, traj = self.trajectory.step(traj, obs)
+        s, mu = theta[:, 0], theta[:, 1]
+        u_ff = (mu * accel_h + m.a1 * rate_h + s * m.a0 * y_h - m.a0 * m.gravity_offset) / m.b
+        u = jnp.clip(u_inner + u_ff, -self.current_limit, self.current_limit)
+        history = jnp.concatenate([state.history[1:], u[None]], axis=0)
+        return u, AdaptiveFeedforwardState(
+            x=x,
+            theta=theta,
+            cov=cov,
+            history=history,
+            started=jnp.ones(()),
+            ticks=jnp.minimum(state.ticks + 1, self.warmup),
+            trajectory=traj,
+        )
