@@ -22,6 +22,7 @@ import sys
 from typing import final
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 import softwrist as sw
@@ -84,6 +85,7 @@ def _run(scale: float, variant: str, oracle: bool) -> list[dict]:
 
 
 def main(out: str | None = None) -> dict:
+    jax.config.update("jax_enable_x64", True)  # as the softwrist command runs
     rows = []
     for variant in ("feedback", "static", "model_ff"):
         for scale in SCALES:
@@ -94,7 +96,9 @@ def main(out: str | None = None) -> dict:
                     "off": {k: a[k] for k in METRICS}, "oracle": {k: b[k] for k in METRICS},
                     "status": [a["status"], b["status"]],
                 })  # fmt: skip
-                f = lambda k, a=a, b=b: (b[k] / a[k]) if (a[k] and b[k] is not None) else float("nan")
+                f = lambda k, a=a, b=b: (
+                    (b[k] / a[k]) if (a[k] and b[k] is not None) else float("nan")
+                )
                 print(
                     f"{variant:>9} s={scale} {a['direction']:>9}: RMSE x{f('rmse_m'):.3f}, "
                     f"tracking x{f('tracking_rmse_m'):.3f}, settling {a['settling_time_s']} -> "

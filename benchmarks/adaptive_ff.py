@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import sys
 
+import jax
+
 import softwrist as sw
 from softwrist._robust import HELD_OUT_CASES, ROBUST_LOOPS, HeldOutCase, run_robust
 from softwrist.controllers import FEEDFORWARD_REFERENCE, AdaptiveFeedforward
@@ -42,6 +44,7 @@ def make(name: str, params, dt: float):
 
 
 def main(out: str | None = None) -> dict:
+    jax.config.update("jax_enable_x64", True)  # as the softwrist command runs
     record: dict = {"what": __doc__.splitlines()[0], "sets": {}}
     for label, cases in (("design", DESIGN), ("held_out", HELD)):
         res = run_robust(["off", "on"], loops=tuple(ROBUST_LOOPS), params=sw.WristParams(),
@@ -52,7 +55,9 @@ def main(out: str | None = None) -> dict:
                 rows.append({"loop": loop, "case": a["case"], "direction": a["direction"],
                              "off": {k: a[k] for k in METRICS}, "on": {k: b[k] for k in METRICS},
                              "status": [a["status"], b["status"]]})  # fmt: skip
-                ratio = lambda k, a=a, b=b: b[k] / a[k] if a[k] and b[k] is not None else float("nan")
+                ratio = lambda k, a=a, b=b: (
+                    b[k] / a[k] if a[k] and b[k] is not None else float("nan")
+                )
                 print(
                     f"{label:>8} {loop:>4} {a['case']:>26} {a['direction']:>9}: "
                     f"RMSE x{ratio('rmse_m'):.3f}, ss (m) x{ratio('steady_state_error_m'):.3f}, "

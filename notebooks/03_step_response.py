@@ -15,7 +15,8 @@
 # response against the reference step, Fig. 6b the error in deflection. Here for the three
 # networks of the neuro-controller family (`sw.make_controller`): trained by Levenberg–Marquardt
 # on PID data (`nn_lm`, the paper's), then end to end through the plant (`nn_e2e`), and the
-# latter with online last-layer adaptation (`nn_adaptive`).
+# latter in its feed-forward loop with the loop's model estimated online (`nn_adaptive`;
+# `nn_ff` is the same loop with adaptation off).
 #
 # Writes the files `sw.figures.NOTEBOOK_OUTPUTS["03_step_response"]` lists;
 # `SOFTWRIST_QUICK=1` shortens the episode.

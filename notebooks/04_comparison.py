@@ -82,7 +82,7 @@ header, rows = sw.robust_rows(summary)
 sw.figures.save_table(header, rows, out["table2_robust"],
                       title="Held-out robustness set, both loops")  # fmt: skip
 print(sw.format_robust(summary))
-# adaptation on (nn_adaptive) against off (nn_e2e) on the scales and the drift: ratios < 1 mean
+# adaptation on (nn_adaptive) against off (nn_ff) on the scales and the drift: ratios < 1 mean
 # adaptation helped (empty in quick mode, which runs neither network)
 print(sw.format_adaptation(sw.adaptation_effect(robust)))
 

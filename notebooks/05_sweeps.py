@@ -24,7 +24,8 @@
 #
 # Measured (2026-12-15, full size, seed preset, 2-core CPU shared with other jobs): global study
 # 588 members, 563 successful, 25 diverged (pid and nn_lm at factors 0.5 and 0.55); at factor
-# 0.5 the steady-state errors of the others were 4e-2 (nn_e2e), 8e-2 (nn_adaptive), 6e-3 (smc),
+# 0.5 the steady-state errors of the others were 4e-2 (nn_e2e), 8e-2 (nn_adaptive, the last-layer
+# law of then), 6e-3 (smc),
 # 4e-3 (mrac), 3e-2 rad (model). Per-spring study 1536 members, 6 diverged; for smc and model
 # the base spring (1) matters most (halving it alone adds ~0.35 mm RMSE), for pid the hand-side
 # spring (5). 26 min at full size (compilation-bound), ~90 s at the quick size.

@@ -79,7 +79,7 @@ def _size(quick: bool) -> dict[str, Any]:
     return dict(episodes=48, lm_epochs=300, e2e=dict(steps=100, batch=4, duration=3.0),
                 duration=5.0, controllers=CONTROLLER_NAMES,
                 scenarios=("nominal", "stiffness_minus_30pct", "disturbance"), scales=9,
-                sweep_controllers=("pid", "nn_lm", "nn_e2e", "nn_adaptive", "smc", "mrac",
+                sweep_controllers=("pid", "nn_lm", "nn_e2e", "nn_ff", "nn_adaptive", "smc", "mrac",
                                    "model"), identify_duration=5.0)  # fmt: skip
 
 

@@ -324,13 +324,14 @@ ADAPTATION_CASES = ("scale_0.5", "scale_1.5", "drift_30pct_20s")
 def adaptation_effect(
     results: dict[str, dict[str, Any]],
     adaptive: str = "nn_adaptive",
-    fixed: str = "nn_e2e",
+    fixed: str = "nn_ff",
     cases: Sequence[str] = ADAPTATION_CASES,
 ) -> dict[str, list[dict[str, Any]]]:
     """Does adaptation help? Per loop where both are available, for each episode of `cases` in
     [`run_robust`][]'s `results`: the RMSE (m) and the steady-state error (rad, the larger of
-    the two planes) of `adaptive` (the shipped network with its online correction) over those
-    of `fixed` (the same network, adaptation off): a ratio below 1 means adaptation helped.
+    the two planes) of `adaptive` (the shipped network's feed-forward loop with its model
+    estimated online) over those of `fixed` (the same loop, adaptation off): a ratio below 1
+    means adaptation helped.
     `None` where either episode diverged. **Returns** `{loop: [{"case", "direction",
     "adaptive_status", "fixed_status", "rmse_ratio", "steady_state_ratio"}]}`."""
     out: dict[str, list[dict[str, Any]]] = {}
@@ -359,12 +360,15 @@ def _ratio(x: float | None, y: float | None) -> float | None:
     return None if x is None or y is None or y == 0 else x / y
 
 
-def format_adaptation(effect: dict[str, list[dict[str, Any]]]) -> str:
-    """[`adaptation_effect`][] as Markdown, one table per loop."""
+def format_adaptation(
+    effect: dict[str, list[dict[str, Any]]], adaptive: str = "nn_adaptive", fixed: str = "nn_ff"
+) -> str:
+    """[`adaptation_effect`][] (of `adaptive` against `fixed`) as Markdown, one table per
+    loop."""
     lines: list[str] = []
     for loop, rows in effect.items():
         lines += [
-            f"### adaptation on/off, loop `{loop}` (nn_adaptive / nn_e2e; < 1: adaptation helps)",
+            f"### adaptation on/off, loop `{loop}` ({adaptive} / {fixed}; < 1: adaptation helps)",
             "",
             "| case | direction | RMSE ratio | steady-state ratio | status (on / off) |",
             "|---|---|---|---|---|",

@@ -246,3 +246,9 @@ def test_simulate_feedforward_and_the_rig_networks(capsys):
     assert main([*base, "--feedforward", "--prefilter"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--feedforward and --prefilter" in err[0]
+    # nn_ff and nn_adaptive carry their own: a second one would filter and feed forward twice
+    assert (
+        main(["simulate", "--controller", "nn_adaptive", "--feedforward", "--duration", "1"]) == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "already follows its own trajectory" in err[0]

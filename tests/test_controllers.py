@@ -69,7 +69,9 @@ def runs():
 # SMC leaves 2.9e-3 rad (measured on the credible wrist without gravity, the fixture above).
 # The MRAC met it once its law gained the adaptive bias (the load term of its model): before,
 # it settled in 3.75 s.
-_NOT_MET = {"nn", "nn_lm", "nn_e2e", "nn_adaptive", "smc"}
+# nn_ff and nn_adaptive (nn_e2e on a trajectory with a feed-forward) meet it: 0.44-0.45 s,
+# <= 1e-9 rad (measured 2026-12-24).
+_NOT_MET = {"nn", "nn_lm", "nn_e2e", "smc"}
 
 
 def _cases(names, failing):
@@ -95,20 +97,21 @@ def test_stabilises_all_directions(runs, name):
         # by ~3e-5 rad before its integral takes it back)
         other = 1 - DIRECTIONS[d][0]
         idle = np.asarray(res.angles)[i, :, other]
-        if name in ("nn_e2e", "nn_adaptive"):
+        if name in ("nn_e2e", "nn_ff", "nn_adaptive"):
             # the end-to-end networks drive the step pair to the current limit; the four motors
             # are shared by both planes and clip at [0, limit], so the idle plane's command is
-            # clipped too: measured 1.49 deg (nn_e2e) and 1.38 deg (nn_adaptive) at ~0.2 s, gone
-            # by the end
+            # clipped too: measured 1.49 deg (nn_e2e) at ~0.2 s, gone by the end (on this plant
+            # without gravity, 2026-12-24: 0.107 deg for nn_e2e, nn_ff and nn_adaptive alike)
             assert np.max(np.abs(idle)) < np.radians(2.0) and abs(idle[-1]) < 1e-6
         else:
             assert np.max(np.abs(idle)) < 1e-4
         assert np.all(np.abs(np.asarray(res.plane_current)[i]) <= 1.5 + 1e-12)
     # symmetric plant and (odd) controllers: radial mirrors ulnar; the fitted network is not
     # exactly odd (nonzero output at zero error), so only approximately for nn
-    if name in ("nn_e2e", "nn_adaptive"):
+    if name in ("nn_e2e", "nn_ff", "nn_adaptive"):
         # trained end to end, these networks are far from odd: the radial and ulnar transients
-        # differ by up to 0.050 rad (measured, nn_e2e); once settled they mirror again
+        # differ by up to 0.050 rad (measured, nn_e2e; 0.111 rad on this plant 2026-12-24,
+        # 0.0044 / 0.0047 rad behind the feed-forward); once settled they mirror again
         a, b = np.asarray(res.angles)[0, :, 0], -np.asarray(res.angles)[1, :, 0]
         settled = np.asarray(res.time)[0] > 3.0
         np.testing.assert_allclose(a[settled], b[settled], atol=1e-5)

@@ -180,12 +180,12 @@ def test_adaptation_effect_ratios_and_divergence():
             "nn_adaptive": {"available": True, "cases": [
                 row("scale_0.5", 2.0, 1e-3), row("scale_1.5", 1.0, 1e-3, other=4e-3),
                 row("drift_30pct_20s", None, None, None, status="diverged"), row("payload_0.3kg", 1, 1)]},
-            "nn_e2e": {"available": True, "cases": [
+            "nn_ff": {"available": True, "cases": [
                 row("scale_0.5", 4.0, 4e-3), row("scale_1.5", 1.0, 2e-3),
                 row("drift_30pct_20s", 1.0, 1e-3), row("payload_0.3kg", 1, 1)]},
         },
         "rig": {"nn_adaptive": {"available": False, "reason": "dt"},
-                "nn_e2e": {"available": False, "reason": "dt"}},
+                "nn_ff": {"available": False, "reason": "dt"}},
     }  # fmt: skip
     eff = R.adaptation_effect(results)
     assert list(eff) == ["1kHz"]
@@ -200,6 +200,7 @@ def test_adaptation_effect_ratios_and_divergence():
     assert rows["drift_30pct_20s"]["adaptive_status"] == "diverged"
     text = R.format_adaptation(eff)
     assert "| scale_0.5 | ulnar | 0.5 | 0.25 |" in text and "diverged / successful" in text
+    assert "(nn_adaptive / nn_ff;" in text
 
 
 def test_robust_scenarios_carry_the_orientation_correction():

@@ -169,7 +169,12 @@ def _run_closed_loop(args) -> int:
         step_reference,
     )
     from .._trajlog import Trajectory, save_trajectory
-    from ..controllers import FEEDFORWARD_REFERENCE, SmoothedReference, make_controller
+    from ..controllers import (
+        FEEDFORWARD_REFERENCE,
+        AdaptiveFeedforward,
+        SmoothedReference,
+        make_controller,
+    )
 
     params = WristParams()
     dt = RIG_DT if args.rig else 1e-3
@@ -204,6 +209,11 @@ def _run_closed_loop(args) -> int:
     except ValueError as err:  # e.g. a network shipped for another loop
         raise CLIError(str(err)) from None
     if args.feedforward:
+        if isinstance(ctrl, AdaptiveFeedforward):
+            raise CLIError(
+                f"--feedforward: {args.controller} already follows its own trajectory with a "
+                "feed-forward; leave --feedforward out"
+            )
         ctrl = SmoothedReference(ctrl, feedforward=params, **FEEDFORWARD_REFERENCE)
     res = simulate(params, ctrl, scen, throw=False)
     metrics = episode_metrics(res, plane)

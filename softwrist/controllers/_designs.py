@@ -134,6 +134,7 @@ HIL_DESIGN_DELAY_TICKS: dict[float, int] = {RIG_DT: HIL_DELAY_TICKS, 0.005: 4}
 
 __all__ = [
     "ADAPTIVE_DESIGNS",
+    "ADAPTIVE_FF_DESIGNS",
     "HIL_DELAY_TICKS",
     "HIL_DESIGN_DELAY_TICKS",
     "HIL_PID_DESIGNS",
@@ -206,6 +207,18 @@ SMC_REFERENCE_OMEGA: dict[float, float] = {RIG_DT: 3.0}
 ADAPTIVE_DESIGNS: dict[float, dict[str, float]] = {
     1e-3: dict(gamma=1.0, omega=5.0),
     RIG_DT: dict(gamma=0.1, omega=3.0),
+}
+#: dt (s) -> the trajectory (and the estimator's delay, ticks) of the registry's `nn_adaptive`
+#: and `nn_ff` (`AdaptiveFeedforward` on the shipped `nn_e2e`, adaptation on and off). 1 kHz:
+#: `FEEDFORWARD_REFERENCE` (10 rad/s, zeta 0.9, chosen for issue 9's nominal target). Rig:
+#: critically damped 5 rad/s with the loop's 3 ticks of delay; on a design set of training-set
+#: cases only (nominal, the 12 of `softwrist._design.design_set`, the training's 2 N push for
+#: 0.3 s at 1.5 s and at 2 s; ulnar and extension 30 deg, 6 s: 30 episodes), adaptation on,
+#: omega 3 / 5 / 8 all settled 30 of 30, median settling 2.05 / 2.39 / 3.02 s, mean RMSE
+#: 6.4 / 5.2 / 4.5 mm (measured 2026-12-24): 5 is between the two.
+ADAPTIVE_FF_DESIGNS: dict[float, dict[str, Any]] = {
+    1e-3: dict(omega=10.0, zeta=0.9, delay=0),
+    RIG_DT: dict(omega=5.0, zeta=1.0, delay=RIG_DELAY_TICKS),
 }
 
 #: dt (s) -> MRAC settings at the rig's loop (see the module docstring); the 1 kHz loop keeps

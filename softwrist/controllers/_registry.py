@@ -12,9 +12,9 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 from .._params import WristParams
-from ._adaptive import AdaptiveNeuroController, load_shipped_network
+from ._adaptive import load_shipped_network
 from ._designs import (
-    ADAPTIVE_DESIGNS,
+    ADAPTIVE_FF_DESIGNS,
     LQG_DESIGNS,
     MODEL_DESIGNS,
     MRAC_DESIGNS,
@@ -28,6 +28,7 @@ from ._model_based import ModelBased
 from ._mrac import MRAC
 from ._pid import PID
 from ._smc import SlidingMode
+from ._stiffness import AdaptiveFeedforward
 from ._trajectory import SmoothedReference
 from .base import AbstractController, resolve_params
 
@@ -59,12 +60,18 @@ def register_controller(
     _REGISTRY[name] = _Entry(factory, help)
 
 
-def _shipped(name: str, adaptive: bool = False):
+def _shipped(name: str):
+    return lambda params, dt: load_shipped_network(name, params, dt)
+
+
+def _feedforward(adapt: bool):
+    """`nn_e2e` in the feed-forward loop of its loop's shipped design, its model estimated
+    online (`adapt`) or the nominal one (the same loop with adaptation off)."""
+
     def make(params: WristParams, dt: float) -> AbstractController:
-        nn = load_shipped_network(name, params, dt)
-        if not adaptive:
-            return nn
-        return AdaptiveNeuroController(nn, **(design_for(ADAPTIVE_DESIGNS, dt) or {}))
+        nn = load_shipped_network("nn_e2e", params, dt)
+        design = design_for(ADAPTIVE_FF_DESIGNS, dt) or {"omega": 5.0, "zeta": 1.0}
+        return AdaptiveFeedforward(nn, params, adapt=adapt, **design)
 
     return make
 
@@ -108,7 +115,14 @@ register_controller(
     "nn_e2e", _shipped("nn_e2e"), "shipped network trained end to end through the plant"
 )
 register_controller(
-    "nn_adaptive", _shipped("nn_e2e", adaptive=True), "nn_e2e with online last-layer adaptation"
+    "nn_ff",
+    _feedforward(adapt=False),
+    "nn_e2e on a smooth trajectory plus the nominal first-mode model's feed-forward",
+)
+register_controller(
+    "nn_adaptive",
+    _feedforward(adapt=True),
+    "nn_ff with the feed-forward's model (springs, inertia) estimated online",
 )
 register_controller(
     "smc",

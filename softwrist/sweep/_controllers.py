@@ -9,4 +9,4 @@ from ..controllers import CONTROLLER_NAMES as CONTROLLER_NAMES
 from ..controllers import make_controller as make_controller
 
 #: Controllers whose shipped weights are fitted at 1 kHz and run at no other rate.
-FIXED_RATE_CONTROLLERS = ("nn", "nn_lm", "nn_e2e", "nn_adaptive")
+FIXED_RATE_CONTROLLERS = ("nn", "nn_lm", "nn_e2e", "nn_ff", "nn_adaptive")
