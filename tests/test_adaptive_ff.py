@@ -87,3 +87,27 @@ def test_bad_input():
         AdaptiveFeedforward(nn, p, s_min=1.2)
     with pytest.raises(ValueError, match="lam"):
         AdaptiveFeedforward(nn, p, lam=0.0)
+
+
+def test_estimator_reads_the_plant_output_not_the_corrected_measurement():
+    """With the orientation correction on, `measurement` carries the correction's offset and
+    `raw_measurement` the plant's own deflection: the estimator follows the latter (its filters
+    and estimate are those of an observation without the offset), the network the former."""
+    from softwrist.controllers import Observation
+
+    p = sw.WristParams()
+    ctrl = AdaptiveFeedforward(make_controller("pid", p, dt=1e-3), p)
+    step = eqx.filter_jit(ctrl.step)
+    z2 = jnp.zeros(2)
+    raw = jnp.array([0.01, -0.02])
+    plain = Observation(jnp.array([0.02, 0.0]), z2, z2, z2, raw)
+    shifted = Observation(jnp.array([0.02, 0.0]), z2, z2, z2, raw + 3e-3, raw_measurement=raw)
+    a = b = ctrl.init()
+    for _ in range(ctrl.warmup + 50):
+        u_a, a = step(a, plain)
+        u_b, b = step(b, shifted)
+        b = eqx.tree_at(lambda s: s.history, b, a.history)  # the same commands fed back
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(b.theta, a.theta, rtol=0, atol=1e-15)
+    assert np.abs(np.asarray(u_b - u_a)).max() > 1e-3  # the feedback saw the offset
+    assert plain.plant_output is plain.measurement and shifted.plant_output is raw

@@ -80,8 +80,9 @@ class AdaptiveFeedforward(AbstractController):
     `z = b F[w] - a1 F[y]' = s (a0 F[y]) + mu F[y]'' + d` is linear in `theta = (s, mu, d)`, which
     a Kalman filter estimates from a random walk of intensity `q` per second (springs that
     fatigue or warm, a load picked up) and a residual variance `r` (what the first mode leaves
-    out). The command fed to it is the one held over the interval the measurement describes,
-    `delay` ticks before it. It starts at the nominal plant (`d = -a0 y_g`) with standard
+    out). It reads the plant's own output (`Observation.plant_output`: the measurement before
+    any orientation correction, whose offset is not the plant's), and the command fed to it is
+    the one held over the interval the measurement describes, `delay` ticks before it. It starts at the nominal plant (`d = -a0 y_g`) with standard
     deviations `prior` (`s`, `mu`) and `prior_d`, and does not update for the filter's
     warm-up, `ceil(8 / (lam dt))` ticks, while the filters still remember the state they were
     started in (the simulator's 2 s hold covers it). `d` is estimated so that a load does not
@@ -208,7 +209,8 @@ class AdaptiveFeedforward(AbstractController):
         m, traj = self.model, state.trajectory
         y = obs.measurement
         if self.adapt:
-            x, theta, cov = self.estimate(state, y)
+            # the plant's own output: an orientation correction's offset is not the plant's
+            x, theta, cov = self.estimate(state, obs.plant_output)
         else:
             x, theta, cov = state.x, state.theta, state.cov
         # the trajectory where SmoothedReference starts it, half a tick on

@@ -136,6 +136,7 @@ class SmoothedReference(AbstractController):
             reference_accel=accel,
             reference_angle=obs.reference_angle,
             measurement=obs.measurement,
+            raw_measurement=obs.raw_measurement,
         )
         u, inner = self.inner.step(state.inner, smooth)
         if self.model is not None and self.current_limit is not None:

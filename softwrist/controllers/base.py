@@ -48,7 +48,11 @@ class Observation(eqx.Module):
       reference (zero on a held step except at the jump tick).
     - `reference_angle`: the target bending angle (rad) behind `reference` (for feed-forward
       from inverse statics).
-    - `measurement`: measured tip deflection `y_o` (m), possibly delayed and noisy.
+    - `measurement`: measured tip deflection `y_o` (m), possibly delayed and noisy; with the
+      simulator's orientation correction on (`Scenario.orientation_tau`), corrected by it.
+    - `raw_measurement`: the measured tip deflection before that correction (m), for a
+      controller that identifies the plant from it (`AdaptiveFeedforward`); `None` (the
+      default): the same as `measurement`.
     """
 
     reference: Float[Array, "2"]
@@ -56,6 +60,12 @@ class Observation(eqx.Module):
     reference_accel: Float[Array, "2"]
     reference_angle: Float[Array, "2"]
     measurement: Float[Array, "2"]
+    raw_measurement: Float[Array, "2"] | None = None
+
+    @property
+    def plant_output(self) -> Float[Array, "2"]:
+        """The deflection the plant gave: `raw_measurement`, else `measurement` (m)."""
+        return self.measurement if self.raw_measurement is None else self.raw_measurement
 
     @property
     def error(self) -> Float[Array, "2"]:
