@@ -40,9 +40,8 @@ def _estimate_open_loop(params, nominal, plane_current, delay=0):
         # the command held over the interval that ends at this sample
         state = eqx.tree_at(lambda s: s.history, state, u_k[None])
         x, theta, cov = ctrl.estimate(state, y_k)
-        state = eqx.tree_at(lambda s: (s.x, s.theta, s.cov, s.started, s.ticks), state,
-                            (x, theta, cov, jnp.ones(()),
-                             jnp.minimum(state.ticks + 1, ctrl.warmup)))  # fmt: skip
+        state = eqx.tree_at(lambda s: (s.x, s.theta, s.cov, s.ticks), state,
+                            (x, theta, cov, jnp.minimum(state.ticks + 1, ctrl.warmup)))  # fmt: skip
         return state, theta
 
     _, theta = jax.lax.scan(body, ctrl.init(), (y, jnp.asarray(plane_current)))

@@ -70,7 +70,7 @@ def _feedforward(adapt: bool):
 
     def make(params: WristParams, dt: float) -> AbstractController:
         nn = load_shipped_network("nn_e2e", params, dt)
-        design = design_for(ADAPTIVE_FF_DESIGNS, dt) or {"omega": 5.0, "zeta": 1.0}
+        design = design_for(ADAPTIVE_FF_DESIGNS, dt) or {}
         return AdaptiveFeedforward(nn, params, adapt=adapt, **design)
 
     return make

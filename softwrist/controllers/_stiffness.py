@@ -28,15 +28,14 @@ class AdaptiveFeedforwardState(eqx.Module):
     """The estimator's filter states `x` (2 planes, 7: the motor's lagged command `w`, then
     `F[w]` and its first two derivatives, then `F[y]` and its first two derivatives), the
     estimate `theta` (2 planes, `(s, mu, d)`), its covariance `cov`, the commands of the last
-    `delay + 1` ticks `history` (oldest first), whether the first tick has been seen
-    (`started`), the ticks seen up to the warm-up (`ticks`), and the trajectory generator's state
-    (`trajectory`, which carries the wrapped controller's)."""
+    `delay + 1` ticks `history` (oldest first), the ticks seen up to the warm-up (`ticks`; 0
+    before the first), and the trajectory generator's state (`trajectory`, which carries the
+    wrapped controller's)."""
 
     x: Float[Array, "2 7"]
     theta: Float[Array, "2 3"]
     cov: Float[Array, "2 3 3"]
     history: Float[Array, "n 2"]
-    started: Float[Array, ""]
     ticks: Int[Array, ""]
     trajectory: SmoothedState
 
@@ -174,7 +173,6 @@ class AdaptiveFeedforward(AbstractController):
             theta=theta,
             cov=jnp.broadcast_to(self.cov0, (2, 3, 3)),
             history=jnp.zeros((self.delay + 1, 2)),
-            started=jnp.zeros(()),
             ticks=jnp.zeros((), dtype=jnp.int32),
             trajectory=self.trajectory.init(),
         )
@@ -189,8 +187,9 @@ class AdaptiveFeedforward(AbstractController):
         w0 = m.a0 * (y - m.gravity_offset) / m.b
         zero = jnp.zeros_like(y)
         start = jnp.stack([w0, w0, zero, zero, y, zero, zero], axis=1)
-        x = jnp.where(state.started > 0, state.x, start)
-        u_seen = jnp.where(state.started > 0, state.history[0], w0)
+        started = state.ticks > 0
+        x = jnp.where(started, state.x, start)
+        u_seen = jnp.where(started, state.history[0], w0)
         x = x @ self.phi.T + jnp.stack([u_seen, y], axis=1) @ self.gam.T
         z = m.b * x[:, 1] - m.a1 * x[:, 5]
         reg = jnp.stack([m.a0 * x[:, 4], x[:, 6], jnp.ones_like(y)], axis=1)  # (2, 3)
@@ -206,19 +205,17 @@ class AdaptiveFeedforward(AbstractController):
     def step(
         self, state: AdaptiveFeedforwardState, obs: Observation
     ) -> tuple[Float[Array, "2"], AdaptiveFeedforwardState]:
-        m, traj = self.model, state.trajectory
-        y = obs.measurement
+        traj = state.trajectory
         if self.adapt:
             # the plant's own output: an orientation correction's offset is not the plant's
             x, theta, cov = self.estimate(state, obs.plant_output)
         else:
             x, theta, cov = state.x, state.theta, state.cov
-        # the trajectory where SmoothedReference starts it, half a tick on
-        xd = jnp.where(traj.started > 0, traj.x, jnp.stack([y, jnp.zeros_like(y)]))
-        y_h, rate_h, accel_h = self.trajectory.midtick(xd, obs.reference)
+        # the trajectory half a tick on, inverted through the estimated model
+        xd = self.trajectory.trajectory_state(traj, obs.measurement)
+        midtick = self.trajectory.midtick(xd, obs.reference)
+        u_ff = self.model.inverse(*midtick, spring=theta[:, 0], inertia=theta[:, 1])
         u_inner, traj = self.trajectory.step(traj, obs)
-        s, mu = theta[:, 0], theta[:, 1]
-        u_ff = (mu * accel_h + m.a1 * rate_h + s * m.a0 * y_h - m.a0 * m.gravity_offset) / m.b
         u = jnp.clip(u_inner + u_ff, -self.current_limit, self.current_limit)
         history = jnp.concatenate([state.history[1:], u[None]], axis=0)
         return u, AdaptiveFeedforwardState(
@@ -226,7 +223,6 @@ class AdaptiveFeedforward(AbstractController):
             theta=theta,
             cov=cov,
             history=history,
-            started=jnp.ones(()),
             ticks=jnp.minimum(state.ticks + 1, self.warmup),
             trajectory=traj,
         )

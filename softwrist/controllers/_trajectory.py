@@ -109,6 +109,14 @@ class SmoothedReference(AbstractController):
         # the trajectory's y_d'' (the model's right-hand side)
         return self.omega**2 * (r - y) - 2 * self.zeta * self.omega * rate
 
+    def trajectory_state(
+        self, state: SmoothedState, measurement: Float[Array, "2"]
+    ) -> Float[Array, "2 2"]:
+        """The trajectory's `(y_d, y_d')` at this tick: the state's, or on the first tick at
+        rest at the `measurement` (m), where the wrist is measured to be."""
+        start = jnp.stack([measurement, jnp.zeros_like(measurement)])
+        return jnp.where(state.started > 0, state.x, start)
+
     def midtick(
         self, x: Float[Array, "2 2"], r: Float[Array, "2"]
     ) -> tuple[Float[Array, "2"], Float[Array, "2"], Float[Array, "2"]]:
@@ -125,9 +133,7 @@ class SmoothedReference(AbstractController):
         self, state: SmoothedState, obs: Observation
     ) -> tuple[Float[Array, "2"], SmoothedState]:
         r = obs.reference
-        # the first tick starts the trajectory at rest where the wrist is measured to be
-        start = jnp.stack([obs.measurement, jnp.zeros_like(r)])
-        x = jnp.where(state.started > 0, state.x, start)
+        x = self.trajectory_state(state, obs.measurement)
         y_d, rate = x[0], x[1]
         accel = self._accel(r, y_d, rate)
         smooth = Observation(
@@ -142,9 +148,7 @@ class SmoothedReference(AbstractController):
         if self.model is not None and self.current_limit is not None:
             # the trajectory half a tick on: the current held over the tick is the model's
             # inverse at the tick's middle, which follows it to O(dt^2), not O(dt)
-            m = self.model
-            y_h, rate_h, accel_h = self.midtick(x, r)
-            u_ff = (accel_h + m.a1 * rate_h + m.a0 * (y_h - m.gravity_offset)) / m.b
+            u_ff = self.model.inverse(*self.midtick(x, r))
             u = jnp.clip(u + u_ff, -self.current_limit, self.current_limit)
         x_new = self.phi @ x + self.gam[:, None] * r[None, :]
         return u, SmoothedState(x=x_new, started=jnp.ones(()), inner=inner)

@@ -275,6 +275,14 @@ class SecondOrderModel(eqx.Module):
     gain: Float[Array, ""]
     gravity_offset: Float[Array, "2"]
 
+    def inverse(self, y, rate, accel, spring=1.0, inertia=1.0) -> Float[Array, "2"]:
+        """The plane currents (A) that drive the model along `(y, y', y'')` (m, m/s, m/s^2),
+        with its spring scaled by `spring` and its inertia by `inertia`:
+        `(inertia y'' + a1 y' + a0 (spring y - y_g)) / b`."""
+        return (
+            inertia * accel + self.a1 * rate + self.a0 * (spring * y - self.gravity_offset)
+        ) / self.b
+
 
 def nominal_model(params: WristParams, angle: float = math.radians(30.0)) -> SecondOrderModel:
     """[`SecondOrderModel`][] of the plant with `params` around a bend of `angle` (rad) in plane
