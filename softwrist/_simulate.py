@@ -766,7 +766,7 @@ def _simulate(
             reference_accel=acc,
             reference_angle=ang,
             measurement=measured,
-            raw_measurement=seen[:2],
+            raw_measurement=seen[:2] if tau > 0 else None,  # None: not corrected
         )
         u, cstate = controller.step(cstate, obs)
         currents = _motor_currents(u)

@@ -110,3 +110,104 @@ def test_estimator_reads_the_plant_output_not_the_corrected_measurement():
     np.testing.assert_allclose(b.theta, a.theta, rtol=0, atol=1e-15)
     assert np.abs(np.asarray(u_b - u_a)).max() > 1e-3  # the feedback saw the offset
     assert plain.plant_output is plain.measurement and shifted.plant_output is raw
+
+
+@pytest.mark.parametrize("scale", [0.5, 1.5])
+def test_retarget_statics_are_the_scaled_plants(scale):
+    """The deflection shift the retargeting uses is the scaled plant's exact inverse statics
+    (`reference_deflection` of the plant with every spring scaled), and its reading of the
+    nominal springs is the first-mode model's secant between the straight and the bent wrist."""
+    from softwrist._simulate import reference_deflection
+    from softwrist.controllers.base import nominal_model
+
+    p = sw.WristParams()
+    statics = AdaptiveFeedforward(make_controller("pid", p, dt=1e-3), p, retarget=True).statics
+    scaled = p.replace(spring_stiffness=p.spring_stiffness * scale)
+    model = nominal_model(p)
+    straight_u = plane_commands_from_motor(currents_for(p, jnp.zeros(2)))
+    straight_y = reference_deflection(p, jnp.zeros(2))
+    for plane, deg in ((0, 30.0), (1, 30.0), (0, 45.0), (1, -15.0)):
+        a = jnp.zeros(2).at[plane].set(np.radians(deg))
+        want = reference_deflection(scaled, a) - reference_deflection(p, a)
+        np.testing.assert_allclose(statics.offset(a, jnp.asarray(scale)), want, rtol=0, atol=1e-9)
+        u = plane_commands_from_motor(currents_for(p, a))
+        secant = model.b * (u - straight_u) / (model.a0 * (reference_deflection(p, a) - straight_y))
+        np.testing.assert_allclose(statics.reading(a)[plane], secant[plane], rtol=1e-9)
+    # the shifts are not small: 0.5x springs move the 30 deg extension target by 4.5 mm
+    ext = jnp.array([0.0, np.radians(30.0)])
+    assert abs(float(statics.offset(ext, jnp.asarray(0.5))[1])) > 4e-3
+
+
+def test_retarget_brings_the_angle_on_weaker_springs():
+    """On 0.7x springs (30 deg extension, 1 kHz, 3 s) the nominal deflection target is another
+    angle; retargeting takes the angle error at steady state down by more than 5x (measured
+    4.9e-2 -> 4.5e-3 rad at 3 s, 9.5x), and on the nominal plant it stays under 1e-3 rad (2e-4)."""
+    from softwrist._conventions import DIRECTIONS
+    from softwrist._episode import episode_metrics
+
+    p = sw.WristParams()
+    nn = make_controller("nn_e2e", p, dt=1e-3)
+    cases = [HeldOutCase("nominal"), HeldOutCase("s", stiffness_scale=(0.7,) * 5)]
+    scen, labels = robust_scenarios("1kHz", cases=cases, directions=[("extension", 30.0)],
+                                    duration=3.0)  # fmt: skip
+    plane = DIRECTIONS["extension"][0]
+    err = {}
+    for retarget in (False, True):
+        res = simulate_many(p, AdaptiveFeedforward(nn, p, retarget=retarget), scen)
+        err[retarget] = [
+            episode_metrics(res.member(i), plane)["steady_state_error_rad"]
+            for i in range(len(labels))
+        ]
+    assert err[True][0] < 1e-3
+    assert err[True][1] < err[False][1] / 5
+
+
+def test_retarget_holds_its_estimate_after_the_window_and_not_on_a_corrected_loop():
+    """The retargeting's spring follows the estimate for `retarget_window` after the target
+    angle changes, then holds it while the estimate goes on moving; a loop whose measurement is
+    orientation-corrected (`raw_measurement` given) gets no shift at all."""
+    from softwrist.controllers import Observation
+
+    p = sw.WristParams()
+    inner = make_controller("pid", p, dt=1e-3)
+    fast = {"lam": 40.0}  # a short warm-up (200 ticks) keeps the test short
+    ctrl = AdaptiveFeedforward(inner, p, retarget=True, retarget_window=0.2, **fast)
+    plain = AdaptiveFeedforward(inner, p, **fast)
+    step = eqx.filter_jit(ctrl.step)
+    z2 = jnp.zeros(2)
+    target = jnp.array([0.02, 0.0])
+    angle = jnp.array([np.radians(30.0), 0.0])
+    state, springs, estimates = ctrl.init(), [], []
+    for k in range(ctrl.warmup + 600):
+        a = angle if k >= ctrl.warmup else z2
+        y = target * min(1.0, max(0, k - ctrl.warmup) / 300) * 0.8  # a slow, short response
+        _, state = step(state, Observation(target, z2, z2, a, y))
+        springs.append(float(state.target_spring))
+        estimates.append(np.asarray(state.theta))
+    w = ctrl.warmup
+    assert ctrl.window == 200
+    assert springs[w + 150] != springs[w + 50]  # follows within the window
+    assert springs[-1] == springs[w + 200]  # then holds
+    assert np.abs(estimates[-1] - estimates[w + 200]).max() > 1e-6  # the estimate moves on
+    # the corrected loop: the same commands as without retargeting
+    plain_step = eqx.filter_jit(plain.step)
+    sa, sb = ctrl.init(), plain.init()
+    for _ in range(ctrl.warmup + 100):
+        obs = Observation(target, z2, z2, angle, target * 0.5, raw_measurement=target * 0.4)
+        ua, sa = step(sa, obs)
+        ub, sb = plain_step(sb, obs)
+    np.testing.assert_allclose(ua, ub, rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="retarget_window"):
+        AdaptiveFeedforward(inner, p, retarget=True, retarget_window=0.0)
+    # with_retarget turns it on in a built loop: the same commands as building it on
+    later = plain.with_retarget(p, window=0.2)
+    later_step = eqx.filter_jit(later.step)
+    sa, sb = ctrl.init(), later.init()
+    for k in range(ctrl.warmup + 100):
+        obs = Observation(target, z2, z2, angle if k > 50 else z2, target * k / 300)
+        ua, sa = step(sa, obs)
+        ub, sb = later_step(sb, obs)
+    np.testing.assert_allclose(ub, ua, rtol=0, atol=1e-15)
+    assert float(sa.target_spring) != 1.0
+    with pytest.raises(ValueError, match="adaptation on"):
+        AdaptiveFeedforward(inner, p, adapt=False, **fast).with_retarget(p)

@@ -252,3 +252,21 @@ def test_simulate_feedforward_and_the_rig_networks(capsys):
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "already follows its own trajectory" in err[0]
+
+
+def test_simulate_retarget(capsys):
+    """`--retarget` aims nn_adaptive at the target angle on the estimated springs: on halved
+    springs, 30 deg of extension, 3 s, the angle error at the end is under 0.03 rad (without it
+    0.11 rad; benchmarks/retarget-2026-12-24.md: 0.013 at 5 s; the comparison on the same loop
+    is tests/test_adaptive_ff.py's); it is a one-line error on a controller that estimates
+    nothing and together with the orientation correction."""
+    base = ["simulate", "--controller", "nn_adaptive", "--json", "--direction", "extension",
+            "--stiffness-scale", "0.5", "--duration", "3", "--retarget"]  # fmt: skip
+    assert main(base) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["status"] == "successful" and m["steady_state_error_rad"] < 0.03, m
+    for bad, says in ((["--controller", "pid"], "needs a controller that estimates"),
+                      (["--orientation-tau", "0.5"], "--retarget and --orientation-tau")):  # fmt: skip
+        assert main([*base, *bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0], err

@@ -93,6 +93,13 @@ def register(sub) -> argparse.ArgumentParser:
         "model is that trajectory",
     )
     p.add_argument(
+        "--retarget",
+        action="store_true",
+        help="nn_adaptive only: aim the deflection at the one that holds the target angle on "
+        "the estimated springs (AdaptiveFeedforward.with_retarget; off by default: it gains on "
+        "uniformly scaled springs and loses on uneven ones, benchmarks/retarget-2026-12-24.md)",
+    )
+    p.add_argument(
         "--seed", type=integer("--seed", 0, 2**32 - 1), default=0, help="noise seed (default 0)"
     )
     p.add_argument(
@@ -208,6 +215,18 @@ def _run_closed_loop(args) -> int:
         ctrl = make_controller(args.controller, params, dt=dt)
     except ValueError as err:  # e.g. a network shipped for another loop
         raise CLIError(str(err)) from None
+    if args.retarget:
+        if not (isinstance(ctrl, AdaptiveFeedforward) and ctrl.adapt):
+            raise CLIError(
+                f"--retarget needs a controller that estimates its springs (nn_adaptive), not "
+                f"{args.controller}"
+            )
+        if args.orientation_tau > 0:
+            raise CLIError(
+                "--retarget and --orientation-tau both bring the angle to target (the marker's "
+                "orientation would undo the retargeting): give one of them"
+            )
+        ctrl = ctrl.with_retarget(params)
     if args.feedforward:
         if isinstance(ctrl, AdaptiveFeedforward):
             raise CLIError(
@@ -222,7 +241,7 @@ def _run_closed_loop(args) -> int:
 
         meta = {"controller": args.controller, "direction": direction, "angle_deg": args.angle, "motion": args.motion,
                 "stiffness_scale": args.stiffness_scale, "dt_s": dt, "feedforward": args.feedforward,
-                "orientation_tau_s": args.orientation_tau, "metrics": metrics}  # fmt: skip
+                "retarget": args.retarget, "orientation_tau_s": args.orientation_tau, "metrics": metrics}  # fmt: skip
         save_measured_log(args.save, res, args.noise_std, args.seed, params=params, metadata=meta)
     elif args.save:
         meta = {
@@ -230,6 +249,7 @@ def _run_closed_loop(args) -> int:
             "motion": args.motion, "stiffness_scale": args.stiffness_scale,
             "disturbance_N": args.disturbance, "payload_kg": args.payload, "rig": args.rig,
             "prefilter": args.prefilter, "feedforward": args.feedforward, "seed": args.seed,
+            "retarget": args.retarget,
             "dt_s": dt,
             "orientation_tau_s": args.orientation_tau, "metrics": metrics,
         }  # fmt: skip

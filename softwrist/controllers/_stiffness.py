@@ -11,6 +11,8 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .._params import WristParams
+from .._plant import WristPlant, build_plant, rotations_from_angles, static_compliance
+from .._tendon import motor_from_plane_moment
 from ._trajectory import SmoothedReference, SmoothedState
 from .base import (
     AbstractController,
@@ -19,6 +21,7 @@ from .base import (
     as_scalar,
     check_positive,
     nominal_model,
+    plane_commands_from_motor,
 )
 
 __all__ = ["AdaptiveFeedforward", "AdaptiveFeedforwardState"]
@@ -29,8 +32,10 @@ class AdaptiveFeedforwardState(eqx.Module):
     `F[w]` and its first two derivatives, then `F[y]` and its first two derivatives), the
     estimate `theta` (2 planes, `(s, mu, d)`), its covariance `cov`, the commands of the last
     `delay + 1` ticks `history` (oldest first), the ticks seen up to the warm-up (`ticks`; 0
-    before the first), and the trajectory generator's state (`trajectory`, which carries the
-    wrapped controller's)."""
+    before the first), the trajectory generator's state (`trajectory`, which carries the
+    wrapped controller's), and the retargeting's (`target_spring`, the spring scale the target
+    deflection is placed for; `last_angle`, the previous tick's target angles; `since`, ticks
+    since they last changed, up to the window)."""
 
     x: Float[Array, "2 7"]
     theta: Float[Array, "2 3"]
@@ -38,6 +43,89 @@ class AdaptiveFeedforwardState(eqx.Module):
     history: Float[Array, "n 2"]
     ticks: Int[Array, ""]
     trajectory: SmoothedState
+    target_spring: Float[Array, ""]
+    last_angle: Float[Array, "2"]
+    since: Int[Array, ""]
+
+
+#: The bends (rad, each plane) at which [`_NominalStatics`][] tabulates the first-mode model's
+#: reading of the nominal springs: +-60 deg in 2.5 deg steps, 0 left out (the reading is 0/0
+#: there; interpolation bridges it).
+_READING_GRID = np.radians(np.concatenate([np.arange(-60.0, 0.0, 2.5), np.arange(2.5, 60.1, 2.5)]))
+
+
+@final
+class _NominalStatics(eqx.Module):
+    """The nominal plant's exact statics, for the deflection that holds a bend on springs all
+    scaled by one factor, and what the estimator reads of the nominal springs.
+
+    With every spring scaled by `s` the stiffness matrix is `s K`, so the static modal state
+    that holds the angles `a` is `q_s(a) = q(a) + (1/s - 1) q(0)`: the tendons' share of the
+    state is the same for the same angles, and gravity's share (`q(0)`, the state that holds the
+    straight wrist against the hand's weight) is `1/s` times the nominal one (exact to rounding
+    on the credible preset at +-30 and +-45 deg in either plane, s = 0.5 and 1.5, but for
+    30 deg of flexion on 1.5x springs, off by 4e-5 m, where the tendons that hold it change).
+    [`offset`][] gives the deflection `tip(q_s(a)) - tip(q(a))`.
+
+    The first-mode model's gain is the secant of the 30 deg bend of plane 0; between the
+    straight wrist and another bend the nominal statics are not that line (gravity's moment
+    changes as the wrist bends, the tip's map is not linear), so an estimate of `s` taken from
+    those two poses reads `s` times `b (u(a) - u(0)) / (a0 (y(a) - y(0)))` of the nominal plant
+    (0.973 at 15 deg and 0.991 at 30 deg of extension, 1.034 at 45 deg ulnar). [`reading`][]
+    gives it, tabulated per plane on `_READING_GRID`, so that an estimate is referred to it."""
+
+    plant: WristPlant
+    compliance: Float[Array, ""]
+    theta_g: Float[Array, "2"]
+    straight: Float[Array, "25"]
+    readings: Float[Array, "2 n"]
+
+    def __init__(self, params: WristParams, model: SecondOrderModel):
+        # one compiled program: op by op the plant's statics and the 96 static solves of the
+        # table took ~30 s
+        fields = _statics_jit(params, model)
+        self.plant, self.compliance, self.theta_g, self.straight, self.readings = fields
+
+    def held(self, angles: Float[Array, "2"]):
+        """The nominal plant's static state that holds `angles` (rad) against gravity, its
+        plane commands (A) and its tip deflection (m)."""
+        return _held(self.plant, self.compliance, self.theta_g, angles)
+
+    def offset(self, angles: Float[Array, "2"], spring: Float[Array, ""]) -> Float[Array, "2"]:
+        """How far (m) the deflection that holds `angles` on springs scaled by `spring` lies from
+        the nominal one."""
+        state, _, tip = self.held(angles)
+        shifted = eqx.tree_at(lambda s: s.q, state, state.q + (1 / spring - 1) * self.straight)
+        return self.plant.observe(shifted).tip_deflection - tip
+
+    def reading(self, angles: Float[Array, "2"]) -> Float[Array, "2"]:
+        """What the estimator reads of the nominal springs (per plane) for a step to `angles`."""
+        grid = jnp.asarray(_READING_GRID)
+        return jnp.stack([jnp.interp(angles[p], grid, self.readings[p]) for p in (0, 1)])
+
+
+def _held(plant: WristPlant, compliance, theta_g, angles):
+    moments = (rotations_from_angles(angles) - theta_g) / compliance
+    currents = motor_from_plane_moment(plant.params, moments)
+    state = plant.static_state(currents)
+    return state, plane_commands_from_motor(currents), plant.observe(state).tip_deflection
+
+
+def _statics(params: WristParams, model: SecondOrderModel):
+    plant = build_plant(params)
+    compliance, theta_g = static_compliance(params)
+    rest, u0, y0 = _held(plant, compliance, theta_g, jnp.zeros(2))
+
+    def reading(a, plane):
+        _, u, y = _held(plant, compliance, theta_g, jnp.zeros(2).at[plane].set(a))
+        return model.b * (u - u0)[plane] / (model.a0 * (y - y0)[plane])
+
+    grid = jnp.asarray(_READING_GRID)
+    readings = jnp.stack([jax.vmap(lambda a, p=p: reading(a, p))(grid) for p in (0, 1)])
+    return plant, compliance, theta_g, rest.q, readings
+
+
+_statics_jit = eqx.filter_jit(_statics)
 
 
 def _filter_matrices(lam: float, tau_m: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -93,12 +181,32 @@ class AdaptiveFeedforward(AbstractController):
     feedback or feeding the spring current forward on the raw step each lose RMSE on some of
     the springs, while this loop gains on every scale (`benchmarks/adaptation-bound-2026-12-24.md`).
 
+    **Retargeting** (`retarget=True`; off by default). The loop regulates the deflection that
+    the *nominal* statics give the target angle; on other springs that deflection is another
+    angle (the hand's weight bends weaker springs further: 0.11 rad on halved springs, 30 deg
+    of extension). With `retarget` the target deflection is moved to the one that holds the
+    target angle on springs all scaled by the estimate (`_NominalStatics`: exact for a uniform
+    scale), the two planes' estimates of `s` pooled by their variances and each referred to
+    what the estimator reads of the nominal springs for that step. The estimate it uses is the
+    one the commanded motion identifies: taken until `retarget_window` s after the target
+    angle last changed, then held, because a push or a load at rest moves the estimate
+    (a 2 N push took `s` 1 -> 0.84) and would move the target with it. It acts only on a loop
+    whose measurement is not corrected by the marker's orientation (`Observation.raw_measurement`
+    is None): that correction already brings the angle to target, and it would undo the shift.
+    What it gains and loses, on the design set and the held-out set:
+    `benchmarks/retarget-2026-12-24.md` (angle error at steady state 8-22x smaller on the
+    held-out 0.5x and 1.5x springs at 1 kHz; larger on the per-spring patterns, which a uniform
+    scale does not describe, and on the rig's 0.5x ulnar step, where the loop does not settle).
+
     **Arguments:** `inner` (any controller), `params` (the nominal plant), `omega` (rad/s),
     `zeta` (the trajectory), `adapt` (default `True`), `lam` (rad/s, default 5), `q` ((3,),
     default `(1e-3, 1e-3, 1e-2)`: a 10 % change of `s` or `mu` within about 10 s), `r`
     ((m/s^2)^2, default 1e-3), `prior` (default 0.3: the training set's springs are 0.7-1.3
     times nominal), `prior_d` (m/s^2, default 1), `delay` (ticks, default 0; the rig's loop:
-    `RIG_DELAY_TICKS`), `s_min`, `s_max` (default 0.3, 3), `mu_min`, `mu_max` (default 0.5, 3).
+    `RIG_DELAY_TICKS`), `s_min`, `s_max` (default 0.3, 3), `mu_min`, `mu_max` (default 0.5, 3), `retarget` (default
+    `False`), `retarget_window` (s, default 1.5: the 1 kHz loop's trajectory settles in about
+    0.6 s and the estimate in about 1 s after a step; the training set's push comes 1.5-2.5 s
+    after it).
     """
 
     trajectory: SmoothedReference
@@ -111,6 +219,8 @@ class AdaptiveFeedforward(AbstractController):
     low: Float[Array, "2"]
     high: Float[Array, "2"]
     current_limit: Float[Array, ""]
+    statics: _NominalStatics | None
+    window: Int[Array, ""]
     adapt: bool = eqx.field(static=True)
     delay: int = eqx.field(static=True)
     warmup: int = eqx.field(static=True)
@@ -134,6 +244,8 @@ class AdaptiveFeedforward(AbstractController):
         s_max: float = 3.0,
         mu_min: float = 0.5,
         mu_max: float = 3.0,
+        retarget: bool = False,
+        retarget_window: float = 1.5,
     ):
         if not isinstance(inner, AbstractController):
             raise ValueError(f"inner must be a controller, got {type(inner).__name__}")
@@ -164,6 +276,26 @@ class AdaptiveFeedforward(AbstractController):
         self.low = jnp.asarray([s_min, mu_min], dtype=float)
         self.high = jnp.asarray([s_max, mu_max], dtype=float)
         self.current_limit = as_scalar("current_limit", params.current_limit)
+        self.statics = _NominalStatics(params, self.model) if retarget and self.adapt else None
+        check_positive("retarget_window", retarget_window)
+        self.window = jnp.asarray(max(1, round(retarget_window / inner.dt)), dtype=jnp.int32)
+
+    def with_retarget(self, params: WristParams, window: float = 1.5) -> AdaptiveFeedforward:
+        """This loop with retargeting on (as built with `retarget=True, retarget_window=window`);
+        `params` the nominal plant it was built on. **Raises** `ValueError` with adaptation off:
+        there is no estimate to retarget for."""
+        if not self.adapt:
+            raise ValueError("retargeting needs adaptation on (adapt=True): nothing is estimated")
+        if not isinstance(params, WristParams):
+            raise ValueError(f"params must be WristParams, got {type(params).__name__}")
+        check_positive("retarget_window", window)
+        ticks = jnp.asarray(max(1, round(window / self.dt)), dtype=jnp.int32)
+        return eqx.tree_at(
+            lambda c: (c.statics, c.window),
+            self,
+            (_NominalStatics(params, self.model), ticks),
+            is_leaf=lambda x: x is None,
+        )
 
     def init(self) -> AdaptiveFeedforwardState:
         m = self.model
@@ -175,6 +307,9 @@ class AdaptiveFeedforward(AbstractController):
             history=jnp.zeros((self.delay + 1, 2)),
             ticks=jnp.zeros((), dtype=jnp.int32),
             trajectory=self.trajectory.init(),
+            target_spring=jnp.ones(()),
+            last_angle=jnp.zeros(2),
+            since=self.window,
         )
 
     def estimate(
@@ -206,11 +341,25 @@ class AdaptiveFeedforward(AbstractController):
         self, state: AdaptiveFeedforwardState, obs: Observation
     ) -> tuple[Float[Array, "2"], AdaptiveFeedforwardState]:
         traj = state.trajectory
+        spring, since = state.target_spring, state.since
         if self.adapt:
             # the plant's own output: an orientation correction's offset is not the plant's
             x, theta, cov = self.estimate(state, obs.plant_output)
         else:
             x, theta, cov = state.x, state.theta, state.cov
+        if self.statics is not None and obs.raw_measurement is None:
+            # the deflection that holds the target angle on the estimated springs (both planes
+            # see the same springs: their estimates pooled by their variances)
+            w = 1.0 / cov[:, 0, 0]
+            spring = jnp.sum(w * theta[:, 0] / self.statics.reading(obs.reference_angle))
+            spring = spring / jnp.sum(w)
+            # taken while the commanded motion identifies it (up to `window` ticks after the
+            # target last changed), then held: a push or a load at rest is feedback's
+            moved = jnp.any(obs.reference_angle != state.last_angle)
+            since = jnp.where(moved, 0, jnp.minimum(state.since + 1, self.window))
+            spring = jnp.where(since < self.window, spring, state.target_spring)
+            shift = self.statics.offset(obs.reference_angle, spring)
+            obs = eqx.tree_at(lambda o: o.reference, obs, obs.reference + shift)
         # the trajectory half a tick on, inverted through the estimated model
         xd = self.trajectory.trajectory_state(traj, obs.measurement)
         midtick = self.trajectory.midtick(xd, obs.reference)
@@ -225,4 +374,7 @@ class AdaptiveFeedforward(AbstractController):
             history=history,
             ticks=jnp.minimum(state.ticks + 1, self.warmup),
             trajectory=traj,
+            target_spring=spring,
+            last_angle=obs.reference_angle,
+            since=since,
         )

@@ -52,7 +52,8 @@ class Observation(eqx.Module):
       simulator's orientation correction on (`Scenario.orientation_tau`), corrected by it.
     - `raw_measurement`: the measured tip deflection before that correction (m), for a
       controller that identifies the plant from it (`AdaptiveFeedforward`); `None` (the
-      default): the same as `measurement`.
+      default, and what the simulator passes with the correction off): not corrected, the
+      same as `measurement`.
     """
 
     reference: Float[Array, "2"]
