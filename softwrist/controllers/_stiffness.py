@@ -63,7 +63,7 @@ class _NominalStatics(eqx.Module):
     that holds the angles `a` is `q_s(a) = q(a) + (1/s - 1) q(0)`: the tendons' share of the
     state is the same for the same angles, and gravity's share (`q(0)`, the state that holds the
     straight wrist against the hand's weight) is `1/s` times the nominal one (exact to rounding
-    on the credible preset at +-30 and +-45 deg in either plane, s = 0.5 and 1.5, but for
+    on the credible preset at +30, +45 and -30 deg in either plane, s = 0.5 and 1.5, but for
     30 deg of flexion on 1.5x springs, off by 4e-5 m, where the tendons that hold it change).
     [`offset`][] gives the deflection `tip(q_s(a)) - tip(q(a))`.
 
@@ -82,7 +82,7 @@ class _NominalStatics(eqx.Module):
 
     def __init__(self, params: WristParams, model: SecondOrderModel):
         # one compiled program: op by op the plant's statics and the 96 static solves of the
-        # table took ~30 s
+        # table took ~17 s
         fields = _statics_jit(params, model)
         self.plant, self.compliance, self.theta_g, self.straight, self.readings = fields
 
@@ -126,6 +126,11 @@ def _statics(params: WristParams, model: SecondOrderModel):
 
 
 _statics_jit = eqx.filter_jit(_statics)
+
+
+def _window_ticks(window: float, dt: float) -> Int[Array, ""]:
+    check_positive("retarget_window", window)
+    return jnp.asarray(max(1, round(window / dt)), dtype=jnp.int32)
 
 
 def _filter_matrices(lam: float, tau_m: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -203,10 +208,11 @@ class AdaptiveFeedforward(AbstractController):
     default `(1e-3, 1e-3, 1e-2)`: a 10 % change of `s` or `mu` within about 10 s), `r`
     ((m/s^2)^2, default 1e-3), `prior` (default 0.3: the training set's springs are 0.7-1.3
     times nominal), `prior_d` (m/s^2, default 1), `delay` (ticks, default 0; the rig's loop:
-    `RIG_DELAY_TICKS`), `s_min`, `s_max` (default 0.3, 3), `mu_min`, `mu_max` (default 0.5, 3), `retarget` (default
-    `False`), `retarget_window` (s, default 1.5: the 1 kHz loop's trajectory settles in about
-    0.6 s and the estimate in about 1 s after a step; the training set's push comes 1.5-2.5 s
-    after it).
+    `RIG_DELAY_TICKS`), `s_min`, `s_max` (default 0.3, 3), `mu_min`, `mu_max` (default 0.5, 3),
+    `retarget` (default `False`), `retarget_window` (s, default 1.5: the 1 kHz loop's
+    trajectory settles in about 0.6 s and the estimate in about 1 s after a step; the training
+    set's push comes 1.5-2.5 s after it; a target that keeps moving, a ramp or a sinusoid, keeps
+    the window open).
     """
 
     trajectory: SmoothedReference
@@ -277,8 +283,7 @@ class AdaptiveFeedforward(AbstractController):
         self.high = jnp.asarray([s_max, mu_max], dtype=float)
         self.current_limit = as_scalar("current_limit", params.current_limit)
         self.statics = _NominalStatics(params, self.model) if retarget and self.adapt else None
-        check_positive("retarget_window", retarget_window)
-        self.window = jnp.asarray(max(1, round(retarget_window / inner.dt)), dtype=jnp.int32)
+        self.window = _window_ticks(retarget_window, inner.dt)
 
     def with_retarget(self, params: WristParams, window: float = 1.5) -> AdaptiveFeedforward:
         """This loop with retargeting on (as built with `retarget=True, retarget_window=window`);
@@ -288,8 +293,7 @@ class AdaptiveFeedforward(AbstractController):
             raise ValueError("retargeting needs adaptation on (adapt=True): nothing is estimated")
         if not isinstance(params, WristParams):
             raise ValueError(f"params must be WristParams, got {type(params).__name__}")
-        check_positive("retarget_window", window)
-        ticks = jnp.asarray(max(1, round(window / self.dt)), dtype=jnp.int32)
+        ticks = _window_ticks(window, self.dt)
         return eqx.tree_at(
             lambda c: (c.statics, c.window),
             self,
