@@ -201,7 +201,8 @@ class AdaptiveFeedforward(AbstractController):
     What it gains and loses, on the design set and the held-out set:
     `benchmarks/retarget-2026-12-24.md` (angle error at steady state 8-22x smaller on the
     held-out 0.5x and 1.5x springs at 1 kHz; larger on the per-spring patterns, which a uniform
-    scale does not describe, and on the rig's 0.5x ulnar step, where the loop does not settle).
+    scale does not describe, and on the rig's 0.5x ulnar step, whose springs the rig's loop reads
+    as 0.40 when the window closes).
 
     **Arguments:** `inner` (any controller), `params` (the nominal plant), `omega` (rad/s),
     `zeta` (the trajectory), `adapt` (default `True`), `lam` (rad/s, default 5), `q` ((3,),
