@@ -2,9 +2,10 @@
 (training-set plants) and on the held-out adaptation cases, at both loops
 (benchmarks/adaptive-ff-2026-12-24.md).
 
-Run: `python benchmarks/adaptive_ff.py [out.json]`. The 1 kHz loop follows the shipped
-`FEEDFORWARD_REFERENCE` (10 rad/s, zeta 0.9); the rig's loop 5 rad/s, zeta 1 (its delay and
-noise do not allow the faster one), with the estimator told the rig's delay.
+Run: `python benchmarks/adaptive_ff.py [out.json]`. The loops are the registry's `nn_adaptive`
+and `nn_ff` (`ADAPTIVE_FF_DESIGNS`): at 1 kHz the shipped `FEEDFORWARD_REFERENCE` (10 rad/s,
+zeta 0.9); at the rig's loop 5 rad/s, zeta 1 (its delay and noise do not allow the faster one),
+with the estimator told the rig's delay.
 """
 
 from __future__ import annotations
@@ -16,9 +17,7 @@ import jax
 
 import softwrist as sw
 from softwrist._robust import HELD_OUT_CASES, ROBUST_LOOPS, HeldOutCase, run_robust
-from softwrist.controllers import FEEDFORWARD_REFERENCE, AdaptiveFeedforward
-from softwrist.controllers._designs import RIG_DELAY_TICKS
-from softwrist.controllers._registry import make_controller
+from softwrist.controllers import make_controller
 
 DESIGN = (
     HeldOutCase("nominal"),
@@ -35,12 +34,8 @@ METRICS = (
 
 
 def make(name: str, params, dt: float):
-    rig = dt > 5e-3
-    ref = {"omega": 5.0, "zeta": 1.0} if rig else FEEDFORWARD_REFERENCE
-    return AdaptiveFeedforward(
-        make_controller("nn_e2e", params, dt=dt), params, adapt=name == "on",
-        delay=RIG_DELAY_TICKS if rig else 0, **ref,
-    )  # fmt: skip
+    """The registry's loop with adaptation on (`nn_adaptive`) or off (`nn_ff`)."""
+    return make_controller("nn_adaptive" if name == "on" else "nn_ff", params, dt=dt)
 
 
 def main(out: str | None = None) -> dict:

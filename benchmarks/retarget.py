@@ -19,9 +19,7 @@ import numpy as np
 import softwrist as sw
 from softwrist._design import design_set
 from softwrist._robust import HELD_OUT_CASES, ROBUST_LOOPS, HeldOutCase, run_robust
-from softwrist.controllers import FEEDFORWARD_REFERENCE, AdaptiveFeedforward
-from softwrist.controllers._designs import RIG_DELAY_TICKS
-from softwrist.controllers._registry import make_controller
+from softwrist.controllers import make_controller
 
 
 def design_cases() -> tuple[HeldOutCase, ...]:
@@ -48,12 +46,9 @@ METRICS = (
 
 
 def make(name: str, params, dt: float):
-    rig = dt > 5e-3
-    ref = {"omega": 5.0, "zeta": 1.0} if rig else FEEDFORWARD_REFERENCE
-    return AdaptiveFeedforward(
-        make_controller("nn_e2e", params, dt=dt), params, adapt=name != "off",
-        retarget=name == "retarget", delay=RIG_DELAY_TICKS if rig else 0, **ref,
-    )  # fmt: skip
+    """The registry's loops: `nn_ff`, `nn_adaptive`, and `nn_adaptive` with retargeting."""
+    ctrl = make_controller("nn_ff" if name == "off" else "nn_adaptive", params, dt=dt)
+    return ctrl.with_retarget(params) if name == "retarget" else ctrl
 
 
 def main(out: str | None = None) -> dict:
