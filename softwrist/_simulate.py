@@ -56,12 +56,25 @@ low-passed with time constant `tau` and subtracted, `y_c = y - LP(m)`. At high f
 controllers see `y` (their designed loop); at steady state `y_c = r` means `J (theta - theta_r)
 = 0`: the target angle, on any springs, with no model of them. The correction starts settled
 at the initial rest. A low-pass lags a mismatch that keeps changing (springs that drift: the
-held-out 30 % over 20 s left 3.3e-3 rad), so a trim is added: while the orientation seen is
-within [`ORIENTATION_TRIM_BAND`][] (rad, both planes) of the target, the orientation error
-`J (theta - theta_r)` is integrated at [`ORIENTATION_TRIM_GAIN`][]` / tau` per second and
-added back, `y_c = y - LP(m) + trim`; outside the band (the step's transient, a push) it
-holds, so it does not wind up on what the loop is already correcting. The rig's runtime runs
-the same law (`softwrist_rig.runtime.RigRuntime(orientation_tau=...)`).
+held-out 30 % over 20 s left 3.3e-3 rad), so a trim is added, `y_c = y - LP(m) + trim`:
+while the orientation seen is within [`ORIENTATION_TRIM_BAND`][] (rad, both planes) of the
+target, it integrates at [`ORIENTATION_TRIM_GAIN`][]` / tau` per second
+
+    (1 - k) (LP(m) - m - trim) + k J (theta - theta_r),
+
+and outside the band (the step's transient, a push) it holds. The first term is what the
+low-pass lags behind the mismatch and the trim has not yet taken up: it depends on the
+mismatch alone, not on how far the loop still is from its target, so it removes the lag
+without closing a loop around the controller. The second is the orientation error itself: it
+also takes up what a controller leaves behind a drifting plant, but it includes what the loop
+is still correcting, so on a loop that converges slowly (the rig's 100 Hz with 3 ticks of
+delay) it winds up and overshoots. Hence `k` = [`ORIENTATION_TRIM_SHARE`][] until the target
+has stood for [`ORIENTATION_TRIM_WINDOW`][] s, and 1 after: past the criteria's settling time
+what is left is a lag behind a slow change. `k = 1` throughout (the orientation error alone)
+was the law until 2026-12-24: on the nominal plant the rig's LQG ended its 30 deg ulnar step
+4.2e-3 rad off after 5 s, noise off; now 4.3e-4 rad
+(benchmarks/orientation-trim-2026-12-24.md). The rig's runtime runs the same law
+(`softwrist_rig.runtime.RigRuntime(orientation_tau=...)`).
 """
 
 from __future__ import annotations
@@ -138,9 +151,20 @@ RIG_NOISE_STD = 2e-4
 #: integral rate in units of 1 / `orientation_tau`, and the band (rad, both planes) of the
 #: orientation error within which it integrates. Chosen on a design set disjoint from the
 #: held-out set (`softwrist._robust`; docs/controllers.md); the rig's runtime uses the same
-#: (`softwrist_rig.runtime.ORIENTATION_TRIM_GAIN`, `ORIENTATION_TRIM_BAND`).
+#: (`softwrist_rig.runtime.ORIENTATION_TRIM_GAIN`, `_BAND`, `_SHARE`, `_WINDOW`).
 ORIENTATION_TRIM_GAIN = 1.0
 ORIENTATION_TRIM_BAND = 0.04
+#: The share of the orientation error in what the trim integrates until the target has stood
+#: for `ORIENTATION_TRIM_WINDOW`; the rest is the low-pass's own lag behind the mismatch
+#: (module docstring). 1 was the law before 2026-12-24 (the orientation error alone), which
+#: winds up on a loop still converging. Chosen from 0, 0.125, 0.25, 0.5 and 1, with the gain and
+#: band kept, on the design set that chose them, at both loops, for the most episodes meeting
+#: the criteria (benchmarks/orientation-trim-2026-12-24.md).
+ORIENTATION_TRIM_SHARE = 0.125
+#: Seconds after the target last changed from which the trim integrates the orientation error
+#: alone (share 1): the held-out criteria's 3 s settling, past which what a loop still leaves
+#: is its lag behind a slow change (springs that drift), not a transient.
+ORIENTATION_TRIM_WINDOW = 3.0
 
 #: Default pre-roll (s) of every episode ([`Scenario`][]`.hold`): the controller holds the wrist
 #: straight for 2 s before the reference starts, so that it has taken up the hand's weight
@@ -731,7 +755,7 @@ def _simulate(
     blend = 1.0 - math.exp(-dt / tau) if tau > 0 else 0.0
 
     def tick(carry, inputs):
-        state, cstate, buf, k, z = carry
+        state, cstate, buf, k, z, watch = carry
         ref, rate, acc, ang, wrench, nz, r_raw, jac = inputs
         # the tick's only output products: the block map gives the tip deflection (the
         # controller's measurement) and disc 5's rotations (recorded; angles after the loop)
@@ -751,14 +775,21 @@ def _simulate(
             # what the nominal statics get wrong here: the deflection seen against the one the
             # nominal model gives the orientation seen (to first order about the target);
             # low-passed (z[0]) and taken off, so the loop regulates the orientation at low
-            # frequency; near the target the orientation error is also integrated (the trim
-            # z[1]) and added back, which removes the low-pass's lag behind a drifting mismatch
+            # frequency; near the target the trim z[1] integrates what the low-pass lags
+            # behind the mismatch, and a share of the orientation error, and is added back
             off = seen[2:] - ang
             err = jac @ off
             mismatch = measured - r_raw - err
+            low = z[0] + blend * (mismatch - z[0])
             near = jnp.max(jnp.abs(off)) < ORIENTATION_TRIM_BAND
-            trim = z[1] + jnp.where(near, ORIENTATION_TRIM_GAIN * blend, 0.0) * err
-            z = jnp.stack([z[0] + blend * (mismatch - z[0]), trim])
+            # the time the target has stood; past the window the orientation error is all
+            # integrated (what is left then is the loop's lag behind a slow change)
+            stood = jnp.where(jnp.any(ang != watch[0]), 0.0, watch[1] + dt)
+            watch = (ang, stood)
+            share = jnp.where(stood >= ORIENTATION_TRIM_WINDOW, 1.0, ORIENTATION_TRIM_SHARE)
+            lag = (1.0 - share) * (low - mismatch - z[1]) + share * err
+            trim = z[1] + jnp.where(near, ORIENTATION_TRIM_GAIN * blend, 0.0) * lag
+            z = jnp.stack([low, trim])
             measured = measured - z[0] + z[1]
         obs = Observation(
             reference=ref,
@@ -782,7 +813,7 @@ def _simulate(
             return _fast_step(plant, gains, s, t_cmd, wrench, disc)
 
         state = jax.lax.fori_loop(0, substeps, sub, state) if substeps > 1 else sub(0, state)
-        return (state, cstate, buf, k + 1, z), record
+        return (state, cstate, buf, k + 1, z, watch), record
 
     start = plant.observe(s0)
     y_start = start.tip_deflection
@@ -825,7 +856,8 @@ def _simulate(
         z0 = jnp.stack([z0, jnp.zeros_like(z0)])
     else:
         z0 = jnp.zeros((2, 2), dtype=r.dtype)
-    carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32), z0)
+    watch0 = (xs[3][0], jnp.zeros((), dtype=r.dtype))  # the target, and the time it has stood
+    carry0 = (s0, controller.init(), buf0, jnp.zeros((), dtype=jnp.int32), z0, watch0)
     _, rec = jax.lax.scan(tick, carry0, xs, unroll=_UNROLL)
     rec = rec[n_pre:]
     rot, tip, meas, u, currents, tensions = (

@@ -321,10 +321,9 @@ def test_orientation_trim_holds_the_angle_while_the_springs_drift():
     uses the same constants."""
     from softwrist_rig import runtime as rig_runtime
 
-    assert (S.ORIENTATION_TRIM_GAIN, S.ORIENTATION_TRIM_BAND) == (
-        rig_runtime.ORIENTATION_TRIM_GAIN,
-        rig_runtime.ORIENTATION_TRIM_BAND,
-    )
+    names = ("GAIN", "BAND", "SHARE", "WINDOW")
+    ours = [getattr(S, f"ORIENTATION_TRIM_{n}") for n in names]
+    assert ours == [getattr(rig_runtime, f"ORIENTATION_TRIM_{n}") for n in names]
     p = sw.WristParams()
     c = sw.controllers.make_controller("pid", p, dt=1e-3)
     ref = step_reference("extension", 30.0, duration=20.0, dt=1e-3)
@@ -332,6 +331,22 @@ def test_orientation_trim_holds_the_angle_while_the_springs_drift():
     assert str(S.status_names(res.status)) == "successful"
     last = slice(-250, None)
     assert np.abs(np.mean(res.reference[last, 1] - res.angles[last, 1])) < 1e-4
+
+
+def test_orientation_trim_does_not_wind_up_on_a_slowly_converging_loop():
+    """The trim integrates mostly the low-pass's own lag, which goes to zero whatever the loop
+    does (`ORIENTATION_TRIM_SHARE`, softwrist._simulate's docstring). On the nominal plant the
+    correction has nothing to correct, so the rig's LQG (100 Hz, 3 ticks, noise off, 30 deg ulnar) must end
+    where it ends without it. With the orientation error alone integrated (the law before
+    2026-12-24) it wound up during the slow approach and ended 4.2e-3 rad off after 5 s
+    (swinging); now 4.3e-4 rad (the orientation error alone is integrated only from 3 s,
+    `ORIENTATION_TRIM_WINDOW`), against 3.6e-5 without the correction."""
+    p = sw.WristParams()
+    c = sw.controllers.make_controller("lqg", p, dt=S.RIG_DT)
+    ref = step_reference("ulnar", 30.0, duration=5.0, dt=S.RIG_DT)
+    res = sw.simulate(p, c, S.rig_scenario(ref, noise_std=0.0, orientation_tau=0.5))
+    last = slice(-25, None)
+    assert abs(np.mean(res.reference[last, 0] - res.angles[last, 0])) < 1e-3
 
 
 def test_orientation_tau_is_validated():

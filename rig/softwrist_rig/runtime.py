@@ -502,9 +502,14 @@ def frozen_heap() -> Iterator[None]:
 
 #: The orientation correction's trim (`_OrientationCorrection`; the simulator's
 #: `softwrist._simulate.ORIENTATION_TRIM_*` hold the same values, tests/test_simulate.py):
-#: its integral rate in units of 1 / tau, and the band (rad, both planes) within which it acts.
+#: its integral rate in units of 1 / tau, the band (rad, both planes) within which it acts,
+#: and the share of the orientation error in what it integrates.
 ORIENTATION_TRIM_GAIN = 1.0
 ORIENTATION_TRIM_BAND = 0.04
+ORIENTATION_TRIM_SHARE = 0.125
+#: Seconds after the target last changed from which the trim integrates the orientation error
+#: alone (share 1).
+ORIENTATION_TRIM_WINDOW = 3.0
 
 
 class _OrientationCorrection:
@@ -520,9 +525,11 @@ class _OrientationCorrection:
 
     A slow trim removes what the low-pass leaves while the mismatch keeps changing (springs
     that drift): while the orientation seen is within `ORIENTATION_TRIM_BAND` of the target in
-    both planes, the orientation error through `J` is integrated at `ORIENTATION_TRIM_GAIN / tau`
-    per second and added back to the corrected deflection; outside the band (the step's own
-    transient, a push) it holds. `value` is the correction now, low-pass minus trim (m, (2,);
+    both planes, it integrates at `ORIENTATION_TRIM_GAIN / tau` per second `(1 - k)` times the
+    low-pass's lag behind the mismatch not yet taken up (`low - mismatch - trim`) plus `k` times
+    the orientation error through `J` (`k = ORIENTATION_TRIM_SHARE`; 1 once the target has stood
+    for `ORIENTATION_TRIM_WINDOW` s), and is added back to the corrected deflection; outside
+    the band (the step's own transient, a push) it holds. `value` is the correction now, low-pass minus trim (m, (2,);
     zero while off). The same law as `softwrist.Scenario.orientation_tau` in the simulator."""
 
     _STEP = 1e-4  # rad
@@ -538,6 +545,8 @@ class _OrientationCorrection:
         self._low = np.zeros(2)
         self._trim = np.zeros(2)
         self._started = False
+        self._target: np.ndarray | None = None
+        self._stood = 0.0  # s the target has stood
         self._jac_at: np.ndarray | None = None
         self._jac = np.zeros((2, 2))
 
@@ -568,13 +577,18 @@ class _OrientationCorrection:
         jac = self._jacobian(ref)
         err = jac @ (angles - ref)
         mismatch = tip - ref_defl - err
+        moved = self._target is None or not np.array_equal(ref, self._target)
+        self._stood = 0.0 if moved or interval is None else self._stood + interval
+        self._target = np.array(ref, dtype=np.float64)
         if not self._started or interval is None:
             self._low, self._started = mismatch, True
         else:
             blend = 1.0 - math.exp(-interval / self.tau)
-            if np.max(np.abs(angles - ref)) < ORIENTATION_TRIM_BAND:
-                self._trim = self._trim + ORIENTATION_TRIM_GAIN * blend * err
             self._low = self._low + blend * (mismatch - self._low)
+            if np.max(np.abs(angles - ref)) < ORIENTATION_TRIM_BAND:
+                k = 1.0 if self._stood >= ORIENTATION_TRIM_WINDOW else ORIENTATION_TRIM_SHARE
+                lag = (1.0 - k) * (self._low - mismatch - self._trim) + k * err
+                self._trim = self._trim + ORIENTATION_TRIM_GAIN * blend * lag
         return tip - self.value
 
 

@@ -17,6 +17,7 @@ from softwrist_rig.runtime import (
     FLAG_MARKER_LOST,
     ORIENTATION_TRIM_BAND,
     ORIENTATION_TRIM_GAIN,
+    ORIENTATION_TRIM_SHARE,
     NullLink,
     RigRuntime,
     RoiTracker,
@@ -604,9 +605,10 @@ def test_the_loop_runs_with_the_heap_frozen_out_of_the_cycle_collector(estimator
 
 def test_orientation_correction_trim_integrates_only_near_the_target(estimator, tracker, spec):
     """The correction's trim: with the orientation seen within `ORIENTATION_TRIM_BAND` of the
-    target, the orientation error through the map's Jacobian is integrated at
-    `ORIENTATION_TRIM_GAIN` times the low-pass's blend and taken off the correction (replayed
-    tick by tick); seen outside the band (the test above: 0.05 rad off) it holds at zero."""
+    target, the low-pass's lag and (`ORIENTATION_TRIM_SHARE`) the orientation error through the
+    map's Jacobian are integrated at `ORIENTATION_TRIM_GAIN` times the low-pass's blend and
+    taken off the correction (replayed tick by tick); seen outside the band (the test above:
+    0.05 rad off) it holds at zero."""
     bias = np.array([2e-3, -1e-3])
     biased = lambda a: arc_tip_deflection(a) + bias
     ref = np.array([0.2, -0.1])
@@ -621,14 +623,58 @@ def test_orientation_correction_trim_integrates_only_near_the_target(estimator, 
     corr, h = arrays["orientation_correction"], arrays["control_dt"]
     assert np.all(np.max(np.abs(ang - ref), axis=1) < ORIENTATION_TRIM_BAND)
     err = (ang - ref) @ jac.T
-    low, trim = tip[0] - rd[0] - err[0], np.zeros(2)
+    mismatch = tip - rd - err
+    low, trim = mismatch[0], np.zeros(2)
+    share = ORIENTATION_TRIM_SHARE
     for k in range(6):
         if k:
             blend = 1 - math.exp(-h[k] / 0.05)
-            trim = trim + ORIENTATION_TRIM_GAIN * blend * err[k]
-            low = low + blend * ((tip[k] - rd[k] - err[k]) - low)
+            low = low + blend * (mismatch[k] - low)
+            lag = (1 - share) * (low - mismatch[k] - trim) + share * err[k]
+            trim = trim + ORIENTATION_TRIM_GAIN * blend * lag
         np.testing.assert_allclose(corr[k], low - trim, rtol=0, atol=1e-15)
     assert np.all(np.abs(trim) > 0)  # it acted
+
+
+def test_orientation_correction_trim_takes_the_whole_error_once_the_target_has_stood():
+    """Once the target has stood for `ORIENTATION_TRIM_WINDOW` s the trim integrates the
+    orientation error alone (share 1); a new target starts the window again. The correction
+    fed directly, 100 Hz, constant shape within the band, replayed tick by tick."""
+    from softwrist_rig.runtime import ORIENTATION_TRIM_WINDOW, _OrientationCorrection
+
+    bias = np.array([2e-3, -1e-3])
+    biased = lambda a: arc_tip_deflection(a) + bias
+    corr = _OrientationCorrection(biased, tau=0.5)
+    eps = 1e-4
+    h = 0.01
+    low = trim = None
+    shares = []
+    for k in range(2 * round(ORIENTATION_TRIM_WINDOW / h)):
+        ref = np.array([0.2, -0.1]) if k < 350 else np.array([0.25, -0.1])
+        seen = ref + np.array([0.5, -0.3]) * ORIENTATION_TRIM_BAND
+        jac = np.stack(
+            [(biased(ref + e) - biased(ref - e)) / (2 * eps) for e in np.eye(2) * eps], 1
+        )
+        rd = biased(ref)
+        tip = arc_tip_deflection(seen)  # the shape seen: off the biased map
+        out = corr.corrected(tip, seen, ref, rd, None if k == 0 else h)
+        err = jac @ (seen - ref)
+        mismatch = tip - rd - err
+        if k == 0:
+            low, trim, stood = mismatch, np.zeros(2), 0.0
+        else:
+            stood = 0.0 if k == 350 else stood + h
+            share = 1.0 if stood >= ORIENTATION_TRIM_WINDOW else ORIENTATION_TRIM_SHARE
+            shares.append(share)
+            blend = 1 - math.exp(-h / 0.5)
+            low = low + blend * (mismatch - low)
+            trim = trim + ORIENTATION_TRIM_GAIN * blend * ((1 - share) * (low - mismatch - trim)
+                                                         + share * err)  # fmt: skip
+        np.testing.assert_allclose(out, tip - (low - trim), rtol=0, atol=1e-12)
+    # ticks 300 (301: 300 sums of 0.01 fall just short of 3.0) to 349 only, then the new
+    # target at 350 restarted the window
+    assert shares.count(1.0) in (49, 50)
+    assert shares[348] == 1.0 and shares[349:] == [ORIENTATION_TRIM_SHARE] * len(shares[349:])
 
 
 def test_orientation_correction_replays_and_removes_a_biased_reference_map(
