@@ -68,8 +68,14 @@ def main(out: str | None = None) -> dict:
             with open(path) as f:
                 rows = json.load(f)
         total = sum(r["met"] for r in rows.values())
-        record["variants"].append({"share": share, "window_s": None if math.isinf(window) else window,
-                                   "met": total, "rows": rows})
+        record["variants"].append(
+            {
+                "share": share,
+                "window_s": None if math.isinf(window) else window,
+                "met": total,
+                "rows": rows,
+            }
+        )
         print(f"share {share:g}, window {window:g} s: {total} of "
               f"{sum(r['episodes'] for r in rows.values())} episodes meet both", flush=True)  # fmt: skip
         for key, r in rows.items():
