@@ -529,8 +529,8 @@ class _OrientationCorrection:
     low-pass's lag behind the mismatch not yet taken up (`low - mismatch - trim`) plus `k` times
     the orientation error through `J` (`k = ORIENTATION_TRIM_SHARE`; 1 once the target has stood
     for `ORIENTATION_TRIM_WINDOW` s), and is added back to the corrected deflection; outside
-    the band (the step's own transient, a push) it holds. `value` is the correction now, low-pass minus trim (m, (2,);
-    zero while off). The same law as `softwrist.Scenario.orientation_tau` in the simulator."""
+    the band (the step's own transient, a push) it holds. `value` is the correction now,
+    low-pass minus trim (m, (2,); zero while off). The same law as `softwrist.Scenario.orientation_tau` in the simulator."""
 
     _STEP = 1e-4  # rad
 
