@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
 import sys
-import tempfile
+
+from softwrist._atomic import atomic_open
+from softwrist._bench import _python_json
 
 #: (share, window s): the law before, the share without a window, and the shipped law.
 VARIANTS = ((1.0, math.inf), (0.0, math.inf), (0.125, math.inf), (0.25, math.inf),
@@ -42,7 +42,7 @@ cases = (
     HeldOutCase("push_2N_0.3s_at_1.5s", push=(2.0, 1.5, 0.3)),
     HeldOutCase("drift_15pct_20s", drift=0.15, duration=20.0),
 )
-res = run_robust(sys.argv[4].split(","), loops=("1kHz", "rig"), cases=cases, orientation_tau=0.5)
+res = run_robust(sys.argv[3].split(","), loops=("1kHz", "rig"), cases=cases, orientation_tau=0.5)
 out = {}
 for loop, per in robust_summary(res).items():
     for name, s in per.items():
@@ -54,19 +54,14 @@ for loop, per in robust_summary(res).items():
             "worst_steady_state_rad": s["steady_state_error_rad"]["worst"],
             "median_steady_state_rad": s["steady_state_error_rad"]["median"],
         }
-json.dump(out, open(sys.argv[3], "w"))
+print(json.dumps(out))
 """
 
 
 def main(out: str | None = None) -> dict:
     record: dict = {"what": __doc__.splitlines()[0], "variants": []}
     for share, window in VARIANTS:
-        with tempfile.TemporaryDirectory() as tmp:
-            path = os.path.join(tmp, "one.json")
-            subprocess.run([sys.executable, "-c", _ONE, str(share), str(window), path,
-                            ",".join(CONTROLLERS)], check=True)  # fmt: skip
-            with open(path) as f:
-                rows = json.load(f)
+        rows = _python_json(_ONE, str(share), str(window), ",".join(CONTROLLERS))
         total = sum(r["met"] for r in rows.values())
         record["variants"].append(
             {
@@ -81,10 +76,8 @@ def main(out: str | None = None) -> dict:
         for key, r in rows.items():
             print(f"  {key}: {r['met']}/{r['episodes']}", flush=True)
     if out:
-        tmp = f"{out}.tmp"
-        with open(tmp, "w") as f:
-            json.dump(record, f, indent=1, allow_nan=True)
-        os.replace(tmp, out)
+        with atomic_open(out, "w") as f:
+            json.dump(record, f, indent=1)
     return record
 
 
