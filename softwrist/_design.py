@@ -61,13 +61,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 
 from ._lti import DiscreteSS, LoopMargins, discretise, loop_margins, pid_controller, plane_model
 from ._params import WristParams
 
 __all__ = [
+    "NOISE_CURRENT_MAX",
     "OPERATING_POSES_DEG",
+    "POINT_OFFSETS",
     "RIG_DELAY_TICKS",
     "RIG_DT",
     "RIG_NOISE",
@@ -76,6 +79,7 @@ __all__ = [
     "SMCDesign",
     "design_lqg",
     "design_pid",
+    "design_point_lqg",
     "design_set",
     "design_smc",
     "holding_currents",
@@ -84,8 +88,10 @@ __all__ = [
     "marker_loop",
     "network_linearisation",
     "network_margins",
+    "noise_current_rms",
     "pid_frequency_response",
     "pid_margins",
+    "point_noise",
     "shipped_network_margins",
     "smc_interior_gains",
     "step_figures",
@@ -374,9 +380,36 @@ def lqg_controller(mats: dict, dt: float) -> DiscreteSS:
     return DiscreteSS(a=ay, b=-by, c=cy, d=-dy, dt=float(dt))
 
 
+def point_noise(params: WristParams, noise: float, offset: float) -> float:
+    """The rms noise (m) of the point `offset` (m) beyond disc 5 on the hand's axis, formed
+    from the camera's disc-5 deflection (noise `noise` m rms) and its orientation (noise
+    `noise / L` rad, `L` the wrist's length, as `softwrist.simulate` draws it), independent:
+    `hypot(noise, offset noise / L)`."""
+    length = float(np.sum(np.asarray(params.disc_spacing, dtype=float)))
+    return float(math.hypot(noise, offset * noise / length))
+
+
+def noise_current_rms(controller: DiscreteSS, plant: DiscreteSS, noise: float) -> float:
+    """The rms plane current (A) that white measurement noise of `noise` (m rms per sample)
+    drives through the closed loop (H2 norm from the measurement noise to the current, from
+    the discrete Lyapunov equation); `inf` if the loop is unstable."""
+    ak, bk, ck, dk = controller.a, controller.b, controller.c, controller.d
+    ap, bp, cp = plant.a, plant.b, plant.c
+    a = np.block([[ap - bp @ dk @ cp, bp @ ck], [-bk @ cp, ak]])
+    if np.any(np.abs(np.linalg.eigvals(a)) >= 1 - 1e-9):
+        return math.inf
+    # the noise enters where the error does (e = r - y - n, sign irrelevant to the rms)
+    b = np.vstack([bp @ dk, bk])
+    c = np.hstack([-dk @ cp, ck])
+    x = scipy.linalg.solve_discrete_lyapunov(a, b @ b.T)
+    return float(noise * math.sqrt(float((c @ x @ c.T + dk @ dk.T)[0, 0])))
+
+
 @dataclass(frozen=True)
 class LQGDesign:
-    """An LQG design: the weights (see `softwrist.controllers.LQG`), the loop, the margins."""
+    """An LQG design: the weights (see `softwrist.controllers.LQG`), the loop, the margins,
+    the rms current the measurement noise drives (A, [`noise_current_rms`][]) and, for a
+    robust choice, the worst linear settling time over the plants it was chosen on (s)."""
 
     q_y: float
     q_i: float
@@ -387,6 +420,8 @@ class LQGDesign:
     output: str
     offset: float
     margins: LoopMargins
+    noise_current: float = math.nan
+    worst_settling_s: float | None = None
 
     def summary(self) -> dict:
         return dict(
@@ -398,6 +433,8 @@ class LQGDesign:
             delay_ticks=self.delay,
             output=self.output,
             marker_offset_m=self.offset,
+            noise_current_rms_a=self.noise_current,
+            worst_settling_s=self.worst_settling_s,
             **self.margins.summary(),
         )
 
@@ -430,6 +467,7 @@ def design_lqg(
     horizon: float = 6.0,
     decay_min: float = 1.0,
     robust_to: Sequence[WristParams] = (),
+    noise_current_max: float | None = None,
 ) -> LQGDesign:
     """LQG weights by a decade grid over `q_y` (1-1e8 1/m^2), `q_i / q_y` (0.1-1000 1/s^2) and
     `w` (1e-4-1e2 A^2), then a half-decade grid around the best point, keeping the designs
@@ -442,13 +480,23 @@ def design_lqg(
     the choice is instead the least worst [`step_settling`][] (8 s horizon) over `params` and
     every plant of `robust_to`, the controller designed on `params` alone (a design unstable
     on any of them is out), ties broken by the nominal IAE; the margins are those of `params`.
+
+    `output="point"`: the point `offset` beyond disc 5 that `LQG(output="point")` forms from
+    the deflection and the orientation; `noise` is then the camera's deflection noise and the
+    filter assumes the point's ([`point_noise`][]). With `noise_current_max` (A), designs
+    whose measurement noise drives more rms current than that ([`noise_current_rms`][]) are
+    out: the loop margins say nothing of it, and a point far out on the hand sees the
+    orientation's noise magnified (a search without the bound chose 0.79 A rms at 70 mm).
     """
     from .controllers._lqg import lqg_gains
 
     a_off = float(params.marker_offset) if offset is None else float(offset)
+    model_output = "marker" if output == "point" else output
+    if output == "point":
+        noise = point_noise(params, noise, a_off)
 
     def model(p):
-        return discretise(plane_model(p, output=output, offset=a_off), dt, delay)
+        return discretise(plane_model(p, output=model_output, offset=a_off), dt, delay)
 
     plant = model(params)
     others = [model(p) for p in robust_to]
@@ -467,6 +515,8 @@ def design_lqg(
         if others:
             score = (max(step_settling(k, p) for p in [plant, *others]), iae)
         if not math.isfinite(score[0]) or (best is not None and score >= best[0]):
+            return
+        if noise_current_max is not None and noise_current_rms(k, plant, noise) > noise_current_max:
             return
         m = loop_margins(k, plant, points=1500)
         if m.ms <= ms_max and m.gain_margin >= gm_min and abs(m.phase_margin_deg) >= pm_min:
@@ -487,9 +537,10 @@ def design_lqg(
         raise ValueError(
             f"dt/delay: no LQG weights meet the margins at dt = {dt} s, delay = {delay}"
         )
-    _, q_y, ratio, w = best
+    score, q_y, ratio, w = best
     q_i = q_y * ratio
-    m = loop_margins(lqg_controller(gains(q_y, q_i, w), dt), plant)
+    k = lqg_controller(gains(q_y, q_i, w), dt)
+    m = loop_margins(k, plant)
     return LQGDesign(
         q_y=float(q_y),
         q_i=float(q_i),
@@ -500,7 +551,63 @@ def design_lqg(
         output=output,
         offset=a_off,
         margins=m,
+        noise_current=noise_current_rms(k, plant, noise),
+        worst_settling_s=float(score[0]) if others else None,
     )
+
+
+#: The points (m beyond disc 5 on the hand's axis) among which [`design_point_lqg`][] chooses:
+#: disc 5 itself, the marker (30 mm) and on to past the node of mode 2 (92 mm).
+POINT_OFFSETS = (0.0, 0.03, 0.05, 0.07, 0.09, 0.11)
+#: The rms current (A) that the measurement noise may drive in [`design_point_lqg`][]: 1.7 %
+#: of the 1.5 A limit, so that three sigma of noise stay within 5 % of it (an engineering
+#: bound; the shipped disc-5 design drives 0.009 A).
+NOISE_CURRENT_MAX = 0.025
+
+
+def design_point_lqg(
+    params: WristParams,
+    dt: float = RIG_DT,
+    delay: int = RIG_DELAY_TICKS,
+    noise: float = RIG_NOISE,
+    offsets: Sequence[float] = POINT_OFFSETS,
+    noise_current_max: float = NOISE_CURRENT_MAX,
+    robust_to: Sequence[WristParams] | None = None,
+) -> tuple[LQGDesign, list[dict]]:
+    """The LQG of the point on the hand that holds best off the nominal plant: for each of
+    `offsets`, [`design_lqg`][] with `output="point"`, `robust_to` (default
+    [`design_set`][]`(params)`, training-set plants only) and the noise-current bound; the
+    choice is the least worst linear settling over the nominal plant and `robust_to` (ties to
+    the first in `offsets`).
+
+    Why a point on the hand: disc 5's deflection has a right-half-plane zero (+34.5 rad/s,
+    `softwrist._lti.output_zeros`) and mode 2 (107 rad/s) shows in it at 8 times mode 1's
+    residue (the product of its input and output weights). Through the rig's 30 ms the loop cannot act on mode 2, so the disc-5 design has
+    to stay slow enough to leave it alone: its mode 1 keeps a damping ratio of 0.16, and on
+    springs at half stiffness mode 2 sits on the edge of stability. Farther out on the hand
+    the zero moves away (none beyond 68.5 mm) and mode 2 fades (its node is at 92 mm; a
+    uniform change of the springs keeps the mode shapes, so the node stays there).
+
+    **Returns** `(design, rows)`: the chosen design and one `summary()` per offset tried
+    (`{"offset_m": a, "error": ...}` where no design met the bounds).
+    """
+    others = design_set(params) if robust_to is None else list(robust_to)
+    rows: list[dict] = []
+    best: LQGDesign | None = None
+    for a in offsets:
+        try:
+            d = design_lqg(params, dt, delay, output="point", offset=float(a), noise=noise,
+                           robust_to=others, noise_current_max=noise_current_max)  # fmt: skip
+        except ValueError as err:
+            rows.append({"offset_m": float(a), "error": str(err)})
+            continue
+        rows.append({"offset_m": float(a), **d.summary()})
+        assert d.worst_settling_s is not None
+        if best is None or d.worst_settling_s < (best.worst_settling_s or math.inf):
+            best = d
+    if best is None:
+        raise ValueError(f"offsets: no point among {list(offsets)} m has an LQG within the bounds")
+    return best, rows
 
 
 # ------------------------------------------------------------------------------------ networks

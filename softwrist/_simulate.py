@@ -762,9 +762,8 @@ def _simulate(
         y = _outputs(out_map, state.q)
         tip = _tip_from_outputs(y, length)
         rot = y[0][:, 10]
-        sample = tip + nz[:2]
-        if tau > 0:  # and the marker's orientation, with its own noise, through the same delay
-            sample = jnp.concatenate([sample, angles_from_rotations(rot) + nz[2:]])
+        # and the marker's orientation, with its own noise, through the same delay
+        sample = jnp.concatenate([tip + nz[:2], angles_from_rotations(rot) + nz[2:]])
         if slots == 1:
             seen = sample
         else:
@@ -798,6 +797,7 @@ def _simulate(
             reference_angle=ang,
             measurement=measured,
             raw_measurement=seen[:2] if tau > 0 else None,  # None: not corrected
+            orientation=seen[2:],
         )
         u, cstate = controller.step(cstate, obs)
         currents = _motor_currents(u)
@@ -825,10 +825,10 @@ def _simulate(
             * jax.random.normal(jax.random.fold_in(scenario.key, fold), (m, 2), dtype=r.dtype)
         )
 
+    noise = jnp.concatenate([noise, angle_noise(2, n)], 1)
     if tau > 0:
         # the sensitivity of the nominal deflection to the orientation at each tick's target
         jac = jax.vmap(jax.jacfwd(nominal_deflection))(r_ang)  # (T, 2, 2) m/rad
-        noise = jnp.concatenate([noise, angle_noise(2, n)], 1)
         r_raw = r
     else:  # unused placeholders (no work, no arrays of the episode's length kept)
         jac = r_raw = jnp.zeros((n, 0), dtype=r.dtype)
@@ -840,8 +840,8 @@ def _simulate(
         )
         zeros = jnp.zeros((n_pre, 2), dtype=r.dtype)
         straight = jnp.broadcast_to(r_straight, (n_pre, 2))
+        noise_pre = jnp.concatenate([noise_pre, angle_noise(3, n_pre)], 1)
         if tau > 0:  # the straight pose's deflection and sensitivity
-            noise_pre = jnp.concatenate([noise_pre, angle_noise(3, n_pre)], 1)
             jac_straight = jax.jacfwd(nominal_deflection)(jnp.zeros(2, r.dtype))
             pre_corr = (straight, jnp.broadcast_to(jac_straight, (n_pre, 2, 2)))
         else:
@@ -849,7 +849,7 @@ def _simulate(
         pre = (straight, zeros, zeros, zeros, jnp.zeros((n_pre, 4), dtype=r.dtype), noise_pre,
                *pre_corr)  # fmt: skip
         xs = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), pre, xs)
-    first = jnp.concatenate([y_start, start.angles]) if tau > 0 else y_start
+    first = jnp.concatenate([y_start, start.angles])
     buf0 = jnp.broadcast_to(first + xs[5][0], (slots, width))
     if tau > 0:  # the correction starts where it would have settled at the initial rest
         z0 = y_start - xs[6][0] - xs[7][0] @ (start.angles - xs[3][0])

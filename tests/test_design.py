@@ -187,10 +187,12 @@ def test_shipped_margins_without_search_meet_the_design_criteria():
     assert [lp["dt"] for lp in loops] == [1e-3, 1e-2]
     for lp in loops:
         designs = {k for k, v in lp.items() if isinstance(v, dict)}
+        # the rig's LQG regulates a point on the hand (softwrist.controllers._designs)
+        lqg = "lqg_default_deflection" if lp["dt"] == 1e-3 else "lqg_default_point"
         assert designs == {"pid_default_marker", "pid_default_deflection",
-                           "smc_default_deflection", "lqg_default_deflection",
+                           "smc_default_deflection", lqg,
                            "nn_lm_linearised_deflection", "nn_e2e_linearised_deflection"}  # fmt: skip
-        for name in ("smc_default_deflection", "lqg_default_deflection"):
+        for name in ("smc_default_deflection", lqg):
             m = lp[name]
             assert m["stable"], (lp["dt"], name)
             assert m["ms"] <= 2.0 + 1e-6, (lp["dt"], name, m["ms"])
@@ -223,23 +225,34 @@ def test_design_margins_refuse_float32():
 
 
 def _rig_lqg(weights=None):
+    """The linear loop of a rig LQG design (default the shipped one) and its model's output."""
     from softwrist.controllers._designs import LQG_DESIGNS, RIG_DELAY_TICKS, RIG_DT
 
     d = dict(LQG_DESIGNS[RIG_DT]) if weights is None else weights
-    mats = lqg_matrices(CREDIBLE, RIG_DT, RIG_DELAY_TICKS, output="deflection", noise=2e-4,
-                        q_y=d["q_y"], q_i=d["q_i"], w=d["w"])  # fmt: skip
+    out = d.get("output", "deflection")
+    mats = lqg_matrices(CREDIBLE, RIG_DT, RIG_DELAY_TICKS, output=out, offset=d.get("offset"),
+                        noise=d.get("noise", 2e-4), q_y=d["q_y"], q_i=d["q_i"], w=d["w"])  # fmt: skip
     return lqg_controller(mats, RIG_DT)
 
 
-def _rig_plant(params):
-    return discretise(plane_model(params, output="deflection"), 1e-2, 3)
+def _rig_plant(params, offset=None):
+    """The rig loop's plant: disc 5's deflection, or the point `offset` m beyond it."""
+    if offset is None:
+        return discretise(plane_model(params, output="deflection"), 1e-2, 3)
+    return discretise(plane_model(params, output="marker", offset=offset), 1e-2, 3)
+
+
+def _disc5():
+    from softwrist.controllers._designs import RIG_LQG_DISC5
+
+    return RIG_LQG_DISC5
 
 
 def test_step_settling_against_python_control():
     from softwrist._design import _step_responses, step_settling
     from softwrist._lti import closed_loop
 
-    k, p = _rig_lqg(), _rig_plant(CREDIBLE)
+    k, p = _rig_lqg(_disc5()), _rig_plant(CREDIBLE)
     cl = closed_loop(k, p)
     t = np.arange(800) * 1e-2
     resp = control.step_response(control.ss(cl.a, cl.b, cl.c, cl.d, 1e-2), T=t)
@@ -256,14 +269,14 @@ def test_step_settling_against_python_control():
     assert step_settling(k, p, horizon=0.5) == 0.5
 
 
-def test_shipped_rig_lqg_holds_on_the_design_set():
-    # the rig's LQG was chosen for the least worst settling over the nominal plant and
-    # design_set (training-set plants only; softwrist.controllers._designs): every loop stable,
-    # the worst 3.08 s; the first design (least nominal IAE) was unstable on 2 of the 12
+def test_rig_disc5_lqg_holds_on_the_design_set():
+    # the rig's disc-5 LQG (shipped 2026-12-23 to 2026-12-24) was chosen for the least worst
+    # settling over the nominal plant and design_set (training-set plants only): every loop
+    # stable, the worst 3.08 s; the first design (least nominal IAE) was unstable on 2 of the 12
     from softwrist._design import design_set, step_settling
 
     plants = [CREDIBLE, *design_set(CREDIBLE)]
-    new = [step_settling(_rig_lqg(), _rig_plant(q)) for q in plants]
+    new = [step_settling(_rig_lqg(_disc5()), _rig_plant(q)) for q in plants]
     assert max(new) == pytest.approx(3.08, abs=0.015), new
     assert new[0] == pytest.approx(1.95, abs=0.015)
     first = dict(q_y=31.622776601683796, q_i=3162.2776601683795, w=1.0)
@@ -272,18 +285,113 @@ def test_shipped_rig_lqg_holds_on_the_design_set():
     # off the training range (held out, looked at after the choice): stable at 0.5x and 1.5x
     for scale, measured in ((0.5, 8.0), (1.5, 3.38)):
         q = CREDIBLE.replace(spring_stiffness=CREDIBLE.spring_stiffness * scale)
-        assert step_settling(_rig_lqg(), _rig_plant(q)) == pytest.approx(measured, abs=0.015)
+        assert step_settling(_rig_lqg(_disc5()), _rig_plant(q)) == pytest.approx(
+            measured, abs=0.015
+        )
+
+
+def test_shipped_rig_point_lqg_holds_on_the_design_set():
+    # the shipped rig LQG regulates the point 70 mm beyond disc 5 (design_point_lqg): worst
+    # linear settling over the nominal plant and design_set 1.80 s, against 3.08 s for the
+    # disc-5 design above; its noise drives 2.7 mA rms (bound 25 mA)
+    from softwrist._design import NOISE_CURRENT_MAX, design_set, noise_current_rms, step_settling
+    from softwrist.controllers._designs import LQG_DESIGNS, RIG_DT
+
+    d = LQG_DESIGNS[RIG_DT]
+    assert d["output"] == "point" and d["offset"] == 0.07
+    k = _rig_lqg()
+    plants = [CREDIBLE, *design_set(CREDIBLE)]
+    got = [step_settling(k, _rig_plant(q, d["offset"])) for q in plants]
+    assert max(got) == pytest.approx(1.80, abs=0.015), got
+    assert got[0] == pytest.approx(1.21, abs=0.015)
+    current = noise_current_rms(k, _rig_plant(CREDIBLE, d["offset"]), d["noise"])
+    assert current == pytest.approx(2.73e-3, rel=0.01) and current <= NOISE_CURRENT_MAX
+    # held out (looked at after the choice): 0.5x and 1.5x springs settle (disc 5: 8.0, 3.38 s)
+    for scale, measured in ((0.5, 2.11), (1.5, 2.07)):
+        q = CREDIBLE.replace(spring_stiffness=CREDIBLE.spring_stiffness * scale)
+        assert step_settling(k, _rig_plant(q, d["offset"])) == pytest.approx(measured, abs=0.015)
+
+
+def test_noise_current_against_a_simulated_loop():
+    # the H2 norm from the measurement noise to the current (discrete Lyapunov) against the
+    # rms current of the linear loop driven by 2e5 samples of white noise (scipy's dlsim)
+    import scipy.signal
+
+    from softwrist._design import noise_current_rms
+    from softwrist._lti import closed_loop
+
+    for weights, offset in ((None, 0.07), (_disc5(), None)):
+        k, p = _rig_lqg(weights), _rig_plant(CREDIBLE, offset)
+        cl = closed_loop(k, p)  # from the reference; the noise enters where it does, sign aside
+        n = cl.a.shape[0]
+        np_ = p.a.shape[0]
+        c_u = np.hstack([-k.d @ p.c, k.c])  # the current: u = d_k e + c_k x_k
+        assert c_u.shape == (1, n)
+        noise = 2.5e-4
+        e = noise * np.random.default_rng(0).normal(size=200_000)
+        _, _, x = scipy.signal.dlsim((cl.a, cl.b, np.eye(n), np.zeros((n, 1)), 1e-2), e)
+        u = x @ c_u[0] + k.d[0, 0] * e
+        got = float(np.sqrt(np.mean(u[1000:] ** 2)))
+        want = noise_current_rms(k, p, noise)
+        assert got == pytest.approx(want, rel=0.03), (got, want, np_)
+    unstable = pid_controller(1e3, 1.0, 0.0, 0.05, 1e-2)
+    assert noise_current_rms(unstable, _rig_plant(CREDIBLE), 1e-4) == math.inf
+
+
+def test_point_lqg_regulates_the_point_it_forms():
+    # LQG(output="point") on disc 5 and the seen orientation is LQG(output="marker") at the
+    # same offset fed the model's point itself (deflection + offset angle): the same law
+    from softwrist.controllers.base import Observation
+
+    a = 0.07
+    point = LQG(CREDIBLE, dt=1e-2, delay=3, output="point", offset=a)
+    marker = LQG(CREDIBLE, dt=1e-2, delay=3, output="marker", offset=a)
+    rng = np.random.default_rng(1)
+    sp, sm = point.init(), marker.init()
+    ang_ref = jnp.array([-0.5, 0.1])
+    r5 = jnp.array([-0.02, 0.001])
+    for _ in range(20):
+        y5 = jnp.asarray(1e-4 * rng.normal(size=2))
+        th = jnp.asarray(1e-3 * rng.normal(size=2))
+        z = jnp.zeros(2)
+        up, sp = point.step(sp, Observation(reference=r5, reference_rate=z, reference_accel=z,
+                                            reference_angle=ang_ref, measurement=y5,
+                                            orientation=th))  # fmt: skip
+        um, sm = marker.step(sm, Observation(reference=r5 + a * ang_ref,
+                                             reference_rate=z, reference_accel=z,
+                                             reference_angle=ang_ref,
+                                             measurement=y5 + a * th))  # fmt: skip
+        np.testing.assert_allclose(np.asarray(up), np.asarray(um), rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match="orientation"):
+        point.step(point.init(), _obs(0.0))
+    with pytest.raises(ValueError, match="output must be"):
+        LQG(CREDIBLE, dt=1e-2, output="hand")
 
 
 @pytest.mark.slow
-def test_design_lqg_robust_gives_the_shipped_rig_weights():
-    from softwrist._design import design_lqg, design_set
+def test_design_point_lqg_gives_the_shipped_rig_design():
+    # 171 s: the robust grid at six points
+    from softwrist._design import design_point_lqg
     from softwrist.controllers._designs import LQG_DESIGNS, RIG_DT
 
-    d = design_lqg(CREDIBLE, RIG_DT, 3, output="deflection", noise=2e-4,
-                   robust_to=design_set(CREDIBLE))  # fmt: skip
+    d, rows = design_point_lqg(CREDIBLE)
     shipped = LQG_DESIGNS[RIG_DT]
-    np.testing.assert_allclose([d.q_y, d.q_i, d.w], [shipped[k] for k in ("q_y", "q_i", "w")])
+    np.testing.assert_allclose([d.q_y, d.q_i, d.w, d.noise, d.offset],
+                               [shipped[k] for k in ("q_y", "q_i", "w", "noise", "offset")])  # fmt: skip
+    assert [r["worst_settling_s"] for r in rows] == pytest.approx(
+        [3.08, 2.79, 2.15, 1.80, 1.93, 2.30], abs=0.015
+    )
+    assert d.margins.stable and d.margins.ms <= 2.0 and abs(d.margins.phase_margin_deg) >= 45
+
+
+@pytest.mark.slow
+def test_design_lqg_robust_gives_the_disc5_rig_weights():
+    from softwrist._design import design_lqg, design_set
+
+    d = design_lqg(CREDIBLE, 1e-2, 3, output="deflection", noise=2e-4,
+                   robust_to=design_set(CREDIBLE))  # fmt: skip
+    assert d.worst_settling_s == pytest.approx(3.08, abs=0.015)
+    np.testing.assert_allclose([d.q_y, d.q_i, d.w], [_disc5()[k] for k in ("q_y", "q_i", "w")])
     assert d.margins.stable and d.margins.ms <= 2.0 and abs(d.margins.phase_margin_deg) >= 45
 
 

@@ -267,6 +267,29 @@ def test_rig_smc_survives_the_held_out_weak_springs():
         assert len(rows) == 2 and all(r["status"] == expected for r in rows), rows
 
 
+def test_rig_point_lqg_meets_the_criteria_where_the_disc5_lqg_rang():
+    """The rig's LQG on the point 70 mm out on the hand (`LQG_DESIGNS`, chosen on training-set
+    plants only, softwrist.controllers._designs) on the two held-out cases where the disc-5
+    design (`RIG_LQG_DISC5`) rang, with the correction at tau 0.5 s. Measured 2026-12-24
+    (benchmarks/rig-point-lqg-2026-12-24.md), angle settling / steady-state error: the 0.5x
+    springs 2.16 s / 2.9e-4 rad and the 0.3 kg payload 1.90 s / 2.5e-4 rad (ulnar); the disc-5
+    design never settled / 7.7e-2 rad and 3.34 s / 8.2e-3 rad."""
+    cases = [c for c in R.HELD_OUT_CASES if c.name in ("scale_0.5", "payload_0.3kg")]
+    designs = {"lqg_point": D.LQG_DESIGNS[D.RIG_DT], "lqg_disc5": D.RIG_LQG_DISC5}
+
+    def make(name, params, dt):
+        return sw.controllers.LQG(params, dt=dt, **designs[name])
+
+    res = R.run_robust(tuple(designs), loops=("rig",), cases=cases, make=make,
+                       directions=(("ulnar", 30.0),), orientation_tau=0.5)  # fmt: skip
+    summary = R.robust_summary(res)["rig"]
+    point, disc5 = summary["lqg_point"], summary["lqg_disc5"]
+    assert point["meets_all"], point["failing"]
+    assert point["settling_time_angle_s"]["worst"] == pytest.approx(2.16, abs=0.05)
+    assert point["steady_state_error_rad"]["worst"] < 5e-4
+    assert not disc5["meets_all"] and disc5["settling_time_angle_s"]["worst"] is None
+
+
 @pytest.mark.slow  # every controller at both loops on the whole held-out set: ~90 s
 def test_no_controller_diverges_on_the_held_out_set():
     """Issue 9's first criterion, on every episode of the held-out set at both loops

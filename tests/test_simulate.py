@@ -341,8 +341,11 @@ def test_orientation_trim_does_not_wind_up_on_a_slowly_converging_loop():
     2026-12-24) it wound up during the slow approach and ended 4.2e-3 rad off after 5 s
     (swinging); now 4.3e-4 rad (the orientation error alone is integrated only from 3 s,
     `ORIENTATION_TRIM_WINDOW`), against 3.6e-5 without the correction."""
+    from softwrist.controllers._designs import RIG_LQG_DISC5
+
     p = sw.WristParams()
-    c = sw.controllers.make_controller("lqg", p, dt=S.RIG_DT)
+    # the rig's disc-5 LQG (the shipped design before 2026-12-24): the slow loop this is about
+    c = sw.controllers.LQG(p, dt=S.RIG_DT, **RIG_LQG_DISC5)
     ref = step_reference("ulnar", 30.0, duration=5.0, dt=S.RIG_DT)
     res = sw.simulate(p, c, S.rig_scenario(ref, noise_std=0.0, orientation_tau=0.5))
     last = slice(-25, None)

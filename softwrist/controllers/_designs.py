@@ -13,7 +13,8 @@ searches take minutes, so their results are kept here with the margins they reac
 | 1 kHz | PID | kp 1.096 A/m, ki 71.27 A/(m s), kd 1.471 A s/m, tau_d 38.6 ms | 1.64 | 10.4 | 45.3 | 23.7 ms |
 | rig | PID | kp 0.8155, ki 7.480, kd 0.2048, tau_d 54.1 ms | 1.97 | 6.26 | 44.2 | 75.5 ms |
 | 1 kHz | LQG | q_y 100, q_i 1e4, w 316.2, noise 0.05 mm | 1.56 | 11.4 | 47.1 | 58.4 ms |
-| rig | LQG (robust, 2026-12-23) | q_y 10, q_i 1000, w 100, noise 0.2 mm, 3 ticks | 1.31 | 14.3 | 80.3 | 133 ms |
+| rig | LQG (robust, 2026-12-23; `RIG_LQG_DISC5` since 2026-12-24) | q_y 10, q_i 1000, w 100, noise 0.2 mm, 3 ticks | 1.31 | 14.3 | 80.3 | 133 ms |
+| rig | LQG on the point 70 mm out (2026-12-24, shipped) | q_y 31.62, q_i 1000, w 3.16e-4, noise 0.253 mm, 3 ticks | 1.81 | 8.04 | 45.3 | 59.4 ms |
 | 1 kHz | SMC (interior) | lam 3.033, eta 2.751 rad/s, switching 0.1 A, tau_d 36.3 ms | 1.63 | 10.8 | 45.4 | 24.0 ms |
 | rig | SMC (interior) | lam 1.293, eta 1.028 rad/s, switching 0.3 A, tau_d 1.0 s | 1.98 | 9.18 | 92.7 | (crossover 0.019 rad/s) |
 | HIL | PID | kp 0.7547, ki 13.78, kd 0.3822, tau_d 44.8 ms | 1.98 | 10.1 | 44.7 | 11.7 ms |
@@ -108,7 +109,31 @@ deflection settling is slower (e.g. the 3 N push 4.6 s against 3.9 s); at
 `--orientation-tau 0.5` likewise 0 against 2 diverged (benchmarks/robust-2026-12-23-rig-lqg.md).
 The design-model scale was explored afterwards (the controller designed on 0.7-0.9x springs):
 0.9x gives 2.34 s worst on the design set but is unstable at the held-out 0.5x; that look at
-the held-out plants is why no such variant is shipped.
+the held-out plants is why no such variant is shipped. That design is kept as `RIG_LQG_DISC5`.
+
+**The rig's LQG regulates a point on the hand** (2026-12-24, `output="point"`, 70 mm beyond
+disc 5). Disc 5's deflection has a right-half-plane zero and shows mode 2 (107 rad/s) at 8
+times mode 1's residue; through 30 ms of delay the disc-5 design could only stay slow (mode 1
+damped at 0.16, mode 2 on the edge of stability at 0.5x springs). The camera gives the
+marker's orientation as well as its position, so the loop can regulate any point on the
+hand's axis: `softwrist._design.design_point_lqg` runs the robust search above for each
+point of `POINT_OFFSETS` (0-110 mm), with the filter's noise that of the point (the
+orientation's noise magnified by the offset) and a bound of 0.025 A on the rms current the
+noise drives (without it the search chose 0.79 A rms at 70 mm, and the nonlinear loop
+saturated), and keeps the least worst linear settling over the nominal plant and the design
+set (about 3 min):
+
+| point (mm) | 0 | 30 | 50 | **70** | 90 | 110 |
+|---|---|---|---|---|---|---|
+| worst linear settling (s) | 3.08 | 2.79 | 2.15 | **1.80** | 1.93 | 2.30 |
+| noise current (mA rms) | 9.8 | 24.6 | 1.6 | **2.7** | 16.3 | 9.3 |
+
+(0 mm is disc 5: the search gives the disc-5 design back.) Margins of the chosen loop: Ms
+1.81, GM 8.04 dB, PM 45.3 deg, delay margin 59 ms (the disc-5 design's: 133 ms), mode 1's
+closed-loop damping 0.38 (0.16). Nonlinear, at the rig's loop
+with `--orientation-tau 0.5`, on the design set of the orientation trim (nominal, 0.7x, 1.3x,
+0.2 kg, the 2 N push, a 15 % drift; both steps): 12 of 12 episodes meet both criteria, worst
+angle settling 2.82 s (benchmarks/rig-point-lqg-2026-12-24.md).
 
 (The rig PID's refined phase margin, 44.2 deg, misses the 45 deg that its coarse-grid search
 enforced, by 0.8 deg.) A design is used when the controller is asked for that `dt`; at any other
@@ -142,6 +167,7 @@ __all__ = [
     "MODEL_DESIGNS",
     "MRAC_DESIGNS",
     "PID_DESIGNS",
+    "RIG_LQG_DISC5",
     "SMC_DESIGNS",
     "SMC_REFERENCE_OMEGA",
     "design_for",
@@ -165,9 +191,13 @@ HIL_PID_DESIGNS: dict[float, dict[str, float]] = {
 LQG_DESIGNS: dict[float, dict] = {
     1e-3: dict(q_y=100.0, q_i=10000.0, w=316.22776601683796, noise=5e-5, delay=0,
                output="deflection"),
-    RIG_DT: dict(q_y=10.0, q_i=1000.0, w=100.0, noise=2e-4, delay=RIG_DELAY_TICKS,
-                 output="deflection"),
+    RIG_DT: dict(q_y=31.622776601683796, q_i=1000.0000000000001, w=0.000316227766016838,
+                 noise=0.0002533723166886973, delay=RIG_DELAY_TICKS, output="point",
+                 offset=0.07),
 }  # fmt: skip
+#: The rig's LQG before 2026-12-24 (disc 5's deflection; module docstring), kept for comparison.
+RIG_LQG_DISC5 = dict(q_y=10.0, q_i=1000.0, w=100.0, noise=2e-4, delay=RIG_DELAY_TICKS,
+                     output="deflection")  # fmt: skip
 #: dt (s) -> SlidingMode parameters (see the module docstring): `lam`, `eta` (rad/s), the
 #: switching gain `k` (m/s^2) for a 0.1 A (1 kHz) or 0.3 A (rig: a thinner layer chatters with
 #: the delay) switching amplitude, `tau_d` (s), `i_max` (m s).

@@ -54,7 +54,8 @@ def lqg_matrices(
     Dynamic Systems*, 3rd ed., section 8.4)."""
     from .._lti import discretise, plane_model
 
-    d = discretise(plane_model(params, output=output, offset=offset), dt, delay)
+    model_output = "marker" if output == "point" else output  # the same point, seen otherwise
+    d = discretise(plane_model(params, output=model_output, offset=offset), dt, delay)
     return lqg_gains(d.a, d.b, d.c, dt, q_y, q_i, r, w, noise)
 
 
@@ -81,7 +82,15 @@ class LQG(AbstractController):
     """Linear-quadratic-Gaussian control of each plane on the full modal model (all 10 bending
     modes and the motor lag of `softwrist._lti.plane_model`, discretised at `dt` with the loop's
     `delay` ticks), from the measured output (default the marker, `params.marker_offset`
-    beyond disc 5; `output="deflection"` for disc 5 as `softwrist.simulate` measures it):
+    beyond disc 5; `output="deflection"` for disc 5 as `softwrist.simulate` measures it;
+    `output="point"` for the point `offset` beyond disc 5 on the hand's axis, which it forms
+    from what `softwrist.simulate` gives, `y = measurement + offset orientation` and
+    `y_d = reference + offset reference_angle`, so it needs `Observation.orientation`; the
+    rig's design, `softwrist.controllers._designs`). This is the model's output at the point
+    (its row is disc 5's deflection plus `offset` times disc 5's rotation), first order in the
+    angle: the hand's true point is `offset sin(angle)` out, 0.7 mm less at 70 mm and 30 deg.
+    On the rig's design set the true point did worse (10 of 12 episodes met both criteria, the
+    2 N push settling in 3.24 s, against 12 of 12; benchmarks/rig-point-lqg-2026-12-24.md)):
 
         x_{k|k}   = x_{k|k-1} + M (y_k - C x_{k|k-1})                      (Kalman update)
         i_k       = i_{k-1} + dt (y_d,k - y_k), held where it would deepen a saturation
@@ -125,7 +134,9 @@ class LQG(AbstractController):
     nu: Float[Array, ""]
     i_max: Float[Array, ""]
     current_limit: Float[Array, ""]
+    point_offset: Float[Array, ""]
     dt: float = eqx.field(static=True)
+    point: bool = eqx.field(static=True)
 
     def __init__(
         self,
@@ -143,6 +154,11 @@ class LQG(AbstractController):
         feedforward: bool = False,
     ):
         params, self.dt = design_point(params, dt, q_y=q_y, q_i=q_i, r=r, w=w, noise=noise)
+        if output not in ("marker", "deflection", "point"):
+            raise ValueError(f"output must be 'marker', 'deflection' or 'point', got {output!r}")
+        self.point = output == "point"
+        a_off = float(params.marker_offset) if offset is None else float(offset)
+        self.point_offset = jnp.asarray(a_off if self.point else 0.0)
         mats = lqg_matrices(params, self.dt, delay, output, offset, q_y, q_i, r, w, noise)
         n = mats["a"].shape[0]
         self.a = jnp.asarray(mats["a"])
@@ -163,6 +179,14 @@ class LQG(AbstractController):
 
     def step(self, state: LQGState, obs: Observation) -> tuple[Float[Array, "2"], LQGState]:
         y, yd = obs.measurement, obs.reference
+        if self.point:
+            if obs.orientation is None:
+                raise ValueError(
+                    "LQG(output='point') forms its point from the seen orientation: the "
+                    "observation has none (Observation.orientation is None)"
+                )
+            y = y + self.point_offset * obs.orientation
+            yd = yd + self.point_offset * obs.reference_angle
         innov = y - state.x @ self.c
         x = state.x + innov[:, None] * self.m[None, :]
         err = yd - y

@@ -143,6 +143,7 @@ class SmoothedReference(AbstractController):
             reference_angle=obs.reference_angle,
             measurement=obs.measurement,
             raw_measurement=obs.raw_measurement,
+            orientation=obs.orientation,
         )
         u, inner = self.inner.step(state.inner, smooth)
         if self.model is not None and self.current_limit is not None:

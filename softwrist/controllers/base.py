@@ -54,6 +54,10 @@ class Observation(eqx.Module):
       controller that identifies the plant from it (`AdaptiveFeedforward`); `None` (the
       default, and what the simulator passes with the correction off): not corrected, the
       same as `measurement`.
+    - `orientation`: the bending angles of disc 5 seen by the camera (rad; the marker's
+      orientation, through the same delay as `measurement`, with its own noise), for a
+      controller that regulates a point on the hand instead of disc 5 ([`LQG`][softwrist.controllers.LQG]
+      with `output="point"`); `None` where the loop has no orientation channel.
     """
 
     reference: Float[Array, "2"]
@@ -62,6 +66,7 @@ class Observation(eqx.Module):
     reference_angle: Float[Array, "2"]
     measurement: Float[Array, "2"]
     raw_measurement: Float[Array, "2"] | None = None
+    orientation: Float[Array, "2"] | None = None
 
     @property
     def plant_output(self) -> Float[Array, "2"]:

@@ -310,7 +310,12 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
         if lqg is not None:
             w = {**LQG_DEFAULTS, **lqg}  # the weights the registry's LQG is built with
             out = w.get("output", "marker")
-            plant = discretise(plane_model(params, output=out), dt, w.get("delay", 0))
+            # a point on the hand is the marker's row at its offset (softwrist.LQG)
+            plant = discretise(
+                plane_model(params, output="marker" if out == "point" else out,
+                            offset=w.get("offset")),
+                dt, w.get("delay", 0),
+            )  # fmt: skip
             mats = lqg_gains(plant.a, plant.b, plant.c, dt, w["q_y"], w["q_i"], w["r"], w["w"],
                              w["noise"])  # fmt: skip
             entry[f"lqg_default_{out}"] = loop_margins(lqg_controller(mats, dt), plant).summary()
