@@ -976,8 +976,10 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
     is of the deflection, `softwrist.controllers.base.nominal_model`), LQG on the marker; each
     with its margins and closed-loop poles (`summary()`) and the figures of a nonlinear
     30 deg ulnar step ([`marker_loop`][], [`step_figures`][]) without and with a 2 N push;
-    and the shipped networks' linearised margins where they exist for `dt`
-    ([`shipped_network_margins`][])."""
+    with loop delay, the LQG of a point on the hand ([`design_point_lqg`][], the rig's shipped
+    design; its margins, and the worst linear settling over the design set of every point
+    tried, about 3 min more); and the shipped networks' linearised margins where they exist
+    for `dt` ([`shipped_network_margins`][])."""
     out = {"dt": dt, "delay_ticks": delay, "noise_m": noise}
     from .controllers import PID
 
@@ -1001,6 +1003,9 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
     out["smc_deflection"] = {**d.summary(), **check(d.controller(params), "deflection")}
     d = design_lqg(params, dt, delay, output="marker", noise=max(noise, 5e-5))
     out["lqg_marker"] = {**d.summary(), **check(d.controller(params), "marker")}
+    if delay > 0:  # the rig's design: the point on the hand that holds best off nominal
+        d, rows = design_point_lqg(params, dt, delay, noise=max(noise, 5e-5))
+        out["lqg_point"] = {**d.summary(), "points_tried": rows}
     out.update(shipped_network_margins(params, dt, delay))
     return out
 
