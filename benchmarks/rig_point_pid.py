@@ -1,11 +1,12 @@
-"""The rig's PID on a point of the hand, explored and not shipped
-(benchmarks/rig-point-lqg-2026-12-24.md, "Noticed, not changed").
+"""The rig's PID on a point of the hand (benchmarks/rig-point-lqg-2026-12-24.md, "The rig's PID
+on the same point").
 
 For each point of `softwrist._design.POINT_OFFSETS`, `design_pid` at the rig's loop (nominal
 IAE under Ms <= 2, GM >= 6 dB, PM >= 45 deg), then the worst linear settling over the nominal
 plant and `design_set`, and the noise current. Nonlinear, at the rig's loop with
 `orientation_tau` 0.5 s: the trim's design set at 70 and 90 mm, and the held-out set at the
-point of least worst linear settling. The point is formed as `LQG(output="point")` forms it.
+point of least worst linear settling (`design_point_pid`'s choice, the shipped
+`PID_DESIGNS[RIG_DT]`), run as `PointOutput(PID(...), offset)`.
 
 Run: `python benchmarks/rig_point_pid.py` (about 5 min on 2 cores). Float64.
 """
@@ -16,7 +17,6 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import equinox as eqx  # noqa: E402
 from rig_point_lqg import DESIGN_CASES  # noqa: E402
 
 from softwrist import WristParams  # noqa: E402
@@ -30,27 +30,7 @@ from softwrist._design import (  # noqa: E402
 )
 from softwrist._lti import discretise, pid_controller, plane_model  # noqa: E402
 from softwrist._robust import HELD_OUT_CASES, robust_summary, run_robust  # noqa: E402
-from softwrist.controllers import PID  # noqa: E402
-from softwrist.controllers.base import AbstractController  # noqa: E402
-
-
-class _OnPoint(AbstractController):
-    """`inner` fed the point `a` beyond disc 5: `y_5 + a theta` against `r_5 + a theta_r`."""
-
-    inner: AbstractController
-    a: float
-    dt: float = eqx.field(static=True)
-
-    def init(self):
-        return self.inner.init()
-
-    def step(self, state, obs):
-        assert obs.orientation is not None
-        seen = (obs.measurement + self.a * obs.orientation,
-                obs.reference + self.a * obs.reference_angle)  # fmt: skip
-        return self.inner.step(
-            state, eqx.tree_at(lambda o: (o.measurement, o.reference), obs, seen)
-        )
+from softwrist.controllers import PID, PointOutput  # noqa: E402
 
 
 def _model(q, out: str, a: float):
@@ -60,7 +40,7 @@ def _model(q, out: str, a: float):
 def _met(cases, a: float, d) -> str:
     def make(name, p, dt):
         pid = PID(p, dt=dt, kp=d.kp, ki=d.ki, kd=d.kd, tau_d=d.tau_d)
-        return _OnPoint(inner=pid, a=a, dt=dt) if a > 0 else pid
+        return PointOutput(pid, a) if a > 0 else pid
 
     res = run_robust(["pid"], loops=("rig",), cases=cases, make=make, orientation_tau=0.5)
     s = robust_summary(res)["rig"]["pid"]

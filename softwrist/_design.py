@@ -80,6 +80,7 @@ __all__ = [
     "design_lqg",
     "design_pid",
     "design_point_lqg",
+    "design_point_pid",
     "design_set",
     "design_smc",
     "holding_currents",
@@ -608,6 +609,45 @@ def design_point_lqg(
     if best is None:
         raise ValueError(f"offsets: no point among {list(offsets)} m has an LQG within the bounds")
     return best, rows
+
+
+def design_point_pid(
+    params: WristParams,
+    dt: float = RIG_DT,
+    delay: int = RIG_DELAY_TICKS,
+    noise: float = RIG_NOISE,
+    offsets: Sequence[float] = POINT_OFFSETS,
+    noise_current_max: float = NOISE_CURRENT_MAX,
+    robust_to: Sequence[WristParams] | None = None,
+) -> tuple[PIDDesign, list[dict]]:
+    """The PID of the point on the hand that holds best off the nominal plant, the choice of
+    [`design_point_lqg`][] for the PID: for each of `offsets` (0 = disc 5), [`design_pid`][]
+    on that output (least nominal IAE under its margins), then the least worst linear settling
+    ([`step_settling`][]) over the nominal plant and `robust_to` (default
+    [`design_set`][]`(params)`), among the designs whose noise (the point's,
+    [`point_noise`][]) drives at most `noise_current_max` A rms. Run the chosen design as
+    `PointOutput(PID(...), offset)` (`softwrist.controllers.PointOutput`) where `offset > 0`.
+
+    **Returns** `(design, rows)`: the chosen design and one row per offset (`summary()` with
+    `worst_settling_s` and `noise_current_rms_a`)."""
+    others = design_set(params) if robust_to is None else list(robust_to)
+    rows: list[dict] = []
+    best: tuple[float, PIDDesign] | None = None
+    for a in offsets:
+        out = "deflection" if a == 0 else "marker"
+        d = design_pid(params, dt, delay, output=out, offset=float(a))
+        k = pid_controller(d.kp, d.ki, d.kd, d.tau_d, dt)
+        plants = [discretise(plane_model(q, output=out, offset=float(a)), dt, delay)
+                  for q in [params, *others]]  # fmt: skip
+        worst = max(step_settling(k, q) for q in plants)
+        current = noise_current_rms(k, plants[0], point_noise(params, noise, float(a)))
+        rows.append({"offset_m": float(a), **d.summary(), "worst_settling_s": worst,
+                     "noise_current_rms_a": current})  # fmt: skip
+        if current <= noise_current_max and (best is None or worst < best[0]):
+            best = (worst, d)
+    if best is None:
+        raise ValueError(f"offsets: no point among {list(offsets)} m has a PID within the bounds")
+    return best[1], rows
 
 
 # ------------------------------------------------------------------------------------ networks

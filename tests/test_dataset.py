@@ -91,8 +91,13 @@ def test_bad_arguments(kw):
 
 def test_pid_of_another_loop_or_type_is_refused():
     from softwrist import make_controller
+    from softwrist.controllers import PID
+    from softwrist.controllers._designs import RIG_PID_DISC5
 
     with pytest.raises(ValueError, match="dt = 0.01"):
-        make_pid_dataset(pid=make_controller("pid", dt=0.01))  # the data set's dt is 1 ms
+        make_pid_dataset(pid=PID(dt=0.01, **RIG_PID_DISC5))  # the data set's dt is 1 ms
     with pytest.raises(ValueError, match="PID"):
         make_pid_dataset(pid=make_controller("lqg"))
+    # the registry's rig PID regulates a point on the hand: not a disc-5 teacher
+    with pytest.raises(ValueError, match="PID, got PointOutput"):
+        make_pid_dataset(pid=make_controller("pid", dt=0.01), dt=0.01)

@@ -187,12 +187,14 @@ def test_shipped_margins_without_search_meet_the_design_criteria():
     assert [lp["dt"] for lp in loops] == [1e-3, 1e-2]
     for lp in loops:
         designs = {k for k, v in lp.items() if isinstance(v, dict)}
-        # the rig's LQG regulates a point on the hand (softwrist.controllers._designs)
-        lqg = "lqg_default_deflection" if lp["dt"] == 1e-3 else "lqg_default_point"
-        assert designs == {"pid_default_marker", "pid_default_deflection",
-                           "smc_default_deflection", lqg,
+        # the rig's PID and LQG regulate a point on the hand (softwrist.controllers._designs)
+        rig = lp["dt"] != 1e-3
+        lqg = "lqg_default_point" if rig else "lqg_default_deflection"
+        pids = {"pid_default_point"} if rig else {"pid_default_marker", "pid_default_deflection"}
+        assert designs == {*pids, "smc_default_deflection", lqg,
                            "nn_lm_linearised_deflection", "nn_e2e_linearised_deflection"}  # fmt: skip
-        for name in ("smc_default_deflection", lqg):
+        names = ["smc_default_deflection", lqg] + (["pid_default_point"] if rig else [])
+        for name in names:
             m = lp[name]
             assert m["stable"], (lp["dt"], name)
             assert m["ms"] <= 2.0 + 1e-6, (lp["dt"], name, m["ms"])
@@ -207,7 +209,7 @@ def test_shipped_margins_without_search_meet_the_design_criteria():
         expect = {1e-3: 7.60, 1e-2: 1.63}[lp["dt"]]
         assert e2e["gain_margin_db"] == pytest.approx(expect, abs=0.01)
     _, rows = design_margin_rows(loops)
-    assert len(rows) == 12 and all(r[3] is not None for r in rows)
+    assert len(rows) == 11 and all(r[3] is not None for r in rows)
 
 
 def test_design_margins_refuse_float32():
@@ -366,6 +368,71 @@ def test_point_lqg_regulates_the_point_it_forms():
         point.step(point.init(), _obs(0.0))
     with pytest.raises(ValueError, match="output must be"):
         LQG(CREDIBLE, dt=1e-2, output="hand")
+
+
+def test_point_output_feeds_its_controller_the_point():
+    # PointOutput(inner, a) is inner fed point_observation: the shipped rig PID on the point
+    # against the same PID fed the point by hand; and the registry builds it at the rig's loop
+    from softwrist.controllers import PointOutput, make_controller, point_observation
+    from softwrist.controllers._designs import PID_DESIGNS, RIG_DT
+
+    ctrl = make_controller("pid", CREDIBLE, dt=RIG_DT)
+    assert isinstance(ctrl, PointOutput) and isinstance(ctrl.inner, PID)
+    assert float(ctrl.offset) == PID_DESIGNS[RIG_DT]["offset"] and ctrl.dt == RIG_DT
+    assert not isinstance(make_controller("pid", CREDIBLE, dt=1e-3), PointOutput)
+    a = float(ctrl.offset)
+    rng = np.random.default_rng(3)
+    s1, s2 = ctrl.init(), ctrl.inner.init()
+    z = jnp.zeros(2)
+    for _ in range(15):
+        y5, th = jnp.asarray(1e-3 * rng.normal(size=2)), jnp.asarray(1e-2 * rng.normal(size=2))
+        obs = Observation(reference=jnp.array([-0.02, 0.0]), reference_rate=z,
+                          reference_accel=z, reference_angle=jnp.array([-0.5, 0.0]),
+                          measurement=y5, orientation=th)  # fmt: skip
+        seen = point_observation(obs, a)
+        np.testing.assert_allclose(np.asarray(seen.measurement), np.asarray(y5 + a * th))
+        u1, s1 = ctrl.step(s1, obs)
+        u2, s2 = ctrl.inner.step(s2, seen)
+        np.testing.assert_array_equal(np.asarray(u1), np.asarray(u2))
+    with pytest.raises(ValueError, match="orientation"):
+        ctrl.step(ctrl.init(), _obs(0.0))
+    with pytest.raises(ValueError, match="offset"):
+        PointOutput(ctrl.inner, -0.01)
+
+
+def test_shipped_rig_point_pid_holds_on_the_design_set():
+    # the rig's PID on the point 90 mm out (design_point_pid): worst linear settling over the
+    # nominal plant and design_set 1.92 s, against 8.0 s (the horizon) for the disc-5 PID, whose
+    # nominal step took 7.39 s; margins within the design criteria on its own loop
+    from softwrist._design import design_set, pid_margins, step_settling
+    from softwrist.controllers._designs import PID_DESIGNS, RIG_DT, RIG_PID_DISC5
+
+    d = PID_DESIGNS[RIG_DT]
+    g = [d[k] for k in ("kp", "ki", "kd", "tau_d")]
+    plants = [CREDIBLE, *design_set(CREDIBLE)]
+    k = pid_controller(*g, RIG_DT)
+    got = [step_settling(k, _rig_plant(q, d["offset"])) for q in plants]
+    assert max(got) == pytest.approx(1.92, abs=0.015) and got[0] == pytest.approx(1.04, abs=0.015)
+    old = pid_controller(*[RIG_PID_DISC5[n] for n in ("kp", "ki", "kd", "tau_d")], RIG_DT)
+    assert step_settling(old, _rig_plant(CREDIBLE)) == pytest.approx(7.39, abs=0.015)
+    m = pid_margins(CREDIBLE, *g, RIG_DT, 3, "marker", d["offset"])
+    assert m.stable and m.ms <= 2.0 and m.gain_margin >= 2.0 and m.phase_margin_deg >= 45.0
+
+
+@pytest.mark.slow
+def test_design_point_pid_gives_the_shipped_rig_design():
+    # 30 s: design_pid at six points
+    from softwrist._design import design_point_pid
+    from softwrist.controllers._designs import PID_DESIGNS, RIG_DT
+
+    d, rows = design_point_pid(CREDIBLE)
+    shipped = PID_DESIGNS[RIG_DT]
+    np.testing.assert_allclose([d.kp, d.ki, d.kd, d.tau_d, d.offset],
+                               [shipped[k] for k in ("kp", "ki", "kd", "tau_d", "offset")],
+                               rtol=1e-6)  # fmt: skip
+    assert [r["worst_settling_s"] for r in rows] == pytest.approx(
+        [8.0, 5.51, 2.83, 1.96, 1.92, 1.94], abs=0.015
+    )
 
 
 @pytest.mark.slow

@@ -109,8 +109,8 @@ def test_robust_scenarios_bad_input():
 
 
 # (controller, loop) pairs that miss the mark on the nominal credible wrist (measured
-# 2026-12-15): the rig-rate PID has its slowest closed-loop pole at -0.52 rad/s and is 0.05 rad
-# off after 5 s; at 1 kHz the SMC settles (0.85 s)
+# 2026-12-15): the rig-rate disc-5 PID (RIG_PID_DISC5) has its slowest closed-loop pole at
+# -0.52 rad/s and is 0.05 rad off after 5 s; at 1 kHz the SMC settles (0.85 s)
 # but leaves 1.4e-4 m (3.5e-3 rad) after 5 s, against the 4.3e-5 m that 1e-3 rad of bend is:
 # the integral of its sliding surface (lam^2 int e, interior ki/kp = eta lam / (lam + 2 eta) =
 # 0.98 1/s) is too slow. (It left 3.9e-5 m while its law ignored gravity and the hand sagged
@@ -120,7 +120,8 @@ def test_robust_scenarios_bad_input():
 # The rig SMC meets it since it follows a smoothed reference (2026-12-24, SMC_REFERENCE_OMEGA):
 # 2.09 s, 4.1e-5 m (9.0e-4 rad), 0.4 % overshoot; on the raw step it overshot 83 % and did not
 # settle. (The extension step settles in 2.03 s but leaves 2.1e-4 m: not met there.)
-_MISSED = {("pid", "rig"), ("smc", "1kHz"), ("model", "rig")}
+# The rig PID meets it since it regulates a point on the hand (2026-12-24, PID_DESIGNS).
+_MISSED = {("smc", "1kHz"), ("model", "rig")}
 
 
 @pytest.mark.parametrize(

@@ -8,8 +8,8 @@
   `<out>/e2e_checkpoint.eqx` (a killed run resumes from it; deleted on success).
 
 `--rig` trains the variant for the rig's loop (`RIG_DT` = 10 ms): the data set comes from the
-rig loop's shipped PID design (`make_controller("pid", dt=RIG_DT)`, every tick kept), and every
-end-to-end episode has the rig's 3 ticks of delay and 0.2 mm of marker noise; the files are
+rig loop's disc-5 PID design (`RIG_PID_DISC5`, the registry's rig PID before it regulated a
+point on the hand; every tick kept), and every end-to-end episode has the rig's 3 ticks of delay and 0.2 mm of marker noise; the files are
 `nn_lm_rig.eqx`, `nn_e2e_rig.eqx` (`--out softwrist/data` overwrites the shipped ones, which
 `make_controller("nn_e2e", dt=RIG_DT)` loads).
 
@@ -116,7 +116,8 @@ def _loop(rig: bool, params) -> dict:
     """The loop a network is trained for: its period, the data set's PID and stride, the
     measurement (delay, noise) of its end-to-end episodes and the file suffix."""
     from .._simulate import RIG_DELAY_TICKS, RIG_DT, RIG_NOISE_STD
-    from ..controllers import make_controller
+    from ..controllers import PID
+    from ..controllers._designs import RIG_PID_DISC5
 
     if not rig:
         return {"dt": 1e-3, "pid": None, "stride": 10, "measurement": {}, "e2e": {}, "suffix": ""}
@@ -126,7 +127,9 @@ def _loop(rig: bool, params) -> dict:
     # chosen on the nominal step (benchmarks/training.md, "Rig-rate networks")
     return {
         "dt": RIG_DT,
-        "pid": make_controller("pid", params, dt=RIG_DT),
+        # the disc-5 PID, the teacher of the shipped rig networks (the registry's rig PID
+        # regulates a point on the hand since 2026-12-24; the networks regulate disc 5)
+        "pid": PID(params, dt=RIG_DT, **RIG_PID_DISC5),
         "stride": 1,
         "measurement": {"delay": RIG_DELAY_TICKS, "noise_std": RIG_NOISE_STD},
         "e2e": {"duration": 6.0, "reference_omega": 3.0},

@@ -19,6 +19,8 @@ from ._neuro import NeuroController as NeuroController
 from ._neuro import load_neuro_controller as load_neuro_controller
 from ._neuro import save_neuro_controller as save_neuro_controller
 from ._pid import PID as PID
+from ._point import PointOutput as PointOutput
+from ._point import point_observation as point_observation
 from ._registry import CONTROLLER_NAMES as CONTROLLER_NAMES
 from ._registry import controller_help as controller_help
 from ._registry import controller_names as controller_names

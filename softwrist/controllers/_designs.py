@@ -11,7 +11,8 @@ searches take minutes, so their results are kept here with the margins they reac
 | loop | design | gains | Ms | GM (dB) | PM (deg) | delay margin |
 |---|---|---|---|---|---|---|
 | 1 kHz | PID | kp 1.096 A/m, ki 71.27 A/(m s), kd 1.471 A s/m, tau_d 38.6 ms | 1.64 | 10.4 | 45.3 | 23.7 ms |
-| rig | PID | kp 0.8155, ki 7.480, kd 0.2048, tau_d 54.1 ms | 1.97 | 6.26 | 44.2 | 75.5 ms |
+| rig | PID (`RIG_PID_DISC5` since 2026-12-24) | kp 0.8155, ki 7.480, kd 0.2048, tau_d 54.1 ms | 1.97 | 6.26 | 44.2 | 75.5 ms |
+| rig | PID on the point 90 mm out (2026-12-24, shipped) | kp 2.8e-11, ki 18.78, kd 0.3856, tau_d 20.0 ms | 1.74 | 10.3 | 45.3 | 62.2 ms |
 | 1 kHz | LQG | q_y 100, q_i 1e4, w 316.2, noise 0.05 mm | 1.56 | 11.4 | 47.1 | 58.4 ms |
 | rig | LQG (robust, 2026-12-23; `RIG_LQG_DISC5` since 2026-12-24) | q_y 10, q_i 1000, w 100, noise 0.2 mm, 3 ticks | 1.31 | 14.3 | 80.3 | 133 ms |
 | rig | LQG on the point 70 mm out (2026-12-24, shipped) | q_y 31.62, q_i 1000, w 3.16e-4, noise 0.253 mm, 3 ticks | 1.81 | 8.04 | 45.3 | 59.4 ms |
@@ -78,7 +79,8 @@ settled and steady-state error under 1e-3 rad.
   in none of 14 (was 4), but the 0.5x springs no longer settle in 5 s (the idle plane swings
   to 1.16 rad on the ulnar step) and the 0.3 kg payload's idle plane sags to 0.65 rad before
   it settles (`benchmarks/robust-2026-12-24-rig-mrac.md`).
-- Model-based (`MODEL_DESIGNS`): its feedback is the rig PID's full-model design (the loop is
+- Model-based (`MODEL_DESIGNS`): its feedback is the rig PID's full-model disc-5 design
+  (`RIG_PID_DISC5`: the model-based law regulates disc 5; the loop is
   the PID's: the feed-forward acts on the reference alone), and its feed-forward follows the
   target through a critically damped filter (`feedforward_omega` 4 rad/s, chosen from 3-8),
   the feedback acting on the deviation from that planned path. The raw step's feed-forward
@@ -110,6 +112,25 @@ deflection settling is slower (e.g. the 3 N push 4.6 s against 3.9 s); at
 The design-model scale was explored afterwards (the controller designed on 0.7-0.9x springs):
 0.9x gives 2.34 s worst on the design set but is unstable at the held-out 0.5x; that look at
 the held-out plants is why no such variant is shipped. That design is kept as `RIG_LQG_DISC5`.
+
+**The rig's PID regulates a point on the hand too** (2026-12-24, 90 mm beyond disc 5, run as
+`PointOutput(PID(...), 0.09)`). `softwrist._design.design_point_pid` makes `design_pid`'s
+design (least nominal IAE under the margins) on each point of `POINT_OFFSETS` and keeps the
+least worst linear settling over the nominal plant and the design set, under the same noise
+bound (30 s):
+
+| point (mm) | 0 | 30 | 50 | 70 | **90** | 110 |
+|---|---|---|---|---|---|---|
+| worst linear settling (s) | 8.00 (the horizon) | 5.51 | 2.83 | 1.96 | **1.92** | 1.94 |
+| noise current (mA rms) | 0.9 | 1.1 | 1.7 | 4.0 | **4.8** | 4.8 |
+
+The disc-5 PID settled the nominal linear step in 7.39 s; the point's in 1.04 s. Beyond 50 mm
+the search drives `kp` to its floor and `tau_d` to its 20 ms bound: on the point the law is
+integral plus filtered derivative. On the rig's nonlinear loop with `--orientation-tau 0.5`:
+the design set of the orientation trim 10 of 12 (the 2 N pushes settle in 3.02 s), and the
+held-out set, after the choice, 9 of 14 against 0 of 14
+(benchmarks/rig-point-lqg-2026-12-24.md). `RIG_PID_DISC5` stays the teacher of the rig
+networks' data.
 
 **The rig's LQG regulates a point on the hand** (2026-12-24, `output="point"`, 70 mm beyond
 disc 5). Disc 5's deflection has a right-half-plane zero and shows mode 2 (107 rad/s) at 8
@@ -168,6 +189,7 @@ __all__ = [
     "MRAC_DESIGNS",
     "PID_DESIGNS",
     "RIG_LQG_DISC5",
+    "RIG_PID_DISC5",
     "SMC_DESIGNS",
     "SMC_REFERENCE_OMEGA",
     "design_for",
@@ -177,9 +199,13 @@ __all__ = [
 PID_DESIGNS: dict[float, dict[str, float]] = {
     1e-3: dict(kp=1.0955592222217287, ki=71.27189216424281, kd=1.471174722366462,
                tau_d=0.03862217114760044),
-    RIG_DT: dict(kp=0.8155020013870201, ki=7.479892573777939, kd=0.2047992023891351,
-                 tau_d=0.054095626048961586),
+    RIG_DT: dict(kp=2.783249133069192e-11, ki=18.776493856659346, kd=0.38558954948513047,
+                 tau_d=0.020000008174672984, offset=0.09),
 }  # fmt: skip
+#: The rig's PID before 2026-12-24 (disc 5's deflection; module docstring): still the teacher
+#: of the rig networks' training data (`softwrist train --rig`), which `nn_lm` copies.
+RIG_PID_DISC5 = dict(kp=0.8155020013870201, ki=7.479892573777939, kd=0.2047992023891351,
+                     tau_d=0.054095626048961586)  # fmt: skip
 #: dt (s) -> PID gains for the HIL's loop, `HIL_DESIGN_DELAY_TICKS` of delay (module docstring).
 HIL_PID_DESIGNS: dict[float, dict[str, float]] = {
     RIG_DT: dict(kp=0.7547244476204001, ki=13.779333559627911, kd=0.3822180245978209,
@@ -259,7 +285,7 @@ MRAC_DESIGNS: dict[float, dict[str, Any]] = {
 #: dt (s) -> the model-based law's settings at the rig's loop: the rig PID's gains as its
 #: feedback and a filtered feed-forward (see the module docstring).
 MODEL_DESIGNS: dict[float, dict] = {
-    RIG_DT: dict(gains=PID_DESIGNS[RIG_DT], feedforward_omega=4.0),
+    RIG_DT: dict(gains=RIG_PID_DISC5, feedforward_omega=4.0),
 }
 
 

@@ -11,6 +11,7 @@ import scipy.linalg
 from jaxtyping import Array, Float
 
 from .._params import WristParams
+from ._point import point_observation
 from .base import AbstractController, Observation, design_point
 
 #: Default weights (see [`LQG`][]): output error (1/m^2), integral (1/(m s)^2), current (1/A^2),
@@ -85,8 +86,8 @@ class LQG(AbstractController):
     beyond disc 5; `output="deflection"` for disc 5 as `softwrist.simulate` measures it;
     `output="point"` for the point `offset` beyond disc 5 on the hand's axis, which it forms
     from what `softwrist.simulate` gives, `y = measurement + offset orientation` and
-    `y_d = reference + offset reference_angle`, so it needs `Observation.orientation`; the
-    rig's design, `softwrist.controllers._designs`). This is the model's output at the point
+    `y_d = reference + offset reference_angle` ([`point_observation`][softwrist.controllers.point_observation]),
+    so it needs `Observation.orientation`; the rig's design, `softwrist.controllers._designs`). This is the model's output at the point
     (its row is disc 5's deflection plus `offset` times disc 5's rotation), first order in the
     angle: the hand's true point is `offset sin(angle)` out, 0.7 mm less at 70 mm and 30 deg.
     On the rig's design set the true point did worse (10 of 12 episodes met both criteria, the
@@ -178,15 +179,9 @@ class LQG(AbstractController):
         return LQGState(x=jnp.zeros((2, self.a.shape[0])), integral=jnp.zeros(2))
 
     def step(self, state: LQGState, obs: Observation) -> tuple[Float[Array, "2"], LQGState]:
-        y, yd = obs.measurement, obs.reference
         if self.point:
-            if obs.orientation is None:
-                raise ValueError(
-                    "LQG(output='point') forms its point from the seen orientation: the "
-                    "observation has none (Observation.orientation is None)"
-                )
-            y = y + self.point_offset * obs.orientation
-            yd = yd + self.point_offset * obs.reference_angle
+            obs = point_observation(obs, self.point_offset)
+        y, yd = obs.measurement, obs.reference
         innov = y - state.x @ self.c
         x = state.x + innov[:, None] * self.m[None, :]
         err = yd - y

@@ -27,6 +27,7 @@ from ._lqg import LQG
 from ._model_based import ModelBased
 from ._mrac import MRAC
 from ._pid import PID
+from ._point import PointOutput
 from ._smc import SlidingMode
 from ._stiffness import AdaptiveFeedforward
 from ._trajectory import SmoothedReference
@@ -78,7 +79,12 @@ def _feedforward(adapt: bool):
 
 def _pid(params: WristParams, dt: float) -> AbstractController:
     gains = design_for(PID_DESIGNS, dt)
-    return PID(params, dt=dt) if gains is None else PID(params, dt=dt, **gains)
+    if gains is None:
+        return PID(params, dt=dt)
+    gains = dict(gains)
+    offset = gains.pop("offset", None)  # a design on a point of the hand (the rig's)
+    pid = PID(params, dt=dt, **gains)
+    return pid if offset is None else PointOutput(pid, offset)
 
 
 def _smc(params: WristParams, dt: float) -> AbstractController:

@@ -281,7 +281,7 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
     )
     from .._lti import discretise, loop_margins, plane_model
     from .._params import WristParams
-    from ..controllers import SlidingMode, SmoothedReference, make_controller
+    from ..controllers import PointOutput, SlidingMode, SmoothedReference, make_controller
     from ..controllers._designs import LQG_DESIGNS, design_for
     from ..controllers._lqg import LQG_DEFAULTS, lqg_gains
 
@@ -292,11 +292,16 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
             loops.append(design_all(params, dt, delay, noise))
             continue
         pid = make_controller("pid", params, dt=dt)
-        gains = [float(getattr(pid, k)) for k in ("kp", "ki", "kd", "tau_d")]
         entry: dict[str, Any] = {"dt": dt, "delay_ticks": delay, "noise_m": noise}
-        for output in ("marker", "deflection"):
-            m = pid_margins(params, *gains, dt, delay, output)
-            entry[f"pid_default_{output}"] = m.summary()
+        if isinstance(pid, PointOutput):  # the rig's: on a point of the hand, its own loop
+            gains = [float(getattr(pid.inner, k)) for k in ("kp", "ki", "kd", "tau_d")]
+            m = pid_margins(params, *gains, dt, delay, "marker", float(pid.offset))
+            entry["pid_default_point"] = m.summary()
+        else:
+            gains = [float(getattr(pid, k)) for k in ("kp", "ki", "kd", "tau_d")]
+            for output in ("marker", "deflection"):
+                m = pid_margins(params, *gains, dt, delay, output)
+                entry[f"pid_default_{output}"] = m.summary()
         smc = make_controller("smc", params, dt=dt)
         if isinstance(smc, SmoothedReference):  # the rig's: the reference path, not the loop
             smc = smc.inner

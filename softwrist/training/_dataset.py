@@ -152,7 +152,7 @@ def make_pid_dataset(
     `payload_max` (kg), `disturbance_prob` (in [0, 1]), `params` (nominal wrist, default
     `WristParams()`), `pid` (the PID that makes the data, with `pid.dt == dt`; default
     `PID(params, dt=dt)`, the pole-placement design of the paper's structure; the rig-rate
-    networks use the rig loop's shipped design, `make_controller("pid", dt=RIG_DT)`).
+    networks use the rig loop's disc-5 design, `softwrist.controllers._designs.RIG_PID_DISC5`).
 
     **Returns:** a [`PIDDataset`][] of `N = n_episodes * ceil((T - offset) / stride)` samples,
     `T = duration / dt`. One jitted, vmapped closed-loop batch (about 15 s to compile on a 2-core
