@@ -557,12 +557,13 @@ def design_lqg(
     )
 
 
-#: The points (m beyond disc 5 on the hand's axis) among which [`design_point_lqg`][] chooses:
-#: disc 5 itself, the marker (30 mm) and on to past the node of mode 2 (92 mm).
+#: The points (m beyond disc 5 on the hand's axis) among which [`design_point_lqg`][] and
+#: [`design_point_pid`][] choose: disc 5 itself, the marker (30 mm) and on to past the node of
+#: mode 2 (92 mm).
 POINT_OFFSETS = (0.0, 0.03, 0.05, 0.07, 0.09, 0.11)
-#: The rms current (A) that the measurement noise may drive in [`design_point_lqg`][]: 1.7 %
-#: of the 1.5 A limit, so that three sigma of noise stay within 5 % of it (an engineering
-#: bound; the shipped disc-5 design drives 0.009 A).
+#: The rms current (A) that the measurement noise may drive in [`design_point_lqg`][] and
+#: [`design_point_pid`][]: 1.7 % of the 1.5 A limit, so that three sigma of noise stay within
+#: 5 % of it (an engineering bound; the rig's disc-5 LQG drives 0.0098 A).
 NOISE_CURRENT_MAX = 0.025
 
 
@@ -583,9 +584,10 @@ def design_point_lqg(
 
     Why a point on the hand: disc 5's deflection has a right-half-plane zero (+34.5 rad/s,
     `softwrist._lti.output_zeros`) and mode 2 (107 rad/s) shows in it at 8 times mode 1's
-    residue (the product of its input and output weights). Through the rig's 30 ms the loop cannot act on mode 2, so the disc-5 design has
-    to stay slow enough to leave it alone: its mode 1 keeps a damping ratio of 0.16, and on
-    springs at half stiffness mode 2 sits on the edge of stability. Farther out on the hand
+    residue (the product of its input and output weights). Through the rig's 30 ms the loop
+    cannot act on mode 2, so the disc-5 design has to stay slow enough to leave it alone: its
+    mode 1 keeps a damping ratio of 0.16, and on springs at half stiffness mode 2 sits on the
+    edge of stability. Farther out on the hand
     the zero moves away (none beyond 68.5 mm) and mode 2 fades (its node is at 92 mm; a
     uniform change of the springs keeps the mode shapes, so the node stays there).
 
