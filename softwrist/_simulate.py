@@ -43,6 +43,13 @@ episode keeps the initial plant's modal coordinates, input and output maps, and 
 exact per-mode discretisation at `DRIFT_SEGMENTS` equal segments of the episode (piecewise
 constant, each at the factor of its midpoint: 0.15 % steps for 30 % over 200 segments).
 
+**Orientation channel.** Every episode also measures disc 5's orientation, as the marker gives
+it: the bending angles, through the same delay as the deflection, with noise `noise_std / L`
+rad (`L` the wrist's length; its own draws, so the deflection's noise is the same with it or
+without it). The controller sees it as `Observation.orientation`: the correction below uses
+it, and so do the controllers of a point on the hand (`softwrist.controllers.PointOutput`,
+`LQG(output="point")`).
+
 **Orientation correction** (`Scenario.orientation_tau` > 0, off by default). The loops
 regulate disc 5's deflection towards the deflection the *nominal* statics give the target
 angle. Off the nominal springs that deflection is another angle (e.g. the hand's weight shears

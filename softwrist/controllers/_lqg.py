@@ -84,14 +84,8 @@ class LQG(AbstractController):
     modes and the motor lag of `softwrist._lti.plane_model`, discretised at `dt` with the loop's
     `delay` ticks), from the measured output (default the marker, `params.marker_offset`
     beyond disc 5; `output="deflection"` for disc 5 as `softwrist.simulate` measures it;
-    `output="point"` for the point `offset` beyond disc 5 on the hand's axis, which it forms
-    from what `softwrist.simulate` gives, `y = measurement + offset orientation` and
-    `y_d = reference + offset reference_angle` ([`point_observation`][softwrist.controllers.point_observation]),
-    so it needs `Observation.orientation`; the rig's design, `softwrist.controllers._designs`). This is the model's output at the point
-    (its row is disc 5's deflection plus `offset` times disc 5's rotation), first order in the
-    angle: the hand's true point is `offset sin(angle)` out, 0.7 mm less at 70 mm and 30 deg.
-    On the rig's design set the true point did worse (10 of 12 episodes met both criteria, the
-    2 N push settling in 3.24 s, against 12 of 12; benchmarks/rig-point-lqg-2026-12-24.md)):
+    `output="point"` for the point `offset` beyond disc 5 on the hand's axis, the rig's design
+    in `softwrist.controllers._designs`, see below):
 
         x_{k|k}   = x_{k|k-1} + M (y_k - C x_{k|k-1})                      (Kalman update)
         i_k       = i_{k-1} + dt (y_d,k - y_k), held where it would deepen a saturation
@@ -108,6 +102,16 @@ class LQG(AbstractController):
     feedback's steady-state share opposes the integral's), 0.48 and 0.12 rad off; `i_max` is
     now only a guard against a runaway observer, at 10 times that. Gravity and the pretension
     are constant loads the model leaves out: the integral takes them up.
+
+    **A point on the hand** (`output="point"`). The law regulates `y = measurement + offset
+    orientation` against `y_d = reference + offset reference_angle`
+    ([`point_observation`][softwrist.controllers.point_observation]), so it needs
+    `Observation.orientation`, which `softwrist.simulate` gives. This is the model's output at
+    the point (its row is disc 5's deflection plus `offset` times disc 5's rotation), first
+    order in the angle; the hand's true point is `offset sin(angle)` out, 0.7 mm less at 70 mm
+    and 30 deg. On the rig's design set the true point did worse: 10 of 12 episodes met both
+    criteria (the 2 N push settling in 3.24 s), against 12 of 12
+    (benchmarks/rig-point-lqg-2026-12-24.md).
 
     **Feed-forward off by default** (`feedforward=False`): the static reference feed-forward
     `x_ss = nx y_d`, `u_ss = nu y_d` of [`lqg_matrices`][] gave, on a 30 deg step of the marker
