@@ -243,6 +243,46 @@ class _Hold(AbstractController):
         return self.u, state
 
 
+@final
+class _EchoOrientation(AbstractController):
+    """An open-loop current `k0 theta_r` (the target angle) plus `eps` times the orientation it
+    sees, so that the episode's recorded plane current carries `Observation.orientation`."""
+
+    k0: float
+    eps: float
+    dt: float = eqx.field(static=True)
+
+    def init(self):
+        return jnp.zeros(())
+
+    def step(self, state, obs):
+        assert obs.orientation is not None
+        return self.k0 * obs.reference_angle + self.eps * obs.orientation, state
+
+
+@pytest.mark.parametrize("noise", [0.0, S.RIG_NOISE_STD])
+def test_orientation_channel_is_the_delayed_bending_angle_with_its_noise(noise):
+    """`Observation.orientation` on every episode (the correction off): the bending angles of
+    `delay` ticks before, exactly without noise, and with noise of `noise_std / L` rad rms (`L`
+    the wrist's length), as the module docstring states."""
+    p = sw.WristParams()
+    k0, eps = 0.2, 1e-3
+    ctrl = _EchoOrientation(k0=k0, eps=eps, dt=S.RIG_DT)
+    ref = step_reference("ulnar", 30.0, duration=5.0, dt=S.RIG_DT)
+    res = sw.simulate(p, ctrl, S.rig_scenario(ref, noise_std=noise, seed=4))
+    delay = S.RIG_DELAY_TICKS
+    seen = (np.asarray(res.plane_current) - k0 * np.asarray(res.reference)) / eps
+    angles = np.asarray(res.angles)
+    assert np.ptp(angles[:, 0]) > 0.1  # the wrist moves: the shift is tested, not a constant
+    err = seen[delay:] - angles[:-delay]
+    if noise == 0.0:
+        np.testing.assert_allclose(err, 0.0, atol=1e-9)
+    else:
+        length = float(np.sum(np.asarray(p.disc_spacing)))
+        assert np.std(err) == pytest.approx(noise / length, rel=0.1)
+        assert abs(np.mean(err)) < 0.2 * noise / length
+
+
 def test_gravity_pre_roll_holds_the_wrist():
     """With gravity (the default credible wrist) every baseline and the LM network hold the
     wrist straight after the 2 s pre-roll: at t = 0 both planes are within 0.5 deg of straight.
