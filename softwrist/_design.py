@@ -64,7 +64,15 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from ._lti import DiscreteSS, LoopMargins, discretise, loop_margins, pid_controller, plane_model
+from ._lti import (
+    DiscreteSS,
+    LoopMargins,
+    closed_loop,
+    discretise,
+    loop_margins,
+    pid_controller,
+    plane_model,
+)
 from ._params import WristParams
 
 __all__ = [
@@ -394,15 +402,13 @@ def noise_current_rms(controller: DiscreteSS, plant: DiscreteSS, noise: float) -
     """The rms plane current (A) that white measurement noise of `noise` (m rms per sample)
     drives through the closed loop (H2 norm from the measurement noise to the current, from
     the discrete Lyapunov equation); `inf` if the loop is unstable."""
-    ak, bk, ck, dk = controller.a, controller.b, controller.c, controller.d
-    ap, bp, cp = plant.a, plant.b, plant.c
-    a = np.block([[ap - bp @ dk @ cp, bp @ ck], [-bk @ cp, ak]])
-    if np.any(np.abs(np.linalg.eigvals(a)) >= 1 - 1e-9):
+    # the noise enters where the reference does (e = r - y - n, sign irrelevant to the rms)
+    cl = closed_loop(controller, plant)
+    if np.any(np.abs(np.linalg.eigvals(cl.a)) >= 1 - 1e-9):
         return math.inf
-    # the noise enters where the error does (e = r - y - n, sign irrelevant to the rms)
-    b = np.vstack([bp @ dk, bk])
-    c = np.hstack([-dk @ cp, ck])
-    x = scipy.linalg.solve_discrete_lyapunov(a, b @ b.T)
+    dk = controller.d
+    c = np.hstack([-dk @ plant.c, controller.c])  # the current, u = d_k e + c_k x_k
+    x = scipy.linalg.solve_discrete_lyapunov(cl.a, cl.b @ cl.b.T)
     return float(noise * math.sqrt(float((c @ x @ c.T + dk @ dk.T)[0, 0])))
 
 

@@ -279,11 +279,11 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
         shipped_network_margins,
         smc_interior_gains,
     )
-    from .._lti import discretise, loop_margins, plane_model
+    from .._lti import DiscreteSS, loop_margins
     from .._params import WristParams
     from ..controllers import PointOutput, SlidingMode, SmoothedReference, make_controller
     from ..controllers._designs import LQG_DESIGNS, design_for
-    from ..controllers._lqg import LQG_DEFAULTS, lqg_gains
+    from ..controllers._lqg import LQG_DEFAULTS, lqg_matrices
 
     params = WristParams() if params is None else params
     loops = []
@@ -315,14 +315,9 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
         if lqg is not None:
             w = {**LQG_DEFAULTS, **lqg}  # the weights the registry's LQG is built with
             out = w.get("output", "marker")
-            # a point on the hand is the marker's row at its offset (softwrist.LQG)
-            plant = discretise(
-                plane_model(params, output="marker" if out == "point" else out,
-                            offset=w.get("offset")),
-                dt, w.get("delay", 0),
-            )  # fmt: skip
-            mats = lqg_gains(plant.a, plant.b, plant.c, dt, w["q_y"], w["q_i"], w["r"], w["w"],
-                             w["noise"])  # fmt: skip
+            mats = lqg_matrices(params, dt, w.get("delay", 0), out, w.get("offset"), w["q_y"],
+                                w["q_i"], w["r"], w["w"], w["noise"])  # fmt: skip
+            plant = DiscreteSS(a=mats["a"], b=mats["b"], c=mats["c"], d=np.zeros((1, 1)), dt=dt)
             entry[f"lqg_default_{out}"] = loop_margins(lqg_controller(mats, dt), plant).summary()
         # linearised at each holding current of the nominal poses; the table shows the
         # operating point of least gain margin, the entry keeps them all
