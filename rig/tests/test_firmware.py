@@ -221,7 +221,14 @@ def test_reset_on_open_forgets_the_zero(emu, link):
     """An Uno resets when a host opens its port: step counts restart at 0 wherever the motors
     stand. The emulated reset shows the firmware then refuses motion until a new ZERO."""
     link.set_targets([300, 0, 0, 0])
-    pump(link, 2.0, until=lambda: not link.status().moving)
+
+    # wait for the move to end at its target: "not moving" alone can be read before the move has
+    # started, and a loaded host can take more than 2 s (a CI run reset the port at step 108)
+    def arrived():
+        s = link.status()
+        return s.positions[0] == 300 and not s.moving
+
+    assert pump(link, 10.0, until=arrived), link.status()
     bare = emu.link(zero_on_handshake=False, reset=True, timeout=0.3)  # a host opens the port
     bare.handshake()
     s = bare.status()
