@@ -5,8 +5,9 @@ the same table in ``softwrist/_conventions.py`` and a test there checks that bot
 
 - Plane 0 is radial (+) / ulnar (-) deviation, plane 1 extension (+) / flexion (-)
   (rig/TRACKING.md, "Frames"; the plant's ``softwrist._tendon`` wires the motors the same way).
-- The controller's feature vector is ``[error, integral, derivative]`` of the tip-deflection
-  error, in that order (rig/WEIGHTS.md); a network uses a prefix-free subset in this order.
+- The controller's feature vector is ``[error, integral, derivative]`` of the error of the
+  point it regulates (disc 5's deflection, or a point beyond it on the hand: ``point_offset``),
+  in that order (rig/WEIGHTS.md); a network uses a prefix-free subset in this order.
 """
 
 from __future__ import annotations

@@ -86,6 +86,10 @@ class MLPController:
     ``dtype=np.float32`` evaluates everything (features too) in float32, as the C header does
     on AVR; the default float64 is the reference.
 
+    The error is the caller's to form: disc 5's deflection error, or for a spec with
+    ``point_offset`` a > 0 the point's, ``(r_5 - y_5) + a (theta_r - theta)`` (as
+    :class:`~softwrist_rig.runtime.RigRuntime` does).
+
     Usage::
 
         ctrl = MLPController(load_weights("weights.json"))

@@ -6,6 +6,7 @@ One tick of :class:`RigRuntime` (default 100 Hz, the controller's ``dt``)::
     pose  = tracker.estimate(image, previous)  # MarkerTracker; None = marker lost
     state = pose_estimator.estimate(pose)      # WristPoseEstimator: angles (2,), tip (3,)
     e     = reference_deflection(reference(t)) - tip[1:3]                         (m)
+    e    += a * (reference(t) - angles)        # a point network only (a = spec.point_offset)
     u     = controller.step(e)                 # (2,) signed plane currents, A
     i     = plane_to_motor(u)                  # (4,) motors 1, 2, 4, 5, A
     steps = stepper.current_to_steps(i)        # tendon model (softwrist_rig.stepper)
@@ -34,6 +35,12 @@ Safety (rig/PROTOCOL.md, "Watchdog" and "Zero and limits"):
   after `max_consecutive_losses` such ticks the run STOPs.  STOP (after which the firmware
   releases the drivers) is also sent on KeyboardInterrupt, on a lost link, on any exception
   and at the end of every run, always from a ``finally``.
+
+A network with ``spec.point_offset`` a > 0 (format version 2, rig/WEIGHTS.md) regulates the
+point a metres beyond disc 5 on the hand's axis, not disc 5: its error adds ``a`` times the
+bending-angle error (reference minus the angles seen), the simulator's
+``softwrist.controllers.point_observation``.  With the orientation correction on, the disc-5
+part is the corrected deflection's, as for any network.
 
 The run returns per-tick numpy arrays and a header dict (:class:`RunResult`); the
 ``softwrist`` package owns the log writer.  The dry-run link (``null_link.NullLink``), the
@@ -109,7 +116,9 @@ class RigRuntime:
     - `tracker`: :class:`~softwrist_rig.tracking.MarkerTracker` (``estimate(image, previous)``).
     - `pose_estimator`: :class:`~softwrist_rig.tracking.WristPoseEstimator`.
     - `controller`: :class:`~softwrist_rig.controller.MLPController`; its ``spec.dt`` must be
-      ``1 / rate_hz``. None only with a `plan` (an open-loop run).
+      ``1 / rate_hz``. None only with a `plan` (an open-loop run). With ``spec.point_offset``
+      a > 0 the error it is given (and logged, ``error``) is the point's: ``(ref_defl -
+      corrected) + a (ref - angles)``, m.
     - `stepper`: :class:`~softwrist_rig.stepper.TendonStepperMap` (current -> step targets).
     - `rate_hz`: loop rate, Hz.
     - `reference`: ``t (s since start) -> (2,)`` reference bend angles in rad; default zero.
@@ -212,6 +221,8 @@ class RigRuntime:
         self.tracker = tracker
         self.pose_estimator = pose_estimator
         self.controller = controller
+        # m: the point the controller's error is formed at, beyond disc 5 (0: disc 5)
+        self._point_offset = 0.0 if controller is None else float(controller.spec.point_offset)
         self.rate_hz = float(rate_hz)
         self.dt = dt
         self.reference = (lambda t: np.zeros(2)) if reference is None else reference
@@ -277,6 +288,7 @@ class RigRuntime:
             if self.controller is None
             else list(self.controller.spec.features),
             "controller_dtype": None if self.controller is None else str(self.controller.dtype),
+            "controller_point_offset_m": None if self.controller is None else self._point_offset,
             "stepper": self.stepper.to_dict(),
             "max_consecutive_losses": self.max_consecutive_losses,
             "dry_run": isinstance(self.link, NullLink),
@@ -350,6 +362,8 @@ class RigRuntime:
                     h = None if t_ctrl is None else max(now - t_ctrl, 0.5 * self.dt)
                     t_ctrl = now
                     err = ref_defl - correction.corrected(tip, angles, ref, ref_defl, h)
+                    if self._point_offset > 0:  # a point network: the point's error
+                        err = err + self._point_offset * (ref - angles)
                     if self.controller is not None and self.plan is None:
                         u, cstate = self.controller.step(cstate, err, h)
                         u = np.asarray(u, np.float64)
@@ -652,8 +666,12 @@ def benchmark_host_path(tracker, pose_estimator, controller, stepper, images, re
     """Host cost of one tick without camera I/O or sleeping: image -> ``tracker.estimate`` ->
     wrist state -> controller -> plane_to_motor -> stepper -> SET_TARGETS frame bytes.
 
+    The reference is zero: the error is ``-tip``, and ``-tip - a angles`` for a point network
+    (``controller.spec.point_offset`` a > 0), as :class:`RigRuntime` forms it.
+
     `images`: sequence of frames, each timed `repeat` times.  Returns (N,) seconds.
     """
+    offset = float(controller.spec.point_offset)
     cstate = controller.init()
     previous = None
     out = []
@@ -666,6 +684,8 @@ def benchmark_host_path(tracker, pose_estimator, controller, stepper, images, re
                 previous = pose
                 ws = pose_estimator.estimate(pose)
                 e = -np.asarray(ws.tip_displacement_m)[1:3]
+                if offset > 0:
+                    e = e - offset * np.asarray(ws.angles_rad)
                 u, cstate = controller.step(cstate, e)
                 steps, _ = stepper.current_to_steps(plane_to_motor(np.asarray(u, np.float64)))
                 seq = (seq + 1) & 0xFF

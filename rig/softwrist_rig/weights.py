@@ -2,18 +2,21 @@
 
 The controller is a small MLP that maps one bending plane's feature vector to that plane's
 signed motor-current command (A); the same weights serve both planes (paper section 4: 3 hidden
-layers of 5, 7, 10 tansig neurons).  Features are computed per plane from the tip-deflection
-error ``e_k`` (m, reference minus measurement), every tick of length ``dt`` (s)::
+layers of 5, 7, 10 tansig neurons).  Features are computed per plane from the error ``e_k`` (m,
+reference minus measurement) of the point the network regulates, every tick of length ``dt``
+(s): disc 5's deflection, or, with ``point_offset`` a > 0, the point a metres beyond disc 5 on
+the hand's axis, ``e = (r_5 - y_5) + a (theta_r - theta)`` (``theta`` the bending angles)::
 
     I_k = clip(I_{k-1} + e_k dt, -I_max, I_max)                     (I_{-1} = 0)
     D_k = a D_{k-1} + (1 - a) (e_k - e_{k-1}) / dt,  a = exp(-dt / tau_d)   (D_{-1} = 0, e_{-1} = e_0)
     x_k = [e_k / s_e, I_k / s_I, D_k / s_D]  restricted to ``features``
     u_k = output_scale * act_L(W_L ... act_1(W_1 x_k + b_1) ... + b_L)
 
-The format (``rig/WEIGHTS.md``) is versioned and self-describing, with a SHA-256 over a
-canonical byte encoding of its content, in three encodings: ``json`` (exact float64 via
-``repr``), ``npz`` (no pickle) and ``c-header`` (float32 C99 for avr-gcc, with the exact JSON
-embedded in a comment so the file also loads back exactly).
+The format (``rig/WEIGHTS.md``) is versioned (version 1: disc 5; version 2: a point beyond it)
+and self-describing, with a SHA-256 over a canonical byte encoding of its content, in three
+encodings: ``json`` (exact float64 via ``repr``), ``npz`` (no pickle) and ``c-header`` (float32
+C99 for avr-gcc, with the exact JSON embedded in a comment so the file also loads back
+exactly).
 
 Nothing here imports JAX or ``softwrist``; the training side writes the same format.  The
 numpy runtime that evaluates a spec is :mod:`softwrist_rig.controller`.
@@ -59,7 +62,11 @@ __all__ = [
 ]
 
 FORMAT_NAME = "softwrist-mlp"
+#: The version a spec with ``point_offset == 0`` (disc 5) is written as.  A spec with
+#: ``point_offset > 0`` is written as version 2, which has the one field more.
 FORMAT_VERSION = 1
+_POINT_VERSION = 2
+_MAX_POINT_OFFSET = 0.5  # m
 #: Feature names, in the order of the equations above (the rig's copy of the convention).
 FEATURES = FEATURE_ORDER
 #: Supported activation names (per layer; the last one is scaled by ``output_scale``).
@@ -87,6 +94,7 @@ _TOP_KEYS = (
     "sha256",
 )
 _SCALARS = ("output_scale", "dt", "tau_d", "integral_limit")
+_POINT_KEY = "point_offset"  # version 2 only: a scalar after integral_limit
 _C_BEGIN = "softwrist-mlp-json-begin"
 _C_END = "softwrist-mlp-json-end"
 _C_FILE_HASH = "softwrist-mlp-file-sha256"
@@ -122,6 +130,18 @@ def _positive(x, name: str) -> float:
     return v
 
 
+def _point_offset(x) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"point_offset must be a number of metres, got {x!r:.80}") from e
+    if not (math.isfinite(v) and 0 <= v <= _MAX_POINT_OFFSET):
+        raise ValueError(
+            f"point_offset must be a finite distance in [0, {_MAX_POINT_OFFSET}] m, got {v}"
+        )
+    return v + 0.0  # -0.0 -> 0.0: both are disc 5 (version 1)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class MLPSpec:
     """Weights and feature definition of the plane controller (immutable, float64).
@@ -139,6 +159,10 @@ class MLPSpec:
     - `integral_limit`: I_max, m s (anti-windup clip of the integral).
     - `plane_mapping`: free-text note on how plane commands reach the motors.
     - `metadata`: free JSON-serialisable dict (provenance: training run, git commit, date...).
+    - `point_offset`: m, in [0, 0.5]; the network regulates the point this far beyond disc 5
+      on the hand's axis: its error is ``(r_5 - y_5) + point_offset (theta_r - theta)`` per
+      plane (``theta``, ``theta_r`` the bending angles seen and asked for, rad).  Default 0:
+      disc 5's deflection error, written as format version 1; > 0 is written as version 2.
 
     Raises ``ValueError`` naming the field or layer when anything is inconsistent.
     """
@@ -154,6 +178,7 @@ class MLPSpec:
     integral_limit: float
     plane_mapping: str = PLANE_MAPPING
     metadata: Mapping = dataclasses.field(default_factory=dict)
+    point_offset: float = 0.0
 
     def __post_init__(self):
         feats = tuple(self.features)
@@ -224,6 +249,7 @@ class MLPSpec:
         set_(self, "tau_d", _positive(self.tau_d, "tau_d"))
         set_(self, "integral_limit", _positive(self.integral_limit, "integral_limit"))
         set_(self, "metadata", meta)
+        set_(self, "point_offset", _point_offset(self.point_offset))
 
     @property
     def n_in(self) -> int:
@@ -324,9 +350,14 @@ def _enc_str(name: str, s: str) -> bytes:
     return _enc_name(name) + b"s" + _enc_name(s)
 
 
+def _version(spec: MLPSpec) -> int:
+    """The format version `spec` is written as: 1 for disc 5, 2 for a point beyond it."""
+    return _POINT_VERSION if spec.point_offset > 0 else FORMAT_VERSION
+
+
 def canonical_bytes(spec: MLPSpec) -> bytes:
     """The byte string hashed by :func:`spec_hash` (definition in rig/WEIGHTS.md)."""
-    parts = [b"softwrist-mlp\x00", struct.pack("<I", FORMAT_VERSION)]
+    parts = [b"softwrist-mlp\x00", struct.pack("<I", _version(spec))]
     parts.append(struct.pack("<I", len(spec.weights)))
     for i, (w, b, act) in enumerate(zip(spec.weights, spec.biases, spec.activations)):
         parts.append(_enc_array(f"layers.{i}.weight", w))
@@ -340,6 +371,8 @@ def canonical_bytes(spec: MLPSpec) -> bytes:
     parts.append(_enc_array("dt", spec.dt))
     parts.append(_enc_array("tau_d", spec.tau_d))
     parts.append(_enc_array("integral_limit", spec.integral_limit))
+    if _version(spec) == _POINT_VERSION:
+        parts.append(_enc_array(_POINT_KEY, spec.point_offset))
     return b"".join(parts)
 
 
@@ -354,9 +387,9 @@ def spec_hash(spec: MLPSpec) -> str:
 
 def _header_dict(spec: MLPSpec) -> dict:
     """The JSON document of a spec (floats are Python floats: ``json`` writes them with repr)."""
-    return {
+    doc = {
         "format": FORMAT_NAME,
-        "version": FORMAT_VERSION,
+        "version": _version(spec),
         "layers": [
             {"weight": w.tolist(), "bias": b.tolist(), "activation": a}
             for w, b, a in zip(spec.weights, spec.biases, spec.activations)
@@ -367,10 +400,15 @@ def _header_dict(spec: MLPSpec) -> dict:
         "dt": spec.dt,
         "tau_d": spec.tau_d,
         "integral_limit": spec.integral_limit,
+    }
+    if _version(spec) == _POINT_VERSION:
+        doc[_POINT_KEY] = spec.point_offset
+    doc |= {
         "plane_mapping": spec.plane_mapping,
         "metadata": spec.metadata,
         "sha256": spec_hash(spec),
     }
+    return doc
 
 
 def _to_json(spec: MLPSpec) -> bytes:
@@ -384,10 +422,10 @@ def _to_npz(spec: MLPSpec) -> bytes:
         arrays[f"layers.{i}.weight"] = np.asarray(w, "<f8")
         arrays[f"layers.{i}.bias"] = np.asarray(b, "<f8")
     arrays["input_scales"] = np.asarray(spec.input_scales, "<f8")
-    for k in _SCALARS:
+    for k in _scalars(_version(spec)):
         arrays[k] = np.asarray(getattr(spec, k), "<f8")
     head = _header_dict(spec)
-    for k in ("layers", "input_scales", *_SCALARS):
+    for k in ("layers", "input_scales", *_scalars(_version(spec))):
         del head[k]
     head["activations"] = list(spec.activations)
     head["n_layers"] = len(spec.weights)
@@ -395,6 +433,11 @@ def _to_npz(spec: MLPSpec) -> bytes:
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return buf.getvalue()
+
+
+def _scalars(version: int) -> tuple[str, ...]:
+    """The scalar fields of a document of `version` (npz stores each as a 0-d array)."""
+    return (*_SCALARS, _POINT_KEY) if version == _POINT_VERSION else _SCALARS
 
 
 def _c_float(v) -> str:
@@ -450,7 +493,11 @@ def _to_c_header(spec: MLPSpec) -> bytes:
     feats = "\n".join(
         f"    x[{j}] = {_C_FEATURE_EXPR[f]} / SWMLP_SCALE_{j};" for j, f in enumerate(spec.features)
     )
-    for name in ("dt", "tau_d", "integral_limit", "output_scale"):
+    version = _version(spec)
+    positive = ["dt", "tau_d", "integral_limit", "output_scale"]
+    if version == _POINT_VERSION:
+        positive.append(_POINT_KEY)
+    for name in positive:
         v = float(np.float32(getattr(spec, name)))
         if not (math.isfinite(v) and v > 0):
             raise ValueError(
@@ -459,7 +506,7 @@ def _to_c_header(spec: MLPSpec) -> bytes:
             )
     text = _c_template().substitute(
         format_name=FORMAT_NAME,
-        format_version=FORMAT_VERSION,
+        format_version=version,
         sha256=h,
         layer_sizes=" -> ".join(map(str, sizes)),
         activations=", ".join(spec.activations),
@@ -475,6 +522,7 @@ def _to_c_header(spec: MLPSpec) -> bytes:
         dt=_c_float(spec.dt),
         d_alpha=_c_float(spec.derivative_alpha),
         i_max=_c_float(spec.integral_limit),
+        point_define=_c_point_define(spec) if version == _POINT_VERSION else "",
         scale_defines=scales,
         tables=tables,
         forward_calls="\n".join(calls),
@@ -483,6 +531,18 @@ def _to_c_header(spec: MLPSpec) -> bytes:
     )
     body = text.encode("ascii")
     return body + _c_file_hash_line(body)
+
+
+def _c_point_define(spec: MLPSpec) -> str:
+    """A version-2 header's ``SWMLP_POINT_OFFSET``, with what it means for the caller."""
+    return (
+        "/* Point network (format version 2): the error e that swmlp_features and swmlp_step\n"
+        " * take is that of the point SWMLP_POINT_OFFSET beyond disc 5 on the hand's axis,\n"
+        " * e = (r5 - y5) + SWMLP_POINT_OFFSET * (theta_r - theta) per plane, m, with y5, r5\n"
+        " * disc 5's deflection seen and asked for (m) and theta, theta_r the bending angles\n"
+        " * seen and asked for (rad). This header does not form e: its caller must. */\n"
+        f"#define SWMLP_POINT_OFFSET {_c_float(spec.point_offset)} /* m */\n"
+    )
 
 
 def _c_file_hash_line(body: bytes) -> bytes:
@@ -508,16 +568,41 @@ def _parse_json(text: str) -> dict:
     return doc
 
 
-def _check_format(doc: Mapping) -> None:
+def _check_format(doc: Mapping) -> int:
+    """The document's format version (1 or 2); anything else is refused."""
     fmt = doc.get("format")
     if fmt != FORMAT_NAME:
         raise ValueError(f"wrong format {fmt!r}: expected {FORMAT_NAME!r}")
     ver = doc.get("version")
-    if ver != FORMAT_VERSION or isinstance(ver, bool):
+    if ver not in (FORMAT_VERSION, _POINT_VERSION) or isinstance(ver, bool):
         raise ValueError(
-            f"unsupported {FORMAT_NAME} version {ver!r}: this softwrist_rig reads version "
-            f"{FORMAT_VERSION}"
+            f"unsupported {FORMAT_NAME} version {ver!r}: this softwrist_rig reads versions "
+            f"{FORMAT_VERSION} and {_POINT_VERSION}"
         )
+    return int(ver)
+
+
+def _keys(version: int) -> tuple[str, ...]:
+    """The top-level fields of a document of `version` (version 2 adds point_offset)."""
+    if version != _POINT_VERSION:
+        return _TOP_KEYS
+    i = _TOP_KEYS.index("integral_limit") + 1
+    return (*_TOP_KEYS[:i], _POINT_KEY, *_TOP_KEYS[i:])
+
+
+def _stored_point_offset(value, version: int) -> float:
+    """A document's point offset: absent in version 1 (0), a number > 0 in version 2."""
+    if version != _POINT_VERSION:
+        return 0.0
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"point_offset must be a number of metres, got {value!r:.80}")
+    v = _point_offset(value)
+    if v == 0:
+        raise ValueError(
+            f"malformed version-{_POINT_VERSION} file: point_offset is 0, but a spec with "
+            f"point_offset 0 (disc 5) is written as version {FORMAT_VERSION}, without the field"
+        )
+    return v
 
 
 def _require(doc: Mapping, keys: Sequence[str], where: str) -> None:
@@ -540,8 +625,9 @@ def _check_hash(spec: MLPSpec, stored) -> MLPSpec:
 
 
 def _spec_from_doc(doc: Mapping) -> MLPSpec:
-    _check_format(doc)
-    _require(doc, _TOP_KEYS, "softwrist-mlp document")
+    version = _check_format(doc)
+    _require(doc, _keys(version), f"softwrist-mlp version-{version} document")
+    point_offset = _stored_point_offset(doc.get(_POINT_KEY), version)
     layers = doc["layers"]
     if not isinstance(layers, list) or not layers:
         raise ValueError("layers must be a non-empty list")
@@ -565,6 +651,7 @@ def _spec_from_doc(doc: Mapping) -> MLPSpec:
         integral_limit=doc["integral_limit"],
         plane_mapping=doc["plane_mapping"],
         metadata=doc["metadata"],
+        point_offset=point_offset,
     )
     return _check_hash(spec, doc["sha256"])
 
@@ -609,14 +696,15 @@ def _spec_from_npz(data: bytes) -> MLPSpec:
     except UnicodeDecodeError as e:
         raise ValueError(f"npz header is not UTF-8: {e}") from e
     head = _parse_json(text)
-    _check_format(head)
+    version = _check_format(head)
+    scalar_keys = _scalars(version)
     keys = [k for k in _TOP_KEYS if k not in ("layers", "input_scales", *_SCALARS)]
-    _require(head, (*keys, "activations", "n_layers"), "npz header")
+    _require(head, (*keys, "activations", "n_layers"), f"npz header (version {version})")
     n = head["n_layers"]
     if not isinstance(n, int) or n < 1:
         raise ValueError(f"npz header n_layers must be a positive integer, got {n!r}")
     expected = {f"layers.{i}.{p}" for i in range(n) for p in ("weight", "bias")}
-    expected |= {"input_scales", *_SCALARS}
+    expected |= {"input_scales", *scalar_keys}
     missing, extra = sorted(expected - set(arrays)), sorted(set(arrays) - expected)
     if missing:
         raise ValueError(f"npz missing array(s) {', '.join(missing)}")
@@ -626,10 +714,12 @@ def _spec_from_npz(data: bytes) -> MLPSpec:
         if a.dtype.kind != "f":
             raise ValueError(f"npz array {k} must be floating point, got {a.dtype}")
     scalars = {}
-    for k in _SCALARS:
+    for k in scalar_keys:
         if arrays[k].shape != ():
             raise ValueError(f"npz array {k} must be a scalar, got shape {arrays[k].shape}")
-        scalars[k] = _float_array(arrays[k], k, 0)
+        scalars[k] = float(_float_array(arrays[k], k, 0))
+    if version == _POINT_VERSION:
+        scalars[_POINT_KEY] = _stored_point_offset(scalars[_POINT_KEY], version)
     acts = head["activations"]
     if not isinstance(acts, list) or len(acts) != n:
         raise ValueError(f"npz header activations must list {n} names, got {acts!r}")
@@ -645,7 +735,7 @@ def _spec_from_npz(data: bytes) -> MLPSpec:
         input_scales=arrays["input_scales"],
         plane_mapping=head["plane_mapping"],
         metadata=head["metadata"],
-        **{k: float(v) for k, v in scalars.items()},
+        **scalars,
     )
     return _check_hash(spec, head["sha256"])
 
@@ -656,7 +746,13 @@ _C_ARRAY = re.compile(r"static SWMLP_CONST float (swmlp_[wb]\d+)\[(\d+)\] = \{([
 
 _C_HASH_LINE = re.compile(r"/\* " + re.escape(_C_FILE_HASH) + r" ([0-9a-f]{64}) \*/\n\Z", re.ASCII)
 _C_DEFINE = re.compile(r"^#define (SWMLP_\w+) ([^\n]*?)(?: /\*[^\n]*\*/)?$", re.MULTILINE)
-_C_FLOAT_DEFINES = ("SWMLP_OUTPUT_SCALE", "SWMLP_DT", "SWMLP_D_ALPHA", "SWMLP_I_MAX")
+_C_FLOAT_DEFINES = (
+    "SWMLP_OUTPUT_SCALE",
+    "SWMLP_DT",
+    "SWMLP_D_ALPHA",
+    "SWMLP_I_MAX",
+    "SWMLP_POINT_OFFSET",
+)
 
 
 def _check_c_file_hash(data: bytes) -> None:
@@ -687,7 +783,7 @@ def _check_c_defines(text: str, spec: MLPSpec) -> None:
         defines[name] = value.strip()
     expected = {
         "SWMLP_FORMAT": f'"{FORMAT_NAME}"',
-        "SWMLP_FORMAT_VERSION": str(FORMAT_VERSION),
+        "SWMLP_FORMAT_VERSION": str(_version(spec)),
         "SWMLP_SHA256": f'"{spec_hash(spec)}"',
         "SWMLP_N_IN": str(spec.n_in),
         "SWMLP_N_LAYERS": str(len(spec.weights)),
@@ -698,6 +794,12 @@ def _check_c_defines(text: str, spec: MLPSpec) -> None:
         "SWMLP_I_MAX": _c_float(spec.integral_limit),
     }
     expected |= {f"SWMLP_SCALE_{j}": _c_float(v) for j, v in enumerate(spec.input_scales)}
+    if _version(spec) == _POINT_VERSION:
+        expected["SWMLP_POINT_OFFSET"] = _c_float(spec.point_offset)
+    elif "SWMLP_POINT_OFFSET" in defines:
+        raise ValueError(
+            f"C header of version {FORMAT_VERSION} (disc 5) defines SWMLP_POINT_OFFSET (edited?)"
+        )
     for name, want in expected.items():
         got = defines.get(name)
         if got is None:

@@ -40,7 +40,7 @@ def assert_specs_equal(a, b, tol=1e-12):
     ):
         assert x.shape == y.shape
         np.testing.assert_allclose(x, y, rtol=0, atol=tol)
-    for k in ("output_scale", "dt", "tau_d", "integral_limit"):
+    for k in ("output_scale", "dt", "tau_d", "integral_limit", "point_offset"):
         assert abs(getattr(a, k) - getattr(b, k)) <= tol
 
 
@@ -73,7 +73,8 @@ def test_hash_is_defined_by_content():
 
 
 def independent_canonical_bytes(spec):
-    """rig/WEIGHTS.md's definition, re-implemented from the text (as the JAX side would)."""
+    """rig/WEIGHTS.md's definition, re-implemented from the text (as the JAX side would):
+    version 1 for a spec with point_offset 0, version 2 (one entry more) for one > 0."""
     import struct
 
     def name(n):
@@ -87,7 +88,8 @@ def independent_canonical_bytes(spec):
     def text(n, s):
         return name(n) + b"s" + name(s)
 
-    out = b"softwrist-mlp\x00" + struct.pack("<II", 1, len(spec.weights))
+    version = 2 if spec.point_offset > 0 else 1
+    out = b"softwrist-mlp\x00" + struct.pack("<II", version, len(spec.weights))
     for i, (w, b, act) in enumerate(zip(spec.weights, spec.biases, spec.activations)):
         out += arr(f"layers.{i}.weight", w) + arr(f"layers.{i}.bias", b)
         out += text(f"layers.{i}.activation", act)
@@ -95,6 +97,8 @@ def independent_canonical_bytes(spec):
     out += b"".join(text(f"features.{j}", f) for j, f in enumerate(spec.features))
     for k in ("input_scales", "dt", "tau_d", "integral_limit"):
         out += arr(k, getattr(spec, k))
+    if version == 2:
+        out += arr("point_offset", spec.point_offset)
     return out
 
 
@@ -119,6 +123,185 @@ def test_canonical_bytes_match_the_spec_text():
 
 
 TINY_SHA256 = "e914a9dbd5834a4f9d43aa0f9530f5ad1fe026e01b3e0ea5531a5844df47d1bd"
+# The same spec with point_offset 0.09 (format version 2); WEIGHTS.md quotes it too.
+TINY_POINT_SHA256 = "dae2d69598628669fc97a6f161a3492158c326b51b6a938bfd022754441cdf69"
+
+
+def test_canonical_bytes_of_a_point_spec_match_the_spec_text():
+    """Version 2 (point_offset > 0): uint32 version 2 and entry("point_offset", scalar) after
+    integral_limit, checked against the independent re-implementation and pinned."""
+    import hashlib
+
+    tiny = MLPSpec(**TINY, point_offset=0.09)
+    for spec in (tiny, random_spec(1, seed=2).replace(point_offset=0.5),
+                 random_spec(3, seed=2).replace(point_offset=1e-3)):  # fmt: skip
+        assert canonical_bytes(spec) == independent_canonical_bytes(spec)
+        assert canonical_bytes(spec)[14:18] == (2).to_bytes(4, "little")
+    assert hashlib.sha256(independent_canonical_bytes(tiny)).hexdigest() == TINY_POINT_SHA256
+    assert spec_hash(tiny) == TINY_POINT_SHA256
+    assert spec_hash(tiny) != spec_hash(tiny.replace(point_offset=0.08))
+
+
+@pytest.mark.parametrize("zero", [None, 0, 0.0, -0.0])
+def test_point_offset_zero_writes_version_1_unchanged(zero):
+    """A spec whose point offset is 0 (left out, 0 or -0.0) is written exactly as before the
+    field existed: the same bytes in every encoding, version 1, no point_offset anywhere."""
+    import hashlib
+
+    from softwrist_rig.controller import encode
+
+    spec = MLPSpec(**TINY) if zero is None else MLPSpec(**TINY, point_offset=zero)
+    assert spec.point_offset == 0.0 and math.copysign(1.0, spec.point_offset) == 1.0
+    assert spec_hash(spec) == TINY_SHA256
+    assert canonical_bytes(spec) == independent_canonical_bytes(MLPSpec(**TINY))
+    assert canonical_bytes(spec)[14:18] == (1).to_bytes(4, "little")
+    doc = json.loads(encode(spec, "json"))
+    assert doc["version"] == 1 and "point_offset" not in doc
+    header = encode(spec, "c-header")
+    assert b"#define SWMLP_FORMAT_VERSION 1\n" in header and b"POINT" not in header
+    for fmt in ("json", "npz", "c-header"):
+        assert encode(spec, fmt) == encode(MLPSpec(**TINY), fmt)
+    # the reference encodings of a larger spec (test_encodings_are_byte_identical_to_the_reference)
+    big = random_spec(3, (5, 7, 10), seed=7)
+    if zero is not None:
+        big = big.replace(point_offset=zero)
+    c_hash, json_hash = _GOLDEN[(3, (5, 7, 10), 7)]
+    header = encode(big, "c-header")
+    assert (
+        hashlib.sha256(header[: header.rindex(b"/* softwrist-mlp-file-sha256 ")]).hexdigest()
+        == c_hash
+    )
+    assert hashlib.sha256(encode(big, "json")).hexdigest() == json_hash
+
+
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        (-0.01, r"point_offset must be a finite distance in \[0, 0.5\] m, got -0.01"),
+        (0.5000001, r"point_offset must be a finite distance .* got 0.5000001"),
+        (1.0, "point_offset must be a finite distance"),
+        (float("nan"), "point_offset must be a finite distance .* got nan"),
+        (float("inf"), "point_offset must be a finite distance .* got inf"),
+        ("far", "point_offset must be a number of metres"),
+        (None, "point_offset must be a number of metres"),
+    ],
+)
+def test_point_offset_is_validated(bad, match):
+    with pytest.raises(ValueError, match=match):
+        MLPSpec(**TINY, point_offset=bad)
+    assert MLPSpec(**TINY, point_offset=0.5).point_offset == 0.5  # the bound is allowed
+
+
+@pytest.mark.parametrize("fmt", ["json", "npz", "c-header"])
+def test_point_spec_round_trip(tmp_path, fmt):
+    """A version-2 spec reads back exactly from every encoding, and each file says version 2."""
+    spec = random_spec(3, seed=8, metadata={"point": "a */ b"}).replace(point_offset=0.09)
+    path = save_weights(tmp_path / f"w.{SUFFIX[fmt]}", spec)
+    back = load_weights(path)
+    assert back.point_offset == 0.09
+    assert_specs_equal(spec, back, tol=0)
+    assert canonical_bytes(back) == canonical_bytes(spec) == independent_canonical_bytes(spec)
+    assert back.sha256 == spec.sha256 != spec.replace(point_offset=0.0).sha256
+    data = path.read_bytes()
+    if fmt == "json":
+        doc = json.loads(data)
+        assert doc["version"] == 2 and doc["point_offset"] == 0.09
+        keys = list(doc)
+        assert keys.index("point_offset") == keys.index("integral_limit") + 1
+    elif fmt == "npz":
+        with np.load(path, allow_pickle=False) as z:
+            assert json.loads(z["header"].tobytes())["version"] == 2
+            assert z["point_offset"].shape == () and float(z["point_offset"]) == 0.09
+    else:
+        text = data.decode("ascii")
+        assert "#define SWMLP_FORMAT_VERSION 2\n" in text
+        assert f"#define SWMLP_POINT_OFFSET {float(np.float32(0.09)):.8e}f /* m */\n" in text
+
+
+def test_refuse_bad_point_documents(tmp_path, doc):
+    """Version 1 has no point_offset field; version 2 needs one, > 0 (0 is written as version
+    1, so a version-2 file with 0 is malformed); other values are refused by name."""
+    v1 = dict(doc, point_offset=0.09)
+    with pytest.raises(ValueError, match=r"version-1 document: unknown field\(s\) point_offset"):
+        load_weights(_write_json(tmp_path, v1))
+    v2 = dict(doc, version=2)
+    with pytest.raises(ValueError, match=r"version-2 document: missing field\(s\) point_offset"):
+        load_weights(_write_json(tmp_path, v2))
+    for zero in (0, 0.0, -0.0):
+        with pytest.raises(ValueError, match="malformed version-2 file: point_offset is 0"):
+            load_weights(_write_json(tmp_path, dict(v2, point_offset=zero)))
+    for bad, match in ((-0.09, "finite distance"), (0.7, "finite distance"),
+                       ("0.09", "number of metres"), (True, "number of metres"),
+                       (None, "number of metres")):  # fmt: skip
+        with pytest.raises(ValueError, match=f"point_offset must be a {match}"):
+            load_weights(_write_json(tmp_path, dict(v2, point_offset=bad)))
+    # a valid value whose hash is not the file's: the version and the offset are hashed
+    with pytest.raises(ValueError, match="sha256 mismatch"):
+        load_weights(_write_json(tmp_path, dict(v2, point_offset=0.09)))
+
+
+def test_refuse_bad_point_npz(tmp_path):
+    spec = random_spec(seed=3).replace(point_offset=0.09)
+    path = save_weights(tmp_path / "w.npz", spec)
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    head = json.loads(arrays["header"].tobytes())
+
+    def write(arrays, **changes):
+        out = dict(arrays)
+        h = json.dumps(dict(head, **changes)).encode()
+        out["header"] = np.frombuffer(h, np.uint8)
+        np.savez(path, **out)
+        return path
+
+    missing = {k: v for k, v in arrays.items() if k != "point_offset"}
+    with pytest.raises(ValueError, match=r"npz missing array\(s\) point_offset"):
+        load_weights(write(missing))
+    with pytest.raises(ValueError, match="malformed version-2 file: point_offset is 0"):
+        load_weights(write(dict(arrays, point_offset=np.array(0.0))))
+    with pytest.raises(ValueError, match="point_offset must be a finite distance"):
+        load_weights(write(dict(arrays, point_offset=np.array(-0.09))))
+    with pytest.raises(ValueError, match=r"npz has unknown array\(s\) point_offset"):
+        load_weights(write(arrays, version=1))
+    assert load_weights(write(arrays)).point_offset == 0.09  # the writer above is faithful
+
+
+def _rehash(body: str) -> str:
+    import hashlib
+
+    return body + f"/* softwrist-mlp-file-sha256 {hashlib.sha256(body.encode()).hexdigest()} */\n"
+
+
+def test_refuse_bad_point_c_header(tmp_path):
+    """With the file hash recomputed after the edit, a version-2 header's SWMLP_POINT_OFFSET
+    must match its document and be there; a version-1 header must not define it; and the
+    encoder refuses an offset that is 0 in float32."""
+    p = save_weights(tmp_path / "w.h", random_spec(3, seed=5).replace(point_offset=0.09))
+    text = p.read_text()
+    body = text[: text.rindex("/* softwrist-mlp-file-sha256 ")]
+    define = f"#define SWMLP_POINT_OFFSET {float(np.float32(0.09)):.8e}f /* m */\n"
+    assert define in body
+    p.write_text(_rehash(body.replace(define, "#define SWMLP_POINT_OFFSET 1.0e-01f /* m */\n")))
+    with pytest.raises(ValueError, match="C header SWMLP_POINT_OFFSET is '1.0e-01f'"):
+        load_weights(p)
+    p.write_text(_rehash(body.replace(define, "")))
+    with pytest.raises(ValueError, match="C header lacks #define SWMLP_POINT_OFFSET"):
+        load_weights(p)
+    p.write_text(_rehash(body))
+    assert load_weights(p).point_offset == 0.09
+
+    p1 = save_weights(tmp_path / "w1.h", random_spec(3, seed=5))
+    text = p1.read_text()
+    body = text[: text.rindex("/* softwrist-mlp-file-sha256 ")]
+    anchor = "#define SWMLP_I_MAX 5.00000007e-02f /* m s */\n"
+    assert anchor in body
+    p1.write_text(_rehash(body.replace(anchor, anchor + define)))
+    with pytest.raises(ValueError, match="version 1 .* defines SWMLP_POINT_OFFSET"):
+        load_weights(p1)
+
+    with pytest.raises(ValueError, match="point_offset = 1e-300 .* float32"):
+        save_weights(tmp_path / "w2.h", random_spec(3, seed=5).replace(point_offset=1e-300))
+    assert not (tmp_path / "w2.h").exists()
 
 
 def _write_json(tmp_path, doc):
@@ -141,9 +324,11 @@ def test_refuse_wrong_format(tmp_path, doc):
         load_weights(_write_json(tmp_path, doc))
 
 
-def test_refuse_wrong_version(tmp_path, doc):
-    doc["version"] = 2
-    with pytest.raises(ValueError, match="unsupported softwrist-mlp version 2"):
+@pytest.mark.parametrize("version", [0, 3, 99, "1", True, None])
+def test_refuse_wrong_version(tmp_path, doc, version):
+    # Version 2 (a point network) is read since point_offset; the others are still refused.
+    doc["version"] = version
+    with pytest.raises(ValueError, match=f"unsupported softwrist-mlp version {version!r}"):
         load_weights(_write_json(tmp_path, doc))
 
 

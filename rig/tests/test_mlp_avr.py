@@ -153,3 +153,38 @@ def test_header_compiles_as_host_c99(tmp_path):
     for k in range(10):
         u, state = ctrl.step(state, np.full(2, np.float32(0.01) * k, np.float64))
     assert abs(out - u[0]) < AVR_TOL_A
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="needs a host C compiler")
+def test_point_header_compiles_and_its_caller_forms_the_error(tmp_path):
+    """A version-2 header (point_offset > 0) builds as strict C99 and carries the offset as
+    SWMLP_POINT_OFFSET; its functions take the error, so the caller forms the point's, e =
+    (r5 - y5) + SWMLP_POINT_OFFSET (theta_r - theta), and gets the numpy runtime's command."""
+    spec = random_spec(3, seed=2).replace(point_offset=0.09)
+    save_weights(tmp_path / "softwrist_mlp.h", spec)
+    r5, y5, th_r, th = 0.004, 0.0025, 0.2, 0.15
+    src = tmp_path / "t.c"
+    src.write_text(
+        '#include "softwrist_mlp.h"\n#include <stdio.h>\n'
+        "int main(void){swmlp_plane_t s; swmlp_plane_init(&s); float u = 0;\n"
+        f"const float r5 = {r5}f, y5 = {y5}f, th_r = {th_r}f, th = {th}f;\n"
+        "const float e = (r5 - y5) + SWMLP_POINT_OFFSET * (th_r - th);\n"
+        "for (int k = 0; k < 5; ++k) u = swmlp_step(&s, e);\n"
+        'printf("%d %.9g %.9g\\n", SWMLP_FORMAT_VERSION, (double)e, (double)u); return 0;}\n'
+    )
+    exe = tmp_path / "t"
+    cmd = ["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", str(src), "-o",
+           str(exe), "-lm"]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] == "2"
+    f = np.float32
+    e = (f(r5) - f(y5)) + f(0.09) * (f(th_r) - f(th))
+    assert np.float32(out[1]) == e  # %.9g reads back as the same float32
+    assert abs(float(e) - ((r5 - y5) + 0.09 * (th_r - th))) < 1e-8  # the point's error
+    ctrl = MLPController(spec)
+    state = ctrl.init()
+    for _ in range(5):
+        u, state = ctrl.step(state, np.full(2, float(e)))
+    assert abs(float(out[2]) - u[0]) < AVR_TOL_A

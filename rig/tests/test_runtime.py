@@ -907,3 +907,71 @@ def test_pipelined_dry_run(estimator, tracker, spec):
         assert arrays["uptime_ms"].dtype == np.int64 and np.all(np.diff(arrays["uptime_ms"]) >= 0)
     with pytest.raises(ValueError, match="pipeline"):
         RigRuntime(link, None, tracker, estimator, MLPController(spec), pipeline=1)  # type: ignore[arg-type]
+
+
+def test_point_network_is_given_the_points_error(estimator, tracker, spec):
+    """A spec with point_offset a > 0 regulates the point a beyond disc 5 on the hand's axis:
+    the error given to the controller is `(ref_defl - corrected) + a (ref - angles)`, checked
+    from the log's own fields, with the orientation correction off (corrected = tip) and on,
+    and replayed through a fresh controller (the logged error is the one it was given). The
+    same network at a = 0 is given the disc-5 error alone."""
+    a = 0.09
+    point = spec.replace(point_offset=a)
+    bias = np.array([2e-3, -1e-3])
+    biased = lambda ang: arc_tip_deflection(ang) + bias
+    ref = np.array([0.2, -0.1])
+    seen = np.array([0.15, -0.05])  # 0.05 rad off the target in both planes
+
+    def run(s, tau, ticks=5):
+        rt = RigRuntime(NullLink(), camera_at(estimator, seen), tracker, estimator,
+                        MLPController(s), reference=lambda t: ref, reference_deflection=biased,
+                        camera_timeout_s=CAMERA_TIMEOUT_S, orientation_tau=tau)  # fmt: skip
+        return rt.run(max_ticks=ticks)
+
+    for tau in (0.0, 0.05):
+        arrays, header = run(point, tau)
+        assert header["controller_point_offset_m"] == a
+        assert header["controller_sha256"] == point.sha256 != spec.sha256
+        json.dumps(header)
+        rd, tip, ang = arrays["reference_deflection"], arrays["tip_deflection"], arrays["angles"]
+        r, corr = arrays["reference"], arrays["orientation_correction"]
+        np.testing.assert_array_equal(r, np.tile(ref, (5, 1)))
+        if tau == 0:
+            assert np.all(corr == 0)
+        else:
+            assert np.all(np.abs(corr[1:]) > 1e-4)  # the correction acts
+        point_part = a * (r - ang)
+        assert np.all(np.abs(point_part) > 3e-3)  # far above the atol below
+        np.testing.assert_allclose(arrays["error"], (rd - (tip - corr)) + point_part,
+                                   rtol=0, atol=1e-15)  # fmt: skip
+        np.testing.assert_allclose(
+            arrays["plane_command"],
+            replay(point, arrays["error"], arrays["control_dt"]),
+            rtol=1e-12,
+        )
+    disc5, header5 = run(spec, 0.0, ticks=2)
+    assert header5["controller_point_offset_m"] == 0.0
+    np.testing.assert_array_equal(
+        disc5["error"], disc5["reference_deflection"] - disc5["tip_deflection"]
+    )
+
+
+def test_host_path_benchmark_forms_the_points_error(estimator, tracker, spec):
+    """benchmark_host_path times the runtime's arithmetic: with a point spec the controller is
+    given `-tip - a angles` (zero reference), not `-tip`."""
+    a = 0.09
+
+    class Recording(MLPController):
+        def step(self, state, error, dt=None):
+            self.seen.append(np.array(error, np.float64))
+            return super().step(state, error, dt)
+
+    ctrl = Recording(spec.replace(point_offset=a))
+    ctrl.seen = []
+    rv, tv = marker_pose_from_wrist(estimator, [0.1, 0.2])
+    img = SyntheticCamera(K, D, L, lambda: (rv, tv), marker_id=MID).read()[1]
+    benchmark_host_path(tracker, estimator, ctrl, TendonStepperMap(), [img], 1)
+    ws = estimator.estimate(tracker.estimate(img, None))
+    tip, ang = np.asarray(ws.tip_displacement_m)[1:3], np.asarray(ws.angles_rad)
+    assert len(ctrl.seen) == 1 and np.all(np.abs(a * ang) > 5e-3)
+    np.testing.assert_allclose(ctrl.seen[0], -tip - a * ang, rtol=0, atol=1e-15)
