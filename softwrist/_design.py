@@ -750,7 +750,7 @@ def network_margins(
     controller,
     params: WristParams,
     delay: int = 0,
-    output: str = "deflection",
+    output: str | None = None,
     poses_deg=OPERATING_POSES_DEG,
 ) -> list[dict]:
     """Loop margins of a trained neuro-controller on the full model, linearised
@@ -759,12 +759,18 @@ def network_margins(
     with `holding_current_A`, the linear gains and the [`softwrist._lti.LoopMargins`][] summary
     of that PID on the loop of `controller.dt` with `delay` ticks. A network's loop is
     nonlinear (its gains change with the integral it holds the load with), so the margins are
-    those of each operating point, not a guarantee between them."""
+    those of each operating point, not a guarantee between them. `output`: the plant's output
+    the loop is closed on (`softwrist._lti.plane_model`); default the one the network
+    regulates, disc 5's deflection or its point on the hand (`controller.offset`)."""
     out = []
     dt, tau_d = float(controller.dt), float(controller.tau_d)
+    offset = float(getattr(controller, "offset", 0.0))
+    if output is None:
+        output = "marker" if offset > 0 else "deflection"
     for c in holding_currents(params, poses_deg):
         lin = network_linearisation(controller, c)
-        m = pid_margins(params, lin["kp"], lin["ki"], lin["kd"], tau_d, dt, delay, output)
+        m = pid_margins(params, lin["kp"], lin["ki"], lin["kd"], tau_d, dt, delay, output,
+                        offset if output == "marker" and offset > 0 else None)  # fmt: skip
         out.append(dict(holding_current_A=c, **lin, tau_d=tau_d, **m.summary()))
     return out
 
@@ -1060,7 +1066,8 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
 
 def shipped_network_margins(params: WristParams, dt: float, delay: int) -> dict[str, dict]:
     """The shipped networks' [`network_margins`][] at the loop of `dt` (s) with `delay`
-    ticks, as `{"<name>_linearised_deflection": {...}}`: the operating point of least gain
+    ticks, as `{"<name>_linearised_deflection": {...}}` (`<name>_linearised_point` for a
+    network of a point on the hand, on that point's loop): the operating point of least gain
     margin, with every point under `operating_points`. Empty where no network is shipped for
     that `dt`: they are trained, not designed, so `softwrist design` reports them and
     designs nothing."""
@@ -1074,7 +1081,8 @@ def shipped_network_margins(params: WristParams, dt: float, delay: int) -> dict[
             continue
         points = network_margins(nn, params, delay)
         worst = min(points, key=lambda m: m["gain_margin"])
-        out[f"{name}_linearised_deflection"] = {**worst, "operating_points": points}
+        kind = "point" if nn.offset > 0 else "deflection"
+        out[f"{name}_linearised_{kind}"] = {**worst, "operating_points": points}
     return out
 
 

@@ -12,6 +12,7 @@ specified in ``rig/WEIGHTS.md``. This module translates the first into the secon
 | `features="pid"` / `"error"`           | `("error", "integral", "derivative")` / `("error",)` |
 | `scales` (m, m s, m/s)                 | `input_scales`                                |
 | `dt`, `tau_d` (s), `i_max` (m s)       | `dt`, `tau_d`, `integral_limit`               |
+| `offset` (m; 0 = disc 5)               | `point_offset` (version 2 when > 0)           |
 
 The two feature filters are the same equations (`softwrist.controllers.base`, WEIGHTS.md): a
 clamped integral `I_k = clip(I_{k-1} + e_k dt, +-I_max)` and a filtered difference `D_k = a
@@ -67,6 +68,7 @@ def spec_from_layers(
     integral_limit: float,
     current_limit: float,
     metadata: Mapping | None = None,
+    point_offset: float = 0.0,
 ) -> MLPSpec:
     """The adapter below [`controller_to_spec`][]: an MLP given as plain arrays.
 
@@ -76,7 +78,8 @@ def spec_from_layers(
       scaled by `current_limit` (the NeuroController's network; paper eq. (2)).
     - `features`: MLPSpec feature names (`"error"`, `"integral"`, `"derivative"`).
     - `input_scales`: (n_in,) divisors (m, m s, m/s). `dt`, `tau_d` (s), `integral_limit` (m s),
-      `current_limit` (A). `metadata`: provenance (JSON-able).
+      `current_limit` (A). `metadata`: provenance (JSON-able). `point_offset` (m): the point
+      on the hand whose error the network takes (0: disc 5's deflection; rig/WEIGHTS.md).
 
     **Raises** `ValueError` (from `MLPSpec`) naming the inconsistent field or layer.
     """
@@ -99,6 +102,7 @@ def spec_from_layers(
         tau_d=float(tau_d),
         integral_limit=float(integral_limit),
         metadata=dict(metadata or {}),
+        point_offset=float(point_offset),
     )
 
 
@@ -129,6 +133,7 @@ def controller_to_spec(
         integral_limit=float(controller.i_max),
         current_limit=float(controller.current_limit),
         metadata=meta,
+        point_offset=controller.offset,
     )
 
 
@@ -153,6 +158,7 @@ def spec_to_controller(spec: MLPSpec, params=None) -> NeuroController:
     skel = NeuroController(
         jax.random.PRNGKey(0), base, dt=spec.dt, features=by_names[spec.features],
         scales=spec.input_scales, tau_d=spec.tau_d, i_max=spec.integral_limit,
+        offset=float(spec.point_offset),
     )  # fmt: skip
     if tuple(skel.layer_sizes) != tuple(spec.layer_sizes):
         raise ValueError(

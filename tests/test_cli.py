@@ -229,6 +229,33 @@ def test_train_rig_writes_the_rig_loop_network(tmp_path, capsys):
     assert out["dt"] == 0.01 and out["n_samples"] == 8 * 300 and out["R_all"] > 0.99
     net = load_neuro_controller(tmp_path / "nn_lm_rig.eqx")
     assert net.dt == 0.01 and not (tmp_path / "nn_lm.eqx").exists()
+    # the rig loop's PID regulates the point 90 mm out on the hand, and so does its network
+    from softwrist.controllers._designs import PID_DESIGNS
+
+    assert net.offset == PID_DESIGNS[0.01]["offset"] == 0.09
+
+
+def test_train_rig_e2e_starts_from_the_disc5_network(tmp_path, capsys):
+    # --rig --method e2e: the shipped nn_e2e_rig regulates disc 5 (nn_ff and nn_adaptive wrap it
+    # with disc 5's feed-forward), so its start is the disc-5 PID's network, trained first and
+    # kept as nn_lm_rig_disc5.eqx; a start of another output is refused, not trained on
+    from softwrist.controllers import load_neuro_controller, save_neuro_controller
+    from softwrist.controllers._adaptive import load_shipped_network
+
+    args = ["train", "--method", "e2e", "--rig", "--quick", "--json", "--steps", "2",
+            "--out", str(tmp_path)]  # fmt: skip
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["start"] == "trained" and out["dt"] == 0.01
+    start = load_neuro_controller(tmp_path / "nn_lm_rig_disc5.eqx")
+    net = load_neuro_controller(tmp_path / "nn_e2e_rig.eqx")
+    assert start.offset == net.offset == 0.0 and net.dt == 0.01
+    assert not (tmp_path / "nn_lm_rig.eqx").exists()
+    point = tmp_path / "point"
+    point.mkdir()
+    save_neuro_controller(point / "nn_lm_rig_disc5.eqx", load_shipped_network("nn_lm", dt=0.01))
+    assert main([*args[:-1], str(point)]) == 2
+    assert "point offset 0.09 m" in capsys.readouterr().err
 
 
 def test_simulate_feedforward_and_the_rig_networks(capsys):

@@ -231,6 +231,64 @@ def test_neuro_file_errors(tmp_path):
         NeuroController(jax.random.PRNGKey(0), features="pd")
 
 
+def test_point_network_is_the_network_fed_the_point(tmp_path):
+    """A network of a point on the hand (`offset` > 0) is the same network fed
+    `point_observation`, tick by tick; it is saved as version 2 with its offset and loads
+    back the same, and the files that would run it on the wrong output are refused."""
+    from softwrist.controllers import Observation, point_observation
+
+    a = 0.09
+    disc5 = NeuroController(jax.random.PRNGKey(4), dt=0.01)
+    point = NeuroController(jax.random.PRNGKey(4), dt=0.01, offset=a)
+    assert point.offset == a and disc5.offset == 0.0
+    rng = np.random.default_rng(0)
+    s1, s2 = point.init(), disc5.init()
+    z = jnp.zeros(2)
+    for _ in range(12):
+        obs = Observation(reference=jnp.array([-0.02, 0.0]), reference_rate=z, reference_accel=z,
+                          reference_angle=jnp.array([-0.5, 0.0]),
+                          measurement=jnp.asarray(1e-3 * rng.normal(size=2)),
+                          orientation=jnp.asarray(1e-2 * rng.normal(size=2)))  # fmt: skip
+        u1, s1 = point.step(s1, obs)
+        u2, s2 = disc5.step(s2, point_observation(obs, a))
+        np.testing.assert_array_equal(np.asarray(u1), np.asarray(u2))
+    # the point moved the error: the disc-5 network on the raw observation commands otherwise
+    u4, _ = disc5.step(disc5.init(), obs)
+    u5, _ = point.step(point.init(), obs)
+    assert float(jnp.max(jnp.abs(u4 - u5))) > 1e-6
+    path = tmp_path / "point.eqx"
+    save_neuro_controller(path, point, note="t")
+    head, rest = path.read_bytes().split(b"\n", 1)
+    cfg = json.loads(head)
+    assert cfg["version"] == 2 and cfg["offset"] == a
+    back = load_neuro_controller(path)
+    assert back.offset == a
+    for x, y in zip(jax.tree.leaves(point), jax.tree.leaves(back)):
+        np.testing.assert_array_equal(x, y)
+    save_neuro_controller(tmp_path / "disc5.eqx", disc5)
+    old = json.loads((tmp_path / "disc5.eqx").read_bytes().split(b"\n", 1)[0])
+    assert old["version"] == 1 and "offset" not in old
+    for change, msg in [
+        ({"version": 1}, "version-1 file has no 'offset'"),
+        ({"offset": 0.0}, "must be a number of metres"),
+        ({"offset": -0.1}, "must be a number of metres"),
+        ({"offset": "0.09"}, "must be a number of metres"),
+    ]:
+        bad = tmp_path / "bad.eqx"
+        bad.write_bytes(json.dumps(dict(cfg, **change)).encode() + b"\n" + rest)
+        with pytest.raises(ValueError, match=msg):
+            load_neuro_controller(bad)
+    bad.write_bytes(json.dumps({k: v for k, v in cfg.items() if k != "offset"}).encode()
+                    + b"\n" + rest)  # fmt: skip
+    with pytest.raises(ValueError, match="must be a number of metres"):
+        load_neuro_controller(bad)
+    with pytest.raises(ValueError, match="offset must be"):
+        NeuroController(jax.random.PRNGKey(0), offset=0.6)
+    with pytest.raises(ValueError, match="orientation"):
+        point.step(point.init(), eqx.tree_at(lambda o: o.orientation, obs, None,
+                                             is_leaf=lambda x: x is None))  # fmt: skip
+
+
 def test_network_products_agree():
     """`TanhMLP.products`: the broadcast-sum and the matrix-product layers are one network, for
     one input and under `vmap`; `with_products` switches every network of a controller and

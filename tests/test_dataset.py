@@ -101,3 +101,54 @@ def test_pid_of_another_loop_or_type_is_refused():
     # the registry's rig PID regulates a point on the hand: not a disc-5 teacher
     with pytest.raises(ValueError, match="PID, got PointOutput"):
         make_pid_dataset(pid=make_controller("pid", dt=0.01), dt=0.01)
+
+
+@pytest.fixture(scope="module")
+def point():
+    # the rig loop's PID of the point 90 mm out on the hand, at the rig's rate
+    from softwrist._simulate import RIG_DT
+    from softwrist.controllers import PID
+    from softwrist.controllers._designs import PID_DESIGNS
+
+    gains = dict(PID_DESIGNS[RIG_DT])
+    offset = gains.pop("offset")
+    pid = PID(dt=RIG_DT, **gains)
+    kw = dict(KW, stride=2, n_episodes=4)
+    ds = make_pid_dataset(seed=3, dt=RIG_DT, pid=pid, offset=offset, **kw)
+    return ds, pid, offset, kw
+
+
+def test_point_data_are_the_error_the_point_pid_saw(point):
+    """With `offset` the logged error is the point's, `(r5 + a theta_r) - (y5 + a theta)`, and
+    the currents are the PID law of its features (so the PID saw that error); the episodes are
+    those of the same seed, whose disc-5 error is another signal."""
+    import softwrist as sw
+    from softwrist._simulate import RIG_DT
+
+    ds, pid, offset, kw = point
+    assert ds.meta["settings"]["offset_m"] == offset
+    g = ds.meta["pid"]
+    e, i, d = ds.x.T
+    u = np.clip(g["kp"] * e + g["ki"] * i + g["kd"] * d, -g["current_limit"], g["current_limit"])
+    np.testing.assert_allclose(ds.y, u, rtol=0, atol=1e-12)
+    # a step episode without a push again, by hand: PointOutput(PID) on its draw
+    b, draw = next((b, d) for b, d in enumerate(ds.meta["episodes"])
+                   if d["reference"] == "step" and d["disturbance_start_s"] is None)  # fmt: skip
+    ref = sw.step_reference(
+        draw["direction"], draw["angle_deg"], duration=kw["duration"], dt=RIG_DT
+    )
+    scen = sw.make_scenario(ref, stiffness_scale=draw["stiffness_scale"],
+                            payload=draw["payload_kg"], hold=0.0)  # fmt: skip
+    res = sw.simulate(sw.WristParams(), sw.controllers.PointOutput(pid, offset), scen)
+    plane = sw.DIRECTIONS[draw["direction"]][0]
+    seen = (np.asarray(res.reference_deflection) + offset * np.asarray(res.reference)
+            - np.asarray(res.tip_deflection) - offset * np.asarray(res.angles))[:, plane]  # fmt: skip
+    first = ds.x[ds.episode == b, 0]
+    np.testing.assert_allclose(first, seen[draw["offset"] :: kw["stride"]], rtol=0, atol=1e-12)
+    disc5 = (np.asarray(res.reference_deflection) - np.asarray(res.tip_deflection))[:, plane]
+    assert np.max(np.abs(first - disc5[draw["offset"] :: kw["stride"]])) > 1e-3
+
+
+def test_point_offset_is_checked():
+    with pytest.raises(ValueError, match="offset"):
+        make_pid_dataset(offset=-0.01, **KW)

@@ -191,8 +191,10 @@ def test_shipped_margins_without_search_meet_the_design_criteria():
         rig = lp["dt"] != 1e-3
         lqg = "lqg_default_point" if rig else "lqg_default_deflection"
         pids = {"pid_default_point"} if rig else {"pid_default_marker", "pid_default_deflection"}
-        assert designs == {*pids, "smc_default_deflection", lqg,
-                           "nn_lm_linearised_deflection", "nn_e2e_linearised_deflection"}  # fmt: skip
+        # the rig's LM network regulates its PID's point too
+        nn_lm = "nn_lm_linearised_point" if rig else "nn_lm_linearised_deflection"
+        assert designs == {*pids, "smc_default_deflection", lqg, nn_lm,
+                           "nn_e2e_linearised_deflection"}  # fmt: skip
         names = ["smc_default_deflection", lqg] + (["pid_default_point"] if rig else [])
         for name in names:
             m = lp[name]
@@ -208,6 +210,12 @@ def test_shipped_margins_without_search_meet_the_design_criteria():
         assert e2e["gain_margin_db"] == min(m["gain_margin_db"] for m in e2e["operating_points"])
         expect = {1e-3: 7.60, 1e-2: 1.63}[lp["dt"]]
         assert e2e["gain_margin_db"] == pytest.approx(expect, abs=0.01)
+        if rig:  # the rig's LM network copies its PID of the point: its margins, 10.25 dB
+            lm = lp[nn_lm]
+            assert lm["stable"] and lm["ms"] <= 2.0 and lm["gain_margin_db"] >= 6.0
+            assert lm["gain_margin_db"] == pytest.approx(
+                lp["pid_default_point"]["gain_margin_db"], abs=0.05
+            )
     _, rows = design_margin_rows(loops)
     assert len(rows) == 11 and all(r[3] is not None for r in rows)
 

@@ -228,3 +228,40 @@ def test_export_without_weights_takes_the_network_of_the_loop(tmp_path, capsys):
     np.testing.assert_array_equal(spec.weights[0], np.asarray(nn_rig.mlp.layers[0].weight))
     np.testing.assert_array_equal(spec_retimed.weights[0], np.asarray(nn.mlp.layers[0].weight))
     assert spec.metadata["weights"] == "shipped:nn_lm_rig.eqx"
+
+
+@pytest.mark.parametrize("fmt", ["json", "npz", "c-header"])
+def test_point_network_exports_its_point(tmp_path, fmt):
+    """The rig's shipped network regulates the point 90 mm out on the hand: its export carries
+    `point_offset` (a version-2 file), reads back to the same network with the same point, and
+    the numpy runtime fed that point's error commands what the JAX network does on the
+    observation it forms the error from; a disc-5 network still exports as version 1."""
+    from softwrist.controllers import load_shipped_network
+
+    nc = load_shipped_network("nn_lm", dt=0.01)
+    assert nc.offset == 0.09
+    suffix = {"json": "json", "npz": "npz", "c-header": "h"}[fmt]
+    path = export_controller(nc, tmp_path / f"w.{suffix}", fmt)
+    spec = load_weights(path)
+    assert spec.point_offset == pytest.approx(0.09, rel=1e-7)
+    if fmt == "json":
+        assert json.loads(path.read_text())["version"] == 2
+    assert spec_to_controller(spec).offset == pytest.approx(0.09, rel=1e-7)
+    if fmt != "c-header":  # the header's tables are float32
+        assert spec.sha256 == controller_to_spec(nc).sha256
+    assert controller_to_spec(load_neuro_controller()).point_offset == 0.0
+    # the same tick sequence: JAX on (y5, theta) observations, numpy on the point's error
+    rng = np.random.default_rng(0)
+    y5, th = 2e-3 * rng.normal(size=(80, 2)), 2e-2 * rng.normal(size=(80, 2))
+    r5, thr = np.array([-0.02, 0.0]), np.array([-0.5, 0.0])
+    z = jnp.zeros(2)
+    ctrl = MLPController(spec)
+    s, cs = nc.init(), ctrl.init()
+    for k in range(80):
+        obs = Observation(reference=jnp.asarray(r5), reference_rate=z, reference_accel=z,
+                          reference_angle=jnp.asarray(thr), measurement=jnp.asarray(y5[k]),
+                          orientation=jnp.asarray(th[k]))  # fmt: skip
+        u_j, s = nc.step(s, obs)
+        u_n, cs = ctrl.step(cs, (r5 - y5[k]) + spec.point_offset * (thr - th[k]))
+        tol = FLOAT32_TOL_A if fmt == "c-header" else 1e-12
+        np.testing.assert_allclose(np.asarray(u_n), np.asarray(u_j), rtol=0, atol=tol)

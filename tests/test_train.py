@@ -177,3 +177,42 @@ def test_margin_config_and_its_json():
     for bad in ({"margin_weight": -1.0}, {"ms_max": 1.0}, {"margin_weight": float("nan")}):
         with pytest.raises(ValueError, match="margin_weight"):
             E2EConfig(**bad)
+
+
+def test_angle_reference_model_is_the_critically_damped_step():
+    # the simulator's reference model (zeta 1) run on a target angle: a step of theta_r from
+    # rest gives theta_r (1 - (1 + w t) exp(-w t)) at the ticks (exact zero-order hold of a
+    # held step), the point's share of a point network's loss target
+    from softwrist._simulate import make_scenario, step_reference
+    from softwrist.training._e2e import angle_reference_model
+
+    dt, w = 0.01, 3.0
+    ref = step_reference("ulnar", 30.0, duration=3.0, dt=dt)
+    scen = make_scenario(ref, prefilter_omega=w, prefilter_zeta=1.0)
+    got = np.asarray(angle_reference_model(scen, dt))
+    t = np.arange(ref.shape[0]) * dt
+    theta = np.asarray(ref)[0]
+    want = theta[None, :] * (1 - (1 + w * t) * np.exp(-w * t))[:, None]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert np.all(np.asarray(ref) == theta)  # a held step, so the closed form applies
+
+
+def test_e2e_trains_a_point_network_on_its_point():
+    """A network of a point on the hand keeps its point through `train_e2e`, and its loss is
+    the point's: for the same weights it differs from the disc-5 network's, and the steps
+    lower it."""
+    from softwrist._simulate import RIG_DT
+    from softwrist.controllers import load_shipped_network
+
+    params = WristParams()
+    point = load_shipped_network("nn_lm", params, dt=RIG_DT)  # the rig's, 90 mm out
+    disc5 = eqx.tree_at(lambda c: c.mlp, NeuroController(
+        jax.random.PRNGKey(1), params, dt=RIG_DT, scales=point.scales, tau_d=float(point.tau_d),
+        i_max=float(point.i_max)), point.mlp)  # fmt: skip
+    cfg = E2EConfig(steps=4, learning_rate=1e-3, **dict(TINY, duration=2.0))
+    scen = e2e_batch(cfg, 0, dt=RIG_DT)
+    before = float(e2e_loss(point, params, scen, cfg.effort_weight))
+    assert abs(before - float(e2e_loss(disc5, params, scen, cfg.effort_weight))) > 1e-3 * before
+    trained, hist = train_e2e(point, params, config=cfg)
+    assert trained.offset == 0.09 and hist.loss[0] == pytest.approx(before, rel=1e-12)
+    assert float(e2e_loss(trained, params, scen, cfg.effort_weight)) < before

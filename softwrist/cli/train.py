@@ -7,11 +7,20 @@
   end through the plant (`softwrist.training.train_e2e`) -> `<out>/nn_e2e.eqx`, checkpointing to
   `<out>/e2e_checkpoint.eqx` (a killed run resumes from it; deleted on success).
 
-`--rig` trains the variant for the rig's loop (`RIG_DT` = 10 ms): the data set comes from the
-rig loop's disc-5 PID design (`RIG_PID_DISC5`, the registry's rig PID before it regulated a
-point on the hand; every tick kept), and every end-to-end episode has the rig's 3 ticks of delay and 0.2 mm of marker noise; the files are
-`nn_lm_rig.eqx`, `nn_e2e_rig.eqx` (`--out softwrist/data` overwrites the shipped ones, which
-`make_controller("nn_e2e", dt=RIG_DT)` loads).
+`--rig` trains the variant for the rig's loop (`RIG_DT` = 10 ms; every tick of the data kept):
+
+- `--method lm` / `adam`: the data set comes from the rig loop's shipped PID, which regulates
+  the point 90 mm beyond disc 5 on the hand (`PID_DESIGNS[RIG_DT]`, its `offset`), and the
+  network regulates that point too (`NeuroController.offset`; `nn_lm_rig.eqx`, the shipped
+  `nn` / `nn_lm` of the rig's loop);
+- `--method e2e`: starts from the network of the rig loop's disc-5 PID (`RIG_PID_DISC5`,
+  `<out>/nn_lm_rig_disc5.eqx`, trained first if absent) and trains it end to end with the
+  rig's 3 ticks of delay and 0.2 mm of marker noise in every episode (`nn_e2e_rig.eqx`, the
+  shipped `nn_e2e` of the rig's loop, which `nn_ff` and `nn_adaptive` wrap: their
+  feed-forward is disc 5's). End to end on the point was tried and lost to the LM network
+  (benchmarks/rig-point-networks-2026-12-24.md).
+
+`--out softwrist/data` overwrites the shipped files.
 
 `--quick` shrinks everything for CI (8 episodes of 3 s, the data set of `softwrist reproduce
 --quick`; 50 LM epochs, 300 Adam epochs, 10 e2e steps of 4 short episodes). `--json` prints `{"method", "R_all", "R_train", "R_val", "R_test", "epochs",
@@ -112,28 +121,34 @@ def _nominal_metrics(controller, params, loop):
     return episode_metrics(res, 0)
 
 
-def _loop(rig: bool, params) -> dict:
-    """The loop a network is trained for: its period, the data set's PID and stride, the
-    measurement (delay, noise) of its end-to-end episodes and the file suffix."""
+def _loop(rig: bool, params, e2e: bool = False) -> dict:
+    """The loop a network is trained for: its period, the data set's PID, the point it
+    regulates and the stride, the measurement (delay, noise) of its end-to-end episodes and the
+    suffix of its files and the file of the end-to-end training's start."""
     from .._simulate import RIG_DELAY_TICKS, RIG_DT, RIG_NOISE_STD
     from ..controllers import PID
-    from ..controllers._designs import RIG_PID_DISC5
+    from ..controllers._designs import PID_DESIGNS, RIG_PID_DISC5
 
     if not rig:
-        return {"dt": 1e-3, "pid": None, "stride": 10, "measurement": {}, "e2e": {}, "suffix": ""}
+        return {"dt": 1e-3, "pid": None, "offset": 0.0, "stride": 10, "measurement": {},
+                "e2e": {}, "suffix": "", "start": "nn_lm.eqx"}  # fmt: skip
+    gains = dict(PID_DESIGNS[RIG_DT])
+    offset = gains.pop("offset")
+    if e2e:  # the shipped nn_e2e_rig's start: the network of the disc-5 PID (module docstring)
+        gains, offset = RIG_PID_DISC5, 0.0
     # stride 1 at 100 Hz keeps as many samples per episode as stride 10 at 1 kHz. End to end:
     # 6 s episodes (3 s do not show the slow tail that the 3-tick delay leaves) tracking a
     # slower reference model (3 rad/s, 2 % in ~1.9 s; 5 rad/s drove the network to ring),
     # chosen on the nominal step (benchmarks/training.md, "Rig-rate networks")
     return {
         "dt": RIG_DT,
-        # the disc-5 PID, the teacher of the shipped rig networks (the registry's rig PID
-        # regulates a point on the hand since 2026-12-24; the networks regulate disc 5)
-        "pid": PID(params, dt=RIG_DT, **RIG_PID_DISC5),
+        "pid": PID(params, dt=RIG_DT, **gains),
+        "offset": offset,
         "stride": 1,
         "measurement": {"delay": RIG_DELAY_TICKS, "noise_std": RIG_NOISE_STD},
         "e2e": {"duration": 6.0, "reference_omega": 3.0},
         "suffix": "_rig",
+        "start": "nn_lm_rig_disc5.eqx" if e2e else "nn_lm_rig.eqx",
     }
 
 
@@ -155,12 +170,12 @@ def run(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
     os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
-    loop = _loop(args.rig, params)
+    loop = _loop(args.rig, params, e2e=args.method == "e2e")
     suffix = loop["suffix"]
     out_params["dt"] = loop["dt"]
     # quick: reproduce --quick's data set size (one compiled closed loop for both)
     ds_kw = {"n_episodes": 8, "duration": 3.0} if args.quick else {}
-    ds_kw.update(dt=loop["dt"], pid=loop["pid"], stride=loop["stride"])
+    ds_kw.update(dt=loop["dt"], pid=loop["pid"], stride=loop["stride"], offset=loop["offset"])
     lm_kw = {"max_epochs": 50} if args.quick else {}
     out: dict = {"method": args.method, "features": args.features, **out_params}
 
@@ -192,16 +207,24 @@ def run(args: argparse.Namespace) -> int:
         save_neuro_controller(path, ctrl, note=f"softwrist train --method {args.method} --features {args.features} "
                               f"--seed {args.seed}{' --rig' if args.rig else ''}{' --quick' if args.quick else ''}; R_all = {out['R_all']:.6f}")  # fmt: skip
     else:
-        lm_path = os.path.join(args.out, f"nn_lm{suffix}.eqx")
+        lm_path = os.path.join(args.out, loop["start"])
         if os.path.exists(lm_path):
             start = load_neuro_controller(lm_path)
+            if start.offset != loop["offset"] or abs(start.dt - loop["dt"]) > 1e-12:
+                raise CLIError(
+                    f"{lm_path}: a network of dt {start.dt} s and point offset {start.offset} m, "
+                    f"but this loop's start has dt {loop['dt']} s and offset {loop['offset']} m; "
+                    "move it away to train the start afresh"
+                )
             out["start"] = lm_path
         else:
             start = supervised("lm")
             save_neuro_controller(
                 lm_path,
                 start,
-                note=f"softwrist train --method lm --seed {args.seed}{' --rig' if args.rig else ''}",
+                note=f"softwrist train --method e2e --seed {args.seed}"
+                + (" --rig: the rig's disc-5 PID's data (RIG_PID_DISC5)" if args.rig else "")
+                + "; the start of the end-to-end training",
             )
             out["start"] = "trained"
         cfg = (

@@ -79,15 +79,21 @@ settled and steady-state error under 1e-3 rad.
   in none of 14 (was 4), but the 0.5x springs no longer settle in 5 s (the idle plane swings
   to 1.16 rad on the ulnar step) and the 0.3 kg payload's idle plane sags to 0.65 rad before
   it settles (`benchmarks/robust-2026-12-24-rig-mrac.md`).
-- Model-based (`MODEL_DESIGNS`): its feedback is the rig PID's full-model disc-5 design
-  (`RIG_PID_DISC5`: the model-based law regulates disc 5; the loop is
-  the PID's: the feed-forward acts on the reference alone), and its feed-forward follows the
+- Model-based (`MODEL_DESIGNS`): until 2026-12-24 its feedback was the rig PID's full-model
+  disc-5 design (`RIG_PID_DISC5`: the law regulated disc 5; the loop is the PID's: the
+  feed-forward acts on the reference alone), and its feed-forward follows the
   target through a critically damped filter (`feedforward_omega` 4 rad/s, chosen from 3-8),
   the feedback acting on the deviation from that planned path. The raw step's feed-forward
   kicked the 5 %-damped first mode: 91 % overshoot, 7.6 s. Now nominal 1.63 s and 1.4 %;
   off-nominal the slow rig PID must integrate the feed-forward's error out: 5.7 s at 0.7x
   (25 % overshoot) and not settled in 6 s at 1.3x (1.5e-2 rad left). Held out: diverged in none
   of 14 (9 before), settled within 3 s in 1.
+  Since 2026-12-24 (late) it regulates the rig PID's point, 90 mm out on the hand, with that
+  point's PID as its feedback (`ModelBased(offset=0.09)`; the feed-forward is unchanged, the
+  target angle's currents). On the orientation trim's design set (tau 0.5 s) it meets 10 of 12
+  at every `feedforward_omega` of 3, 4, 5, 6 and 8 rad/s (the 2 N pushes settle in
+  3.016-3.022 s), so 4 stays; held out after that, 8 of 14 (2 of 14 on disc 5;
+  benchmarks/rig-point-networks-2026-12-24.md).
 
 **The rig's LQG, chosen for the design set** (2026-12-23). The first rig design (q_y 31.62,
 q_i 3162, w 1.0: the least nominal IAE of `design_lqg`; Ms 1.56, GM 10.3 dB, PM 56.9 deg) was
@@ -129,8 +135,9 @@ the search drives `kp` to its floor and `tau_d` to its 20 ms bound: on the point
 integral plus filtered derivative. On the rig's nonlinear loop with `--orientation-tau 0.5`:
 the design set of the orientation trim 10 of 12 (the 2 N pushes settle in 3.02 s), and the
 held-out set, after the choice, 9 of 14 against 0 of 14
-(benchmarks/rig-point-lqg-2026-12-24.md). `RIG_PID_DISC5` stays the teacher of the rig
-networks' data.
+(benchmarks/rig-point-lqg-2026-12-24.md). It is the teacher of the rig's LM network
+(`nn_lm_rig.eqx`, on the same point); `RIG_PID_DISC5` stays the teacher of the start of the
+rig's end-to-end network (disc 5; `softwrist train --method e2e --rig`).
 
 **The rig's LQG regulates a point on the hand** (2026-12-24, `output="point"`, 70 mm beyond
 disc 5). Disc 5's deflection has a right-half-plane zero and shows mode 2 (107 rad/s) at 8
@@ -203,7 +210,8 @@ PID_DESIGNS: dict[float, dict[str, float]] = {
                  tau_d=0.020000008174672984, offset=0.09),
 }  # fmt: skip
 #: The rig's PID before 2026-12-24 (disc 5's deflection; module docstring): still the teacher
-#: of the rig networks' training data (`softwrist train --rig`), which `nn_lm` copies.
+#: of the start of the rig's end-to-end network (`softwrist train --method e2e --rig`, which
+#: regulates disc 5).
 RIG_PID_DISC5 = dict(kp=0.8155020013870201, ki=7.479892573777939, kd=0.2047992023891351,
                      tau_d=0.054095626048961586)  # fmt: skip
 #: dt (s) -> PID gains for the HIL's loop, `HIL_DESIGN_DELAY_TICKS` of delay (module docstring).
@@ -282,10 +290,14 @@ ADAPTIVE_FF_DESIGNS: dict[float, dict[str, Any]] = {
 MRAC_DESIGNS: dict[float, dict[str, Any]] = {
     RIG_DT: dict(omega=6.0, gamma=6.0, tau_d=0.1, sigma=0.01, adapt_feedback=False),
 }
-#: dt (s) -> the model-based law's settings at the rig's loop: the rig PID's gains as its
-#: feedback and a filtered feed-forward (see the module docstring).
+#: dt (s) -> the model-based law's settings at the rig's loop: the point of the rig's PID, its
+#: gains as the feedback, and a filtered feed-forward (see the module docstring).
 MODEL_DESIGNS: dict[float, dict] = {
-    RIG_DT: dict(gains=RIG_PID_DISC5, feedforward_omega=4.0),
+    RIG_DT: dict(
+        gains={k: v for k, v in PID_DESIGNS[RIG_DT].items() if k != "offset"},
+        feedforward_omega=4.0,
+        offset=PID_DESIGNS[RIG_DT]["offset"],
+    ),
 }
 
 

@@ -10,11 +10,13 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._params import WristParams
+from ._point import point_observation
 from .base import (
     AbstractFilteredController,
     ErrorFilterState,
     Observation,
     as_scalar,
+    check_positive,
     design_point,
     nominal_model,
     pid_pole_placement,
@@ -48,6 +50,12 @@ class ModelBased(AbstractFilteredController):
     slope at the straight pose); both are what the rig's loop uses (`MODEL_DESIGNS`), where a
     step of feed-forward current kicks the lightly damped first mode and the pole-placement
     feedback is unstable with 30 ms of delay.
+
+    `offset` > 0 (m) regulates the point that far beyond disc 5 on the hand instead of disc 5
+    ([`point_observation`][softwrist.controllers.point_observation]; the feed-forward is the
+    same, the target angle's currents): the error is the point's, and the planned path's lag
+    is mapped to the point by the slope plus `offset` (the point moves by `offset` more per
+    radian than disc 5). `gains` must then be a design for that point.
     """
 
     model_params: WristParams
@@ -60,6 +68,7 @@ class ModelBased(AbstractFilteredController):
     i_max: Float[Array, ""]
     current_limit: Float[Array, ""]
     dt: float = eqx.field(static=True)
+    offset: float = eqx.field(static=True)
 
     def __init__(
         self,
@@ -72,6 +81,7 @@ class ModelBased(AbstractFilteredController):
         tau_d: float = 0.05,
         gains: Mapping[str, float] | None = None,
         feedforward_omega: float = 0.0,
+        offset: float = 0.0,
     ):
         params, self.dt = design_point(
             params, dt, bandwidth=bandwidth, damping=damping, integral_pole=integral_pole
@@ -92,11 +102,19 @@ class ModelBased(AbstractFilteredController):
         self.kp, self.ki, self.kd = kp, ki, kd
         self.tau_d = as_scalar("tau_d", tau_d)
         self.feedforward_omega = as_scalar("feedforward_omega", feedforward_omega, nonneg=True)
+        check_positive("offset", offset, allow_zero=True)
+        self.offset = float(offset)
         self.deflection_slope = (
-            _deflection_slope(params) if float(feedforward_omega) > 0 else jnp.zeros(2)
+            _deflection_slope(params) + self.offset
+            if float(feedforward_omega) > 0
+            else jnp.zeros(2)
         )
         self.current_limit = as_scalar("current_limit", params.current_limit)
         self.i_max = self.current_limit / jnp.maximum(ki, 1e-12)
+
+    def step(self, state, obs: Observation):
+        # a law of a point on the hand sees the observation at that point (class docstring)
+        return super().step(state, obs if self.offset == 0 else point_observation(obs, self.offset))
 
     def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
         from .._plant import currents_for

@@ -19,9 +19,19 @@ Normalisation scales (defaults): `e_s = 0.02 m` (the tip deflection of a ~40 deg
 largest motion), `I_s = I_max` (the integral's clamp, default the PID's `current_limit / Ki`),
 `D_s = 0.1 m/s` (peak tip speed of a 30 deg step at the PID's bandwidth, ~`8 rad/s * 14.7 mm`).
 
+**Output** (`offset`). The error is disc 5's deflection error (`offset` 0, the default), or the
+error of the point `offset` m beyond disc 5 on the hand's axis (`y_5 + offset theta` against
+`r_5 + offset theta_r`, [`point_observation`][softwrist.controllers.point_observation]), which
+the network then regulates itself: the rig's networks, trained on the rig loop's PID of that
+point (`softwrist train --rig`). Why a point on the hand holds better through the rig's delay:
+`softwrist._design.design_point_lqg`.
+
 **Weight file** (`save_neuro_controller` / `load_neuro_controller`): one file; its first line is
 a UTF-8 JSON object `{"format": "softwrist-neuro", "version": 1, "layers": [n_in, 5, 7, 10, 1],
-"features", "scales", "dt", "tau_d", "i_max", "current_limit", "note"}`, the rest is
+"features", "scales", "dt", "tau_d", "i_max", "current_limit", "note"}` (version 2: a network
+of a point on the hand, the same with `"offset"` (m, > 0); a disc-5 network is written as
+version 1, so a reader that knows only version 1 refuses a point network rather than run it
+on disc 5), the rest is
 `equinox.tree_serialise_leaves` of the layers (weights, biases) followed by `scales`, `tau_d`,
 `i_max` and `current_limit` (NumPy `.npy` records, no pickle). Written
 atomically (`softwrist._atomic.atomic_open`). A wrong format, version
@@ -53,6 +63,7 @@ from .._atomic import atomic_open
 from .._conventions import FEATURE_SETS
 from .._params import WristParams
 from ._mlp import TanhMLP
+from ._point import point_observation
 from .base import (
     AbstractFilteredController,
     ErrorFilterState,
@@ -64,6 +75,10 @@ from .base import (
 
 NEURO_FORMAT = "softwrist-neuro"
 NEURO_VERSION = 1
+#: the version of a network of a point on the hand (the header's `"offset"`, module docstring).
+NEURO_POINT_VERSION = 2
+#: the largest point offset (m beyond disc 5) a network may regulate: past the hand.
+MAX_OFFSET = 0.5
 HIDDEN = (5, 7, 10)
 #: features name -> number of network inputs (see `softwrist._conventions.FEATURE_SETS`).
 FEATURES = {name: len(cols) for name, cols in FEATURE_SETS.items()}
@@ -77,7 +92,8 @@ class NeuroController(AbstractFilteredController):
 
     **Arguments:** `key` (weight initialisation, equinox's default uniform init), `params`
     (for `current_limit`), `dt` (s), `features` (`"error"` or `"pid"`), `scales` (per feature,
-    in m, m s, m/s), `tau_d` (s), `i_max` (m s).
+    in m, m s, m/s), `tau_d` (s), `i_max` (m s), `offset` (m, in `[0, 0.5]`: the point it
+    regulates, 0 = disc 5; module docstring).
     """
 
     mlp: TanhMLP
@@ -87,6 +103,7 @@ class NeuroController(AbstractFilteredController):
     current_limit: Float[Array, ""]
     features: str = eqx.field(static=True)
     dt: float = eqx.field(static=True)
+    offset: float = eqx.field(static=True)
 
     def __init__(
         self,
@@ -98,8 +115,18 @@ class NeuroController(AbstractFilteredController):
         scales: Any = None,
         tau_d: float = 0.05,
         i_max: float | None = None,
+        offset: float = 0.0,
     ):
         params = resolve_params(params)
+        if (
+            isinstance(offset, bool)
+            or not isinstance(offset, (int, float))
+            or not 0 <= offset <= MAX_OFFSET
+        ):
+            raise ValueError(
+                f"offset must be a number of metres in [0, {MAX_OFFSET}] (0 = disc 5), got {offset!r}"
+            )
+        self.offset = float(offset)
         if features not in FEATURES:
             raise ValueError(f"features must be one of {sorted(FEATURES)}, got {features!r}")
         self.dt = check_dt(dt)
@@ -144,15 +171,21 @@ class NeuroController(AbstractFilteredController):
             raw = jnp.stack([f.previous, f.integral, f.derivative], axis=-1)
         return raw / self.scales[None, :]
 
+    def step(self, state, obs: Observation):
+        # a network of a point on the hand sees the observation at that point (module docstring)
+        return super().step(state, obs if self.offset == 0 else point_observation(obs, self.offset))
+
     def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
         del output, obs
         return jax.vmap(self.network)(self.feature_vector(error)), law_state
 
 
 def _config(c: NeuroController, note: str) -> dict[str, Any]:
+    point = {} if c.offset == 0 else {"offset": c.offset}
     return {
         "format": NEURO_FORMAT,
-        "version": NEURO_VERSION,
+        "version": NEURO_VERSION if c.offset == 0 else NEURO_POINT_VERSION,
+        **point,
         "layers": c.layer_sizes,
         "features": c.features,
         "scales": [float(s) for s in np.asarray(c.scales)],
@@ -165,7 +198,7 @@ def _config(c: NeuroController, note: str) -> dict[str, Any]:
 
 
 def _skeleton(
-    base: WristParams, features: str, scales, *, current_limit, dt, tau_d, i_max
+    base: WristParams, features: str, scales, *, current_limit, dt, tau_d, i_max, offset=0.0
 ) -> NeuroController:
     base = base.replace(current_limit=np.asarray(current_limit))
     return NeuroController(
@@ -176,6 +209,7 @@ def _skeleton(
         scales=scales,
         tau_d=tau_d,
         i_max=i_max,
+        offset=offset,
     )
 
 
@@ -230,9 +264,26 @@ def load_neuro_controller(
             raise ValueError(
                 f"{path}: not a softwrist neuro-controller file (format {cfg.get('format') if isinstance(cfg, dict) else None!r})"
             )
-        if cfg.get("version") != NEURO_VERSION:
+        version = cfg.get("version")
+        if version not in (NEURO_VERSION, NEURO_POINT_VERSION) or isinstance(version, bool):
             raise ValueError(
-                f"{path}: neuro-controller file version {cfg.get('version')!r}, this softwrist reads version {NEURO_VERSION}"
+                f"{path}: neuro-controller file version {version!r}, this softwrist reads "
+                f"versions {NEURO_VERSION} and {NEURO_POINT_VERSION}"
+            )
+        offset = cfg.get("offset")
+        if version == NEURO_VERSION and offset is not None:
+            raise ValueError(
+                f"{path}: a version-{NEURO_VERSION} file has no 'offset' (a network of a point "
+                f"on the hand is version {NEURO_POINT_VERSION})"
+            )
+        if version == NEURO_POINT_VERSION and (
+            isinstance(offset, bool)
+            or not isinstance(offset, (int, float))
+            or not 0 < offset <= MAX_OFFSET
+        ):
+            raise ValueError(
+                f"{path}: header 'offset' of a version-{NEURO_POINT_VERSION} file must be a "
+                f"number of metres in (0, {MAX_OFFSET}], got {offset!r}"
             )
         features = cfg.get("features")
         if features not in FEATURES:
@@ -256,6 +307,7 @@ def load_neuro_controller(
                     f"{path}: header {key!r} must be a positive finite number, got {v!r}"
                 )
             numbers[key] = float(v)
+        numbers["offset"] = 0.0 if offset is None else float(offset)
         scales = cfg.get("scales")
         if not (
             isinstance(scales, list)

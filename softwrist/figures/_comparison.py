@@ -257,8 +257,9 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
     marker and on disc 5 (`pid_default_*`), the SMC's boundary-layer interior on disc 5
     (`smc_default_deflection`) and the LQG on the output it was designed for
     (`lqg_default_<output>`), and the shipped networks linearised at the holding currents of
-    the nominal poses (`<name>_linearised_deflection`: the operating point of least gain
-    margin, all of them under `operating_points`; `softwrist._design.network_margins`). MRAC
+    the nominal poses (`<name>_linearised_deflection`, or `_point` for a network of a point on
+    the hand: the operating point of least gain margin, all of them under `operating_points`;
+    `softwrist._design.network_margins`). MRAC
     has no fixed linear loop to take margins of.
 
     **Returns:** one dict per loop with `dt` (s), `delay_ticks`, `noise_m` and one entry per

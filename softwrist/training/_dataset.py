@@ -60,7 +60,7 @@ from .._simulate import (
     stack_scenarios,
     step_reference,
 )
-from ..controllers import PID
+from ..controllers import PID, PointOutput
 from ..controllers.base import error_filter_init, error_filter_update
 
 __all__ = ["PIDDataset", "load_dataset", "make_pid_dataset", "save_dataset"]
@@ -143,6 +143,7 @@ def make_pid_dataset(
     disturbance_prob: float = 0.25,
     params: WristParams | None = None,
     pid: PID | None = None,
+    offset: float = 0.0,
 ) -> PIDDataset:
     """Run the PID over `n_episodes` random episodes (module docstring) and log the pairs.
 
@@ -152,10 +153,14 @@ def make_pid_dataset(
     `payload_max` (kg), `disturbance_prob` (in [0, 1]), `params` (nominal wrist, default
     `WristParams()`), `pid` (the PID that makes the data, with `pid.dt == dt`; default
     `PID(params, dt=dt)`, the pole-placement design of the paper's structure; the rig-rate
-    networks use the rig loop's disc-5 design, `softwrist.controllers._designs.RIG_PID_DISC5`).
+    networks use the rig loop's design on a point of the hand), `offset` (m, >= 0: 0 logs
+    disc 5's deflection error; > 0 runs `PointOutput(pid, offset)` and logs the error of the
+    point `offset` beyond disc 5 on the hand, `(r_5 + offset theta_r) - (y_5 + offset theta)`,
+    the error that PID sees; the episodes have no delay or noise, so what it sees is the
+    plant's own deflection and angle).
 
-    **Returns:** a [`PIDDataset`][] of `N = n_episodes * ceil((T - offset) / stride)` samples,
-    `T = duration / dt`. One jitted, vmapped closed-loop batch (about 15 s to compile on a 2-core
+    **Returns:** a [`PIDDataset`][] of `N = n_episodes * ceil((T - start) / stride)` samples,
+    `T = duration / dt`, `start` each episode's first kept tick (its draw's `"offset"`). One jitted, vmapped closed-loop batch (about 15 s to compile on a 2-core
     CPU, a fraction of a second per further batch).
     """
     seed = _check_int("seed", seed, -(2**63))
@@ -168,6 +173,7 @@ def make_pid_dataset(
     stiffness_spread = _check_float("stiffness_spread", stiffness_spread, 0.0, 0.89)
     payload_max = _check_float("payload_max", payload_max, 0.0, 5.0)
     disturbance_prob = _check_float("disturbance_prob", disturbance_prob, 0.0, 1.0)
+    offset = _check_float("offset", offset, 0.0, 0.5)
     params = WristParams() if params is None else params
     if pid is not None and not isinstance(pid, PID):
         raise ValueError(f"pid must be a softwrist.controllers.PID, got {type(pid).__name__}")
@@ -186,7 +192,7 @@ def make_pid_dataset(
         push = bool(rng.uniform() < disturbance_prob)
         push_at = float(rng.uniform(0.5, duration - 0.5))
         freq = float(rng.uniform(0.2, 1.0))
-        offset = int(rng.integers(0, stride))
+        phase = int(rng.integers(0, stride))
         if kind == "step":
             ref = step_reference(direction, angle, duration=duration, dt=dt)
         elif kind == "motion":
@@ -201,13 +207,17 @@ def make_pid_dataset(
         draws.append({
             "direction": direction, "reference": kind, "angle_deg": angle, "stiffness_scale": scale,
             "payload_kg": payload, "disturbance_start_s": push_at if push else None,
-            "frequency_hz": freq if kind == "sinusoid" else None, "offset": offset,
+            "frequency_hz": freq if kind == "sinusoid" else None, "offset": phase,
         })  # fmt: skip
     pid = PID(params, dt=dt) if pid is None else pid
-    res = simulate_many(params, pid, stack_scenarios(scenarios))
+    loop = pid if offset == 0 else PointOutput(pid, offset)
+    res = simulate_many(params, loop, stack_scenarios(scenarios))
     planes = np.array([DIRECTIONS[d["direction"]][0] for d in draws])
     rows = np.arange(n_episodes)
-    err = np.asarray(res.reference_deflection - res.measurement)[rows, :, planes]  # (B, T) m
+    # the error the PID saw (no delay, no noise: the measurement is the deflection, the
+    # orientation seen the bending angle, the reference angle the target's)
+    seen = res.reference_deflection - res.measurement + offset * (res.reference - res.angles)
+    err = np.asarray(seen)[rows, :, planes]  # (B, T) m
     cur = np.asarray(res.plane_current)[rows, :, planes]  # (B, T) A
     integ, deriv = (
         np.asarray(a) for a in _filter_signals(jnp.asarray(err), dt, pid.tau_d, pid.i_max)
@@ -229,7 +239,7 @@ def make_pid_dataset(
             "seed": seed, "n_episodes": n_episodes, "duration_s": duration, "dt_s": dt,
             "stride": stride, "amplitude_deg": [amplitude_min, amplitude_max],
             "stiffness_spread": stiffness_spread, "payload_max_kg": payload_max,
-            "disturbance_prob": disturbance_prob,
+            "disturbance_prob": disturbance_prob, "offset_m": offset,
         },
         "pid": {"kp": float(pid.kp), "ki": float(pid.ki), "kd": float(pid.kd), "tau_d": float(pid.tau_d),
                 "i_max": float(pid.i_max), "current_limit": limit},

@@ -10,7 +10,10 @@ by backpropagating through whole closed-loop episodes (`softwrist.simulate_many`
 
 `y` the true tip deflection, `y_m` the second-order reference-model output of
 `softwrist._simulate` (the same model `tracking_rmse_m` uses), `s_y = 1 mm`, `u` the signed plane
-current, `w_u` the effort weight (`E2EConfig.effort_weight`). Each step draws a new batch from
+current, `w_u` the effort weight (`E2EConfig.effort_weight`). A network of a point on the hand
+(`NeuroController.offset` = `a` > 0) is trained on that point: `y = y_5 + a theta` against the
+reference model of `r_5 + a theta_r` (the same model run on the target angle,
+`angle_reference_model`, times `a`, added to the deflection's). Each step draws a new batch from
 `(seed, step)` alone (a step of 5-45 deg in one of the four directions, every spring scaled by
 one factor uniform in `1 +- 30 %` and then each by its own factor uniform in `1 +- 20 %`, a
 payload `0-0.2 kg`, on half of the episodes a push of 2 N for 0.3 s against the motion at a time
@@ -48,6 +51,7 @@ from .._atomic import atomic_open
 from .._conventions import DIRECTIONS, OPPOSITE_DIRECTIONS
 from .._params import WristParams
 from .._simulate import (
+    _reference_model_matrices,
     make_scenario,
     pulse_wrench,
     simulate_many,
@@ -211,11 +215,33 @@ def e2e_batch(config: E2EConfig, step: int, *, dt: float = 1e-3):
     return stack_scenarios(out)
 
 
+def angle_reference_model(scenario, dt: float) -> jax.Array:
+    """The reference model of `softwrist._simulate` (the scenario's `prefilter_omega`,
+    `prefilter_zeta`) run on the target angles `scenario.reference` (T, 2) rad of one
+    scenario, from the straight wrist at rest: its output (T, 2) rad at the ticks, as
+    `SimulationResult.reference_model` is for the deflection."""
+    phi, gam = _reference_model_matrices(scenario.prefilter_omega, scenario.prefilter_zeta, dt)
+
+    def tick(x, rk):  # x: (value, rate) x 2 planes
+        return phi @ x + gam[:, None] * rk[None, :], x[0]
+
+    x0 = jnp.zeros((2, 2), dtype=scenario.reference.dtype)
+    return jax.lax.scan(tick, x0, scenario.reference)[1]
+
+
 def e2e_loss(controller, params: WristParams, scenarios, effort_weight) -> jax.Array:
     """The end-to-end loss (module docstring) of `controller` on a batched `Scenario`
-    (dimensionless; differentiable w.r.t. the controller's arrays and `params`)."""
+    (dimensionless; differentiable w.r.t. the controller's arrays and `params`). The tracked
+    output is the one the controller regulates: a network of a point on the hand
+    (`NeuroController.offset` > 0) is trained on that point."""
     res = simulate_many(params, controller, scenarios)
-    track = jnp.mean(((res.tip_deflection - res.reference_model) / TRACKING_SCALE) ** 2)
+    y, target = res.tip_deflection, res.reference_model
+    offset = getattr(controller, "offset", 0.0)
+    if offset != 0:
+        model = jax.vmap(lambda sc: angle_reference_model(sc, controller.dt))(scenarios)
+        y = y + offset * res.angles
+        target = target + offset * model
+    track = jnp.mean(((y - target) / TRACKING_SCALE) ** 2)
     effort = jnp.mean((res.plane_current / controller.current_limit) ** 2)
     return track + effort_weight * effort
 
@@ -223,7 +249,8 @@ def e2e_loss(controller, params: WristParams, scenarios, effort_weight) -> jax.A
 class MarginData(eqx.Module):
     """What [`margin_penalty`][] needs of the plant, computed once per training run
     ([`margin_data`][]): `z` the unit-circle points `exp(j w dt)` of a frequency grid, `plant`
-    the nominal full model's response there (disc-5 deflection per plane current, with the
+    the nominal full model's response there (disc-5 deflection, or the point of a network of a
+    point on the hand, per plane current, with the
     loop's delay), `currents` the plane currents that hold the nominal poses."""
 
     z: jax.Array
@@ -231,12 +258,18 @@ class MarginData(eqx.Module):
     currents: jax.Array
 
 
-def margin_data(params: WristParams, dt: float, delay: int = 0, points: int = 600) -> MarginData:
+def margin_data(
+    params: WristParams, dt: float, delay: int = 0, points: int = 600, offset: float = 0.0
+) -> MarginData:
     """[`MarginData`][] for the loop of period `dt` (s) with `delay` ticks, on `points`
-    log-spaced frequencies from 0.01 rad/s to just below Nyquist."""
+    log-spaced frequencies from 0.01 rad/s to just below Nyquist; the plant's output is disc
+    5's deflection, or with `offset` > 0 (m) the point that far beyond it on the hand."""
     from .._design import _plant_response, holding_currents
 
-    pr = _plant_response(params, dt, delay, "deflection", float(params.marker_offset), points)
+    if offset > 0:
+        pr = _plant_response(params, dt, delay, "marker", float(offset), points)
+    else:
+        pr = _plant_response(params, dt, delay, "deflection", float(params.marker_offset), points)
     currents = holding_currents(params)
     return MarginData(
         z=jnp.asarray(np.exp(1j * pr.omega * dt)),
@@ -387,7 +420,7 @@ def train_e2e(
     )
     margin = None
     if config.margin_weight > 0:
-        data = margin_data(params, controller.dt, config.delay)
+        data = margin_data(params, controller.dt, config.delay, offset=controller.offset)
         margin = (data, jnp.asarray(float(config.margin_weight)), jnp.asarray(float(config.ms_max)))
     for step in range(start, config.steps):
         scen = e2e_batch(config, step, dt=controller.dt)

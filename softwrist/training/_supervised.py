@@ -52,6 +52,8 @@ def _supervised_setup(dataset, features, seed, params, dt):
         features=features,
         tau_d=pid["tau_d"],
         i_max=pid["i_max"],
+        # the point the data's PID regulated (0: disc 5; data sets before it were all disc 5)
+        offset=float(dataset.meta["settings"].get("offset_m", 0.0)),
     )
     x = dataset.inputs(features) / np.asarray(ctrl.scales)[None, :]
     y = dataset.y[:, None] / float(ctrl.current_limit)
