@@ -76,6 +76,73 @@ def test_smc_interior_is_a_pid():
         np.testing.assert_allclose(float(u1[0]), float(u2[0]), rtol=1e-9, atol=1e-12)
 
 
+def test_smc_adaptation_is_frozen_inside_the_layer():
+    # inside the boundary layer the estimate does not move, so the law (and its margins) is
+    # that of gamma = 0, to rounding
+    kw = dict(dt=1e-3, lam=5.0, k=100.0, eta=3.0, tau_d=0.05, i_max=10.0)
+    a, b = SlidingMode(CREDIBLE, **kw), SlidingMode(CREDIBLE, **kw, gamma=50.0)
+    errors = 1e-4 * np.random.default_rng(3).normal(size=50)
+    s1, s2 = a.init(), b.init()
+    for e in errors:
+        u1, s1 = a.step(s1, _obs(-e))
+        u2, s2 = b.step(s2, _obs(-e))
+        np.testing.assert_allclose(np.asarray(u2), np.asarray(u1), rtol=1e-13, atol=0)
+    assert np.all(np.asarray(s2.law) == 0.0)
+
+
+def _smc_on_its_model(smc, model_error, ticks, r=0.02):
+    """The law on the plant of its own model, `y'' = -a1 y' - a0 (y - y_g) + b u + D` per
+    plane (semi-implicit Euler at the law's dt), from rest at `y_g` to the constant `r` (m).
+    Returns the final error (m, plane 0) and the law's estimate."""
+    import jax
+
+    m, dt = smc.model, smc.dt
+    yg = m.gravity_offset
+
+    def tick(carry, _):
+        y, v, state = carry
+        u, state = smc.step(state, _obs_planes(y, r))
+        v = v + dt * (-m.a1 * v - m.a0 * (y - yg) + m.b * u + model_error)
+        return (y + dt * v, v, state), None
+
+    (y, _, state), _ = jax.lax.scan(tick, (yg, jnp.zeros(2), smc.init()), None, length=ticks)
+    return r - float(y[0]), np.asarray(state.law)
+
+
+def _obs_planes(y, r):
+    z = jnp.zeros(2)
+    return Observation(
+        reference=jnp.full(2, r),
+        reference_rate=z,
+        reference_accel=z,
+        reference_angle=z,
+        measurement=y,
+    )
+
+
+def test_smc_adaptation_takes_up_a_model_error_beyond_its_switching_gain():
+    # a constant model error of 3 k: the switching term alone (gamma 0) leaves the error
+    # where (a0 + lam^2) e balances what k cannot cover (s' = -(a0 + lam^2) e - k - D at rest
+    # outside the layer); with the adaptation the estimate takes up the
+    # excess (|D + d| <= k once s is back in the layer) and the error goes to zero
+    kw = dict(dt=1e-3, lam=4.0, k=0.5, eta=4.0, tau_d=0.05, i_max=10.0)
+    big = -3.0 * kw["k"]
+    off = SlidingMode(CREDIBLE, **kw)
+    on = SlidingMode(CREDIBLE, **kw, gamma=30.0)
+    a0 = float(off.model.a0)
+    e_off, d_off = _smc_on_its_model(off, big, 30000)
+    e_on, d_on = _smc_on_its_model(on, big, 30000)
+    assert np.all(d_off == 0.0)
+    np.testing.assert_allclose(abs(e_off), (abs(big) - kw["k"]) / (a0 + kw["lam"] ** 2), rtol=1e-6)
+    assert abs(e_on) < 1e-6 and abs(e_on) < 1e-3 * abs(e_off)
+    assert abs(big + d_on[0]) <= kw["k"]
+
+
+def test_smc_refuses_a_negative_adaptation_gain():
+    with pytest.raises(ValueError, match="gamma"):
+        SlidingMode(CREDIBLE, gamma=-1.0)
+
+
 @pytest.mark.parametrize("dt, delay", [(1e-3, 0), (1e-2, 3)])
 def test_lqg_state_space_is_the_lqg_law(dt, delay):
     ctrl = LQG(CREDIBLE, dt=dt, delay=delay)

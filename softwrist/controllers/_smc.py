@@ -47,6 +47,20 @@ class SlidingMode(AbstractFilteredController):
     leaves under model error. `sat` makes it chattering-free: inside `|s| < phi` the law is
     linear with `s' = -(k/phi) s`.
 
+    **Adaptation of the model error beyond the layer** (`gamma` > 0, 1/s; default 0: off). The
+    switching term corrects at most `k` of model error (m/s^2), so a plant further from the
+    model than `k` (springs at 0.5x: `0.5 a0 y`) leaves `s` outside the layer and the error
+    where `a0 e` balances the rest. With `gamma` the law adds an estimate `d` of that error,
+
+        u <- u + d / b,        d' = gamma s_D,        s_D = s - clip(s, -phi, phi),
+
+    `s_D` the distance of `s` from the layer (Slotine & Li 1991, section 8.2's adaptation with
+    a boundary-layer dead zone). For a constant model error `D` on the model of the law,
+    `V = s_D^2 / 2 + (D + d)^2 / (2 gamma)` has `V' = -k |s_D| <= 0` (with the spring term's
+    `a0 e`), so `s` returns to the layer and `d` stays bounded; inside the layer `d` is frozen,
+    so the law there, and every margin of its interior, is that of `gamma = 0`. `d` is kept in
+    `+-b * current_limit` (the whole command range), one explicit Euler step per tick.
+
     **Tuning** (defaults): `lam = 4 rad/s` (on the surface a double pole at -4: ~1.5 s to the
     2 % band, the paper's SMC settling time), `k = 1 m/s^2` (bounds the model error of springs
     +-30 % at a 30 deg bend: `0.3 a0 y ~ 0.3 m/s^2`, with margin), boundary layer
@@ -61,6 +75,7 @@ class SlidingMode(AbstractFilteredController):
     phi: Float[Array, ""]
     tau_d: Float[Array, ""]
     i_max: Float[Array, ""]
+    gamma: Float[Array, ""]
     current_limit: Float[Array, ""]
     dt: float = eqx.field(static=True)
 
@@ -74,6 +89,7 @@ class SlidingMode(AbstractFilteredController):
         eta: float = 8.0,
         tau_d: float = 0.05,
         i_max: float = 0.05,
+        gamma: float = 0.0,
     ):
         params, self.dt = design_point(params, dt, lam=lam, k=k, eta=eta)
         self.model = nominal_model(params)
@@ -82,7 +98,12 @@ class SlidingMode(AbstractFilteredController):
         self.phi = as_scalar("phi", k / eta)
         self.tau_d = as_scalar("tau_d", tau_d)
         self.i_max = as_scalar("i_max", i_max)
+        self.gamma = as_scalar("gamma", gamma, nonneg=True)
         self.current_limit = as_scalar("current_limit", params.current_limit)
+
+    def law_init(self) -> Float[Array, "2"]:
+        """The model-error estimate `d` (m/s^2, per plane) at rest: zero."""
+        return jnp.zeros(2)
 
     def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
         m, lam = self.model, self.lam
@@ -98,5 +119,8 @@ class SlidingMode(AbstractFilteredController):
             + 2 * lam * de
             + lam**2 * e
             + self.k * sat
+            + law_state
         ) / m.b
-        return u, law_state
+        bound = jnp.abs(m.b) * self.current_limit
+        d = law_state + self.dt * self.gamma * (s - jnp.clip(s, -self.phi, self.phi))
+        return u, jnp.clip(d, -bound, bound)
