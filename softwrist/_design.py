@@ -789,6 +789,7 @@ class SMCDesign:
     phi: float
     tau_d: float
     i_max: float
+    zeta: float
     switching_current: float
     pid_gains: tuple[float, float, float]
     dt: float
@@ -805,6 +806,7 @@ class SMCDesign:
             phi=self.phi,
             tau_d=self.tau_d,
             i_max=self.i_max,
+            zeta=self.zeta,
             switching_current_A=self.switching_current,
             interior_pid_kp_ki_kd=list(self.pid_gains),
             dt=self.dt,
@@ -825,15 +827,18 @@ class SMCDesign:
             eta=self.eta,
             tau_d=self.tau_d,
             i_max=self.i_max,
+            zeta=self.zeta,
         )
 
 
-def smc_interior_gains(model, lam, eta):
+def smc_interior_gains(model, lam, eta, zeta=1.0):
     """PID gains `(kp, ki, kd)` of `SlidingMode`'s law inside the boundary layer, on its
-    nominal model `model` (`a0`, `a1`, `b`) with `eta = k / phi` (module docstring)."""
+    nominal model `model` (`a0`, `a1`, `b`) with `eta = k / phi` and the surface's damping
+    `zeta` (module docstring)."""
     a0, a1, b = float(model.a0), float(model.a1), float(model.b)
     del a0  # compensated at the reference: feed-forward, not in the loop (`SlidingMode`)
-    return ((lam**2 + 2 * lam * eta) / b, eta * lam**2 / b, (2 * lam - a1 + eta) / b)
+    c1 = 2 * zeta * lam
+    return ((lam**2 + c1 * eta) / b, eta * lam**2 / b, (c1 - a1 + eta) / b)
 
 
 def design_smc(
@@ -850,6 +855,7 @@ def design_smc(
     samples: int = 800,
     horizon: float = 6.0,
     decay_min: float = 1.0,
+    zeta: float = 1.0,
 ) -> SMCDesign:
     """`SlidingMode` by loop shaping its boundary-layer interior (`lam`, `eta`, `tau_d`, the
     optimiser of [`design_pid`][]), then the switching gain from a stated switching amplitude:
@@ -859,16 +865,20 @@ def design_smc(
     `k = 0.1 b = 0.65 m/s^2`, 1.5 times that), so that the layer is `phi = k / eta`. Inside
     the layer the s-term is `eta s / b` A, so the switching acts wherever that would exceed
     0.1 A; the 0.3 A tried first kept `|s| < phi` on 99.99 % of the ticks of a 30 deg step. The integral clamp `i_max` lets the integral alone command the
-    full current (`current_limit / ki`)."""
+    full current (`current_limit / ki`). `zeta` (default 1) is the sliding surface's damping,
+    held fixed in the search ([`SlidingMode`][softwrist.controllers.SlidingMode]: below 1 it
+    lets the interior's integral be faster than `lam / 2`)."""
     from .controllers import SlidingMode
 
+    if not zeta > 0:
+        raise ValueError(f"zeta must be positive, got {zeta!r}")
     a_off = float(params.marker_offset) if offset is None else float(offset)
     model = SlidingMode(params, dt=dt).model
     pr = _plant_response(params, dt, delay, output, a_off)
 
     def to_gains(x):
         lam, eta, tau = np.exp(x)
-        kp, ki, kd = smc_interior_gains(model, lam, eta)
+        kp, ki, kd = smc_interior_gains(model, lam, eta, zeta)
         return kp, ki, kd, tau
 
     lo = np.log([0.3, 0.3, 2 * dt])
@@ -877,7 +887,7 @@ def design_smc(
         pr, to_gains, lo, hi, dt, ms_max, gm_min, pm_min, seed, samples, horizon, decay_min
     )
     lam, eta, tau = (float(v) for v in np.exp(x))
-    kp, ki, kd = smc_interior_gains(model, lam, eta)
+    kp, ki, kd = smc_interior_gains(model, lam, eta, zeta)
     k = switching_current * float(model.b)
     m = pid_margins(params, kp, ki, kd, tau, dt, delay, output, a_off)
     return SMCDesign(
@@ -887,6 +897,7 @@ def design_smc(
         phi=k / eta,
         tau_d=tau,
         i_max=float(params.current_limit) / ki,
+        zeta=float(zeta),
         switching_current=switching_current,
         pid_gains=(kp, ki, kd),
         dt=float(dt),
@@ -1050,9 +1061,17 @@ def design_all(params: WristParams, dt: float, delay: int, noise: float) -> dict
         out[f"pid_{output}"] = {**d.summary(), **check(ctrl, output)}
     # with loop delay the thin layer chatters (measured at 100 Hz, 3 ticks, 0.2 mm: with 0.1 A
     # the sliding variable stays outside the layer on 87 % of the ticks after a 30 deg step
-    # and the wrist never settles, 0.83 mm off); there the layer is widened to 0.3 A
+    # and the wrist never settles, 0.83 mm off); there the layer is widened to 0.3 A. Without
+    # delay the surface's damping is 0.05, as shipped at 1 kHz (`SMC_DESIGNS`: with 1 its
+    # interior's integral is too slow to take up model error; with delay the shipped design
+    # keeps 1)
     d = design_smc(
-        params, dt, delay, output="deflection", switching_current=0.1 if delay == 0 else 0.3
+        params,
+        dt,
+        delay,
+        output="deflection",
+        switching_current=0.1 if delay == 0 else 0.3,
+        zeta=0.05 if delay == 0 else 1.0,
     )
     out["smc_deflection"] = {**d.summary(), **check(d.controller(params), "deflection")}
     d = design_lqg(params, dt, delay, output="marker", noise=max(noise, 5e-5))

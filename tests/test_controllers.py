@@ -65,13 +65,15 @@ def runs():
 
 
 # not met on the credible wrist (the default since 2026-12-15; these passed on the seed wrist):
-# the networks trained under gravity break the radial/ulnar mirror and move the idle plane, the
-# SMC leaves 2.9e-3 rad (measured on the credible wrist without gravity, the fixture above).
+# the networks trained under gravity break the radial/ulnar mirror and move the idle plane. The
+# SMC left 2.9e-3 rad (measured on the credible wrist without gravity, the fixture above) until
+# its 1 kHz design took a lightly damped surface (zeta 0.05) and its adaptation (2026-12-25);
+# since then it meets this, and the push below, which it did not settle before.
 # The MRAC met it once its law gained the adaptive bias (the load term of its model): before,
 # it settled in 3.75 s.
 # nn_ff and nn_adaptive (nn_e2e on a trajectory with a feed-forward) meet it: 0.44-0.45 s,
 # <= 1e-9 rad (measured 2026-12-24).
-_NOT_MET = {"nn", "nn_lm", "nn_e2e", "smc"}
+_NOT_MET = {"nn", "nn_lm", "nn_e2e"}
 
 
 def _cases(names, failing):
@@ -127,7 +129,7 @@ def test_stabilises_all_directions(runs, name):
     )
 
 
-@pytest.mark.parametrize("name", _cases(CONTROLLERS, {"smc"}))
+@pytest.mark.parametrize("name", CONTROLLERS)
 def test_disturbance_rejection(runs, name):
     r = _member(runs[name], 4)
     y, ref, t = r.tip_deflection[:, 0], r.reference_deflection[:, 0], r.time

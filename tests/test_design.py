@@ -63,10 +63,11 @@ def test_pid_state_space_is_the_pid_law():
     )
 
 
-def test_smc_interior_is_a_pid():
+@pytest.mark.parametrize("zeta", [1.0, 0.2])
+def test_smc_interior_is_a_pid(zeta):
     dt = 1e-3
-    smc = SlidingMode(CREDIBLE, dt=dt, lam=5.0, k=100.0, eta=3.0, tau_d=0.05, i_max=10.0)
-    kp, ki, kd = smc_interior_gains(smc.model, 5.0, 3.0)
+    smc = SlidingMode(CREDIBLE, dt=dt, lam=5.0, k=100.0, eta=3.0, tau_d=0.05, i_max=10.0, zeta=zeta)
+    kp, ki, kd = smc_interior_gains(smc.model, 5.0, 3.0, zeta)
     pid = PID(CREDIBLE, dt=dt, kp=kp, ki=ki, kd=kd, tau_d=0.05, i_max=10.0)
     errors = 1e-4 * np.random.default_rng(1).normal(size=20)  # thin signals: |s| << phi
     s1, s2 = smc.init(), pid.init()
@@ -143,6 +144,12 @@ def test_smc_refuses_a_negative_adaptation_gain():
         SlidingMode(CREDIBLE, gamma=-1.0)
 
 
+@pytest.mark.parametrize("zeta", [0.0, -0.5])
+def test_smc_refuses_a_surface_without_damping(zeta):
+    with pytest.raises(ValueError, match="zeta"):
+        SlidingMode(CREDIBLE, zeta=zeta)
+
+
 @pytest.mark.parametrize("dt, delay", [(1e-3, 0), (1e-2, 3)])
 def test_lqg_state_space_is_the_lqg_law(dt, delay):
     ctrl = LQG(CREDIBLE, dt=dt, delay=delay)
@@ -203,16 +210,28 @@ def test_lqg_closed_loop_on_the_nonlinear_plant():
     assert fig["overshoot"] < 0.01
 
 
+def _smc_step_1khz(**kw):
+    c = sw.make_controller("smc", CREDIBLE, dt=1e-3)
+    return step_figures(marker_loop(CREDIBLE, c, output="deflection", hold=1.0, duration=4.0, **kw))
+
+
+def test_smc_switching_acts_at_1khz():
+    # the shipped 1 kHz SMC (zeta 0.05, gamma 30; 2026-12-25) leaves its layer on 14 % of the
+    # ticks after a 30 deg step (the design before it: 0.025 %, the switching idle) and
+    # settles within the 3 s; measured 1.48 s, 2.3e-5 m, 94 % overshoot (the price
+    # of the lightly damped surface, docs/controllers.md)
+    fig = _smc_step_1khz()
+    assert 0.5 < fig["inside_layer_fraction_after_step"] < 0.95
+    assert fig["settling_s"] < 3.0 and fig["ss_error_m"] < 1e-4
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="the shipped 1 kHz SMC (desired-compensation law, lam 3.03, eta 2.75 rad/s) keeps the "
-    "sliding variable inside its layer on 99.98 % of the ticks and settles in 0.62 s with 5.4e-5 m "
-    "left and 27 % overshoot (measured 2026-12-15): its switching does not act",
+    reason="the shipped 1 kHz SMC settles the 30 deg step in 1.48 s with 2.3e-5 m left and 94 % "
+    "overshoot (measured 2026-12-25; the zeta-1 design before it: 0.85 s, 1.8e-4 m, 28 %)",
 )
-def test_smc_switching_acts_at_1khz():
-    c = sw.make_controller("smc", CREDIBLE, dt=1e-3)
-    fig = step_figures(marker_loop(CREDIBLE, c, output="deflection", hold=1.0, duration=4.0))
-    assert 0.9 < fig["inside_layer_fraction_after_step"] < 0.99
+def test_smc_settles_the_nominal_step_within_a_second_at_1khz():
+    fig = _smc_step_1khz()
     assert fig["settling_s"] < 1.0 and fig["ss_error_m"] < 1e-5
 
 

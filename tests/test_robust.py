@@ -110,18 +110,17 @@ def test_robust_scenarios_bad_input():
 
 # (controller, loop) pairs that miss the mark on the nominal credible wrist (measured
 # 2026-12-15): the rig-rate disc-5 PID (RIG_PID_DISC5) has its slowest closed-loop pole at
-# -0.52 rad/s and is 0.05 rad off after 5 s; at 1 kHz the SMC settles (0.85 s)
-# but leaves 1.4e-4 m (3.5e-3 rad) after 5 s, against the 4.3e-5 m that 1e-3 rad of bend is:
-# the integral of its sliding surface (lam^2 int e, interior ki/kp = eta lam / (lam + 2 eta) =
-# 0.98 1/s) is too slow. (It left 3.9e-5 m while its law ignored gravity and the hand sagged
-# 38.5 deg in the other plane; with the hand's weight in its model the other plane holds.)
+# -0.52 rad/s and is 0.05 rad off after 5 s. The 1 kHz SMC of zeta 1 (SMC_1KHZ_ZETA1) settled
+# (0.85 s) but left 1.4e-4 m (3.5e-3 rad) after 5 s, against the 4.3e-5 m that 1e-3 rad of bend
+# is: the integral of its sliding surface (interior ki/kp = eta lam / (lam + 2 zeta eta) = 0.98
+# 1/s) was too slow; the shipped one (zeta 0.05, ki/kp 6.25 1/s, 2026-12-25) meets it.
 # The model-based law at the rig's loop (its design of 2026-12-20) settles in 1.63 s but leaves
 # 8.8e-5 m after 5 s, against 4.3e-5 m: the rig PID that is its feedback integrates slowly.
 # The rig SMC meets it since it follows a smoothed reference (2026-12-24, SMC_REFERENCE_OMEGA):
 # 2.09 s, 4.1e-5 m (9.0e-4 rad), 0.4 % overshoot; on the raw step it overshot 83 % and did not
 # settle. (The extension step settles in 2.03 s but leaves 2.1e-4 m: not met there.)
 # The rig PID meets it since it regulates a point on the hand (2026-12-24, PID_DESIGNS).
-_MISSED = {("smc", "1kHz"), ("model", "rig")}
+_MISSED = {("model", "rig")}
 
 
 @pytest.mark.parametrize(

@@ -16,7 +16,8 @@ searches take minutes, so their results are kept here with the margins they reac
 | 1 kHz | LQG | q_y 100, q_i 1e4, w 316.2, noise 0.05 mm | 1.56 | 11.4 | 47.1 | 58.4 ms |
 | rig | LQG (robust, 2026-12-23; `RIG_LQG_DISC5` since 2026-12-24) | q_y 10, q_i 1000, w 100, noise 0.2 mm, 3 ticks | 1.31 | 14.3 | 80.3 | 133 ms |
 | rig | LQG on the point 70 mm out (2026-12-24, shipped) | q_y 31.62, q_i 1000, w 3.16e-4, noise 0.253 mm, 3 ticks | 1.81 | 8.04 | 45.3 | 59.4 ms |
-| 1 kHz | SMC (interior) | lam 3.033, eta 2.751 rad/s, switching 0.1 A, tau_d 36.3 ms | 1.63 | 10.8 | 45.4 | 24.0 ms |
+| 1 kHz | SMC (interior; `SMC_1KHZ_ZETA1` since 2026-12-25) | lam 3.033, eta 2.751 rad/s, switching 0.1 A, tau_d 36.3 ms | 1.63 | 10.8 | 45.4 | 24.0 ms |
+| 1 kHz | SMC (interior), zeta 0.05, gamma 30 (2026-12-25, shipped) | lam 4.731, eta 7.204 rad/s, switching 0.1 A, tau_d 32.6 ms | 1.57 | 11.6 | 45.3 | 24.3 ms |
 | rig | SMC (interior) | lam 1.293, eta 1.028 rad/s, switching 0.3 A, tau_d 1.0 s | 1.98 | 9.18 | 92.7 | (crossover 0.019 rad/s) |
 | HIL | PID | kp 0.7547, ki 13.78, kd 0.3822, tau_d 44.8 ms | 1.98 | 10.1 | 44.7 | 11.7 ms |
 | HIL, 200 Hz | PID, 4 ticks | kp 0.5728, ki 26.56, kd 0.5391, tau_d 38.5 ms | 1.98 | 12.7 | 43.0 | 6.9 ms |
@@ -197,6 +198,7 @@ __all__ = [
     "PID_DESIGNS",
     "RIG_LQG_DISC5",
     "RIG_PID_DISC5",
+    "SMC_1KHZ_ZETA1",
     "SMC_DESIGNS",
     "SMC_REFERENCE_OMEGA",
     "design_for",
@@ -234,13 +236,21 @@ RIG_LQG_DISC5 = dict(q_y=10.0, q_i=1000.0, w=100.0, noise=2e-4, delay=RIG_DELAY_
                      output="deflection")  # fmt: skip
 #: dt (s) -> SlidingMode parameters (see the module docstring): `lam`, `eta` (rad/s), the
 #: switching gain `k` (m/s^2) for a 0.1 A (1 kHz) or 0.3 A (rig: a thinner layer chatters with
-#: the delay) switching amplitude, `tau_d` (s), `i_max` (m s).
+#: the delay) switching amplitude, `tau_d` (s), `i_max` (m s); at 1 kHz the surface's damping
+#: `zeta` and the model-error adaptation `gamma` (1/s) too. The 1 kHz design until 2026-12-25,
+#: `SMC_1KHZ_ZETA1`, had `zeta` 1: its interior's integral (`ki/kp` 0.98 1/s) crawled, and it
+#: met 2 of the 12 episodes of the design set (`benchmarks/smc-surface-2026-12-25.md`); the
+#: shipped one was searched by `design_smc(WristParams(), 1e-3, output="deflection",
+#: zeta=0.05)` (`ki/kp` 6.25 1/s) and `gamma` chosen on the same design set: 10 of 12.
 SMC_DESIGNS: dict[float, dict[str, float]] = {
-    1e-3: dict(lam=3.033217181389856, eta=2.7509422426545322, k=0.6477383227181638,
-               tau_d=0.036341465991935995, i_max=0.3838860799208539),
+    1e-3: dict(lam=4.7313491983634, eta=7.2037823879531535, k=0.647738322718782,
+               tau_d=0.0325623029197993, i_max=0.06025044534500366, zeta=0.05, gamma=30.0),
     RIG_DT: dict(lam=1.293072491101266, eta=1.0279284192968465, k=1.9432149681544912,
                  tau_d=0.9999135084371128, i_max=5.65304227161833),
 }  # fmt: skip
+#: The 1 kHz SMC before 2026-12-25 (`zeta` 1, no adaptation), kept for comparison.
+SMC_1KHZ_ZETA1 = dict(lam=3.033217181389856, eta=2.7509422426545322, k=0.6477383227181638,
+                      tau_d=0.036341465991935995, i_max=0.3838860799208539)  # fmt: skip
 #: dt (s) -> the `omega` (rad/s) of the `SmoothedReference` that the registry's SMC follows at
 #: that loop (none at 1 kHz). At the rig's loop the raw step drives the law, through its `y_d`,
 #: `y_d'` and `2 lam e'` terms, from the first tick to the current limit, and with 3 ticks of

@@ -26,11 +26,12 @@ class SlidingMode(AbstractFilteredController):
     (Slotine & Li, *Applied Nonlinear Control*, 1991, sections 7.1-7.2), per plane, on the
     nominal model `y'' + a1 y' + a0 (y - y_g) = b u` ([`nominal_model`][]):
 
-        s = e' + 2 lam e + lam^2 int(e),                e = y_d - y
-        u = [ y_d'' + a1 y' + a0 (y_d - y_g) + 2 lam e' + lam^2 e + k sat(s / phi) ] / b,
+        s = e' + 2 zeta lam e + lam^2 int(e),                e = y_d - y
+        u = [ y_d'' + a1 y' + a0 (y_d - y_g) + 2 zeta lam e' + lam^2 e + k sat(s / phi) ] / b,
 
     so that on the model `s' = -k sat(s/phi) + a0 e` and on `s = 0` the error obeys
-    `(d/dt + lam)^2 e = 0` up to the spring term. The spring force is compensated at the
+    `(d^2/dt^2 + 2 zeta lam d/dt + lam^2) e = 0` up to the spring term (`zeta = 1`, the default:
+    Slotine & Li's `(d/dt + lam)^2`). The spring force is compensated at the
     *reference* (`a0 y_d`, the "desired compensation" form of Sadegh & Horowitz, IJRR 1990),
     not at the measurement: compensating `a0 y` (the textbook form) makes the law's
     proportional gain `(lam^2 - a0 + 2 lam eta)/b` negative whenever `lam^2 + 2 lam eta < a0`,
@@ -61,6 +62,13 @@ class SlidingMode(AbstractFilteredController):
     so the law there, and every margin of its interior, is that of `gamma = 0`. `d` is kept in
     `+-b * current_limit` (the whole command range), one explicit Euler step per tick.
 
+    **The surface's damping** `zeta` (default 1). Inside the layer the law is a PID with
+    `kp = (lam^2 + 2 zeta lam eta)/b`, `ki = eta lam^2 / b`, `kd = (2 zeta lam + eta - a1)/b`
+    (`softwrist._design.smc_interior_gains`), so `ki / kp = eta lam / (lam + 2 zeta eta)`: at
+    `zeta = 1` below `min(lam / 2, eta)`, which caps how fast the interior's integral takes up a
+    model error that the switching leaves inside the layer. A lower `zeta` lifts that cap
+    towards `eta` at the price of a less damped motion on the surface itself.
+
     **Tuning** (defaults): `lam = 4 rad/s` (on the surface a double pole at -4: ~1.5 s to the
     2 % band, the paper's SMC settling time), `k = 1 m/s^2` (bounds the model error of springs
     +-30 % at a 30 deg bend: `0.3 a0 y ~ 0.3 m/s^2`, with margin), boundary layer
@@ -71,6 +79,7 @@ class SlidingMode(AbstractFilteredController):
 
     model: SecondOrderModel
     lam: Float[Array, ""]
+    zeta: Float[Array, ""]
     k: Float[Array, ""]
     phi: Float[Array, ""]
     tau_d: Float[Array, ""]
@@ -90,10 +99,12 @@ class SlidingMode(AbstractFilteredController):
         tau_d: float = 0.05,
         i_max: float = 0.05,
         gamma: float = 0.0,
+        zeta: float = 1.0,
     ):
-        params, self.dt = design_point(params, dt, lam=lam, k=k, eta=eta)
+        params, self.dt = design_point(params, dt, lam=lam, k=k, eta=eta, zeta=zeta)
         self.model = nominal_model(params)
         self.lam = as_scalar("lam", lam)
+        self.zeta = as_scalar("zeta", zeta)
         self.k = as_scalar("k", k)
         self.phi = as_scalar("phi", k / eta)
         self.tau_d = as_scalar("tau_d", tau_d)
@@ -107,16 +118,17 @@ class SlidingMode(AbstractFilteredController):
 
     def law(self, error: ErrorFilterState, output: ErrorFilterState, obs: Observation, law_state):
         m, lam = self.model, self.lam
+        c1 = 2 * self.zeta * lam
         dy = output.derivative
         e = obs.error
         de = obs.reference_rate - dy
-        s = de + 2 * lam * e + lam**2 * error.integral
+        s = de + c1 * e + lam**2 * error.integral
         sat = jnp.clip(s / self.phi, -1.0, 1.0)
         u = (
             obs.reference_accel
             + m.a1 * dy
             + m.a0 * (obs.reference - m.gravity_offset)
-            + 2 * lam * de
+            + c1 * de
             + lam**2 * e
             + self.k * sat
             + law_state

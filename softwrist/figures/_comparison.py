@@ -308,7 +308,7 @@ def design_margins(params=None, *, search: bool = True) -> list[dict[str, Any]]:
             smc = smc.inner
         assert isinstance(smc, SlidingMode)
         eta = float(smc.k) / float(smc.phi)  # the layer's bandwidth, phi = k / eta
-        interior = smc_interior_gains(smc.model, float(smc.lam), eta)
+        interior = smc_interior_gains(smc.model, float(smc.lam), eta, float(smc.zeta))
         entry["smc_default_deflection"] = pid_margins(
             params, *interior, float(smc.tau_d), dt, delay, "deflection"
         ).summary()
