@@ -530,6 +530,20 @@ def test_design_point_pid_gives_the_shipped_rig_design():
 
 
 @pytest.mark.slow
+def test_design_smc_gives_the_shipped_1khz_design():
+    # 1-4 min: the search of the shipped 1 kHz SMC (zeta 0.05; its gamma is chosen by
+    # simulation, benchmarks/smc_surface.py)
+    from softwrist._design import design_smc
+    from softwrist.controllers._designs import SMC_DESIGNS
+
+    d = design_smc(CREDIBLE, 1e-3, 0, output="deflection", zeta=0.05)
+    shipped = SMC_DESIGNS[1e-3]
+    keys = ("lam", "eta", "k", "tau_d", "i_max", "zeta")
+    np.testing.assert_allclose([getattr(d, k) for k in keys], [shipped[k] for k in keys], rtol=1e-6)
+    assert d.margins.ms <= 2.0 and d.margins.gain_margin >= 2.0
+
+
+@pytest.mark.slow
 def test_design_point_lqg_gives_the_shipped_rig_design():
     # 171 s: the robust grid at six points
     from softwrist._design import design_point_lqg
