@@ -79,11 +79,12 @@ def test_full_comparison_deterministic():
     assert a == b
     assert set(a) == set(SCENARIO_NAMES) and all(set(a[s]) == set(CONTROLLER_NAMES) for s in a)
     json.dumps(a, allow_nan=False)
-    # the known shortfall on the nominal credible wrist (README "Main results"): the MRAC
-    # settles in 3.2 s. (The SMC's slow sliding-surface integral left 3.5e-3 rad after 5 s
-    # until its 1 kHz redesign of 2026-12-25: 1.31 s, 2.2e-5 rad.) Asserted as misses, so
-    # that this fails when one is mended and the set is updated.
-    known = {"mrac"}
+    # the known shortfalls on the nominal credible wrist (README "Main results"): none since
+    # 2026-12-25. The SMC's slow sliding-surface integral left 3.5e-3 rad after 5 s until its
+    # 1 kHz redesign (1.31 s, 2.2e-5 rad); the MRAC with the class defaults settled in 3.2 s
+    # (its 1 kHz settings: 0.67 s). Asserted as misses, so that this fails when one is mended
+    # or lost and the set is updated.
+    known: set[str] = set()
     for name in CONTROLLER_NAMES:  # issue 3, section 5: every baseline on the nominal plant
         m = a["nominal"][name]
         ok = (m["settling_time_s"] is not None and m["settling_time_s"] < 3.0

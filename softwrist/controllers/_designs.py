@@ -295,9 +295,13 @@ ADAPTIVE_FF_DESIGNS: dict[float, dict[str, Any]] = {
     RIG_DT: dict(omega=5.0, zeta=1.0, delay=RIG_DELAY_TICKS),
 }
 
-#: dt (s) -> MRAC settings at the rig's loop (see the module docstring); the 1 kHz loop keeps
-#: the class defaults.
+#: dt (s) -> MRAC settings (see the module docstring). At 1 kHz, since 2026-12-25 (before: the
+#: class defaults, 4 of the 12 design-set episodes met and 3 of the 14 held out): the reference
+#: model at 10 rad/s, `gamma` 40, the leak 0.01 1/s, the state-feedback gains held at their
+#: nominal matching values; chosen on the 12-episode design set of training-set cases
+#: (`benchmarks/mrac-1khz-2026-12-25.md`) inside the plateau of points that met all 12.
 MRAC_DESIGNS: dict[float, dict[str, Any]] = {
+    1e-3: dict(omega=10.0, gamma=40.0, tau_d=0.05, sigma=0.01, adapt_feedback=False),
     RIG_DT: dict(omega=6.0, gamma=6.0, tau_d=0.1, sigma=0.01, adapt_feedback=False),
 }
 #: dt (s) -> the model-based law's settings at the rig's loop: the point of the rig's PID, its
