@@ -34,14 +34,13 @@ def evaluate(cases, kw: dict) -> str:
     res = run_robust(["mrac"], loops=("1kHz",), cases=cases, make=make, orientation_tau=0.5)
     s = robust_summary(res)["1kHz"]["mrac"]
     f = s["failing"]
-    bad = set(f["diverged"]) | set(f["settling_over_3s"]) | set(f["steady_state_over_1e-3rad"])
     rows = res["1kHz"]["mrac"]["cases"]
     ss = max(max(r["steady_state_error_rad"] or 0, r["other_plane_steady_state_error_rad"] or 0)
              for r in rows)  # fmt: skip
     worst = s["settling_time_angle_s"]["worst"]
-    return (f"{kw}: {s['episodes'] - len(bad)} of {s['episodes']} met; diverged "
+    return (f"{kw}: {s['met']} of {s['episodes']} met; diverged "
             f"{len(f['diverged'])}; worst settling {'never' if worst is None else f'{worst:.2f} s'}; "
-            f"worst ss {ss:.2e} rad; missed {sorted(bad)}")  # fmt: skip
+            f"worst ss {ss:.2e} rad; missed {sorted(s['missed'])}")  # fmt: skip
 
 
 def main() -> None:

@@ -47,9 +47,8 @@ out = {}
 for loop, per in robust_summary(res).items():
     for name, s in per.items():
         f = s["failing"]
-        bad = set(f["diverged"]) | set(f["settling_over_3s"]) | set(f["steady_state_over_1e-3rad"])
         out[f"{loop}/{name}"] = {
-            "met": s["episodes"] - len(bad), "episodes": s["episodes"], "failing": sorted(bad),
+            "met": s["met"], "episodes": s["episodes"], "failing": sorted(s["missed"]),
             "worst_settling_s": s["settling_time_angle_s"]["worst"],
             "worst_steady_state_rad": s["steady_state_error_rad"]["worst"],
             "median_steady_state_rad": s["steady_state_error_rad"]["median"],

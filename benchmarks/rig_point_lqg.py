@@ -48,9 +48,8 @@ def _rows(cases, tau: float) -> dict:
     out = {}
     for name, s in robust_summary(res)["rig"].items():
         f = s["failing"]
-        bad = set(f["diverged"]) | set(f["settling_over_3s"]) | set(f["steady_state_over_1e-3rad"])
         out[name] = {
-            "met": s["episodes"] - len(bad), "episodes": s["episodes"], "failing": sorted(bad),
+            "met": s["met"], "episodes": s["episodes"], "failing": sorted(s["missed"]),
             "diverged": f["diverged"],
             "worst_settling_s": s["settling_time_angle_s"]["worst"],
             "median_settling_s": s["settling_time_angle_s"]["median"],

@@ -44,11 +44,9 @@ def _met(cases, a: float, d) -> str:
 
     res = run_robust(["pid"], loops=("rig",), cases=cases, make=make, orientation_tau=0.5)
     s = robust_summary(res)["rig"]["pid"]
-    f = s["failing"]
-    bad = set(f["diverged"]) | set(f["settling_over_3s"]) | set(f["steady_state_over_1e-3rad"])
-    return (f"{s['episodes'] - len(bad)} of {s['episodes']}, worst settling "
+    return (f"{s['met']} of {s['episodes']}, worst settling "
             f"{s['settling_time_angle_s']['worst']}, worst ss {s['steady_state_error_rad']['worst']}, "
-            f"failing {sorted(bad)}")  # fmt: skip
+            f"failing {sorted(s['missed'])}")  # fmt: skip
 
 
 def main() -> None:

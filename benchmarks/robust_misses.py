@@ -1,7 +1,8 @@
 """Every held-out episode that misses a target of issue 9, from `softwrist compare --robust
 --json` output: per loop and controller, how many of the 14 episodes meet all three criteria
 (not diverged, settled within 3 s against the reference, steady-state error of the bending
-angle at most 1e-3 rad in both planes) and, for each miss, the case and its numbers.
+angle at most 1e-3 rad in both planes: the file's `summary`, `failing` lists) and, for each
+miss, the case and its numbers.
 
 Run: `python benchmarks/robust_misses.py RESULT.json [RESULT.json ...] > record.md`; a loop
 present in several files is taken from the last. Reads JSON only (no JAX), so it runs in a
@@ -14,36 +15,38 @@ import json
 import math
 import sys
 
-SETTLE_S = 3.0
-SS_RAD = 1e-3
-
 
 def _num(x) -> float:
     return math.nan if x is None else float(x)
 
 
-def classify(episode: dict) -> tuple[bool, str]:
-    """(met, why not) for one episode dict of the robust JSON."""
-    if episode["status"] != "successful":
-        return False, f"status {episode['status']}"
-    st = _num(episode.get("settling_time_angle_s"))
-    ss = max(_num(episode.get("steady_state_error_rad")),
-             _num(episode.get("other_plane_steady_state_error_rad")))  # fmt: skip
+def why_missed(episode: dict, failing: dict) -> str:
+    """Why one episode dict of the robust JSON misses, from its summary's `failing` lists (the
+    criteria are applied once, in `softwrist._robust.robust_summary`); '' if it does not."""
+    label = f"{episode['case']}/{episode['direction']}"
+    if label in failing["diverged"]:
+        return f"status {episode['status']}"
     why = []
-    if not st <= SETTLE_S:
+    if label in failing["settling_over_3s"]:
+        st = _num(episode.get("settling_time_angle_s"))
         why.append("not settled" if math.isnan(st) else f"settles in {st:.2f} s")
-    if not ss <= SS_RAD:
+    if label in failing["steady_state_over_1e-3rad"]:
+        ss = max(_num(episode.get("steady_state_error_rad")),
+                 _num(episode.get("other_plane_steady_state_error_rad")))  # fmt: skip
         why.append(f"ss {ss:.2e} rad")
-    return not why, ", ".join(why)
+    return ", ".join(why)
 
 
 def main(paths: list[str]) -> None:
     if not paths:
         raise SystemExit("usage: python benchmarks/robust_misses.py RESULT.json [...]")
     loops: dict[str, dict] = {}
+    summaries: dict[str, dict] = {}
     for p in paths:
         with open(p) as f:
-            loops.update(json.load(f)["episodes"])
+            run = json.load(f)
+        loops.update(run["episodes"])
+        summaries.update(run["summary"])
     total = n_total = 0
     for loop, ctrls in loops.items():
         print(f"## {loop}\n")
@@ -55,9 +58,10 @@ def main(paths: list[str]) -> None:
                 continue
             cases = res["cases"]
             misses = []
+            failing = summaries[loop][name]["failing"]
             for e in cases:
-                ok, why = classify(e)
-                if not ok:
+                why = why_missed(e, failing)
+                if why:
                     misses.append(f"{e['case']}/{e['direction']}: {why}")
             met = len(cases) - len(misses)
             met_loop += met

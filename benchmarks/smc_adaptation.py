@@ -1,8 +1,9 @@
 """The sliding-mode law with its model-error adaptation (`SlidingMode(gamma=...)`), chosen on
 training-set plants only (benchmarks/smc-adaptation-2026-12-25.md).
 
-For each loop asked (default 1kHz) and each `gamma` of the grid, the registry's SMC of that
-loop (`SMC_DESIGNS`, and at the rig's loop its `SmoothedReference`) with `gamma` set, on the
+For each loop asked (default 1kHz) and each `gamma` of the grid, the `zeta`-1 SMC of that loop
+(at 1 kHz `SMC_1KHZ_ZETA1`, the design this record judged; at the rig's loop `SMC_DESIGNS` and
+its `SmoothedReference`) with `gamma` set, on the
 design set of the orientation trim (`rig_point_lqg.DESIGN_CASES`: nominal, 0.7x, 1.3x, 0.2 kg,
 the 2 N push, a 15 % drift; ulnar and extension 30 deg; orientation correction at tau 0.5 s).
 With `--held-out G` the held-out set is run once for that `gamma` instead.
@@ -23,14 +24,20 @@ from rig_point_lqg import DESIGN_CASES  # noqa: E402
 
 from softwrist._robust import HELD_OUT_CASES, ROBUST_LOOPS, robust_summary, run_robust  # noqa: E402
 from softwrist.controllers import SlidingMode, SmoothedReference  # noqa: E402
-from softwrist.controllers._designs import SMC_DESIGNS, SMC_REFERENCE_OMEGA, design_for  # noqa: E402
+from softwrist.controllers._designs import (  # noqa: E402
+    SMC_1KHZ_ZETA1,
+    SMC_DESIGNS,
+    SMC_REFERENCE_OMEGA,
+    design_for,
+)
 
 GAMMAS = (0.0, 3.0, 10.0, 30.0, 100.0, 300.0)
 
 
 def build(params, dt: float, gamma: float):
-    """The registry's SMC of loop `dt` with adaptation gain `gamma`."""
-    smc = SlidingMode(params, dt=dt, **SMC_DESIGNS[dt], gamma=gamma)
+    """The `zeta`-1 SMC of loop `dt` (module docstring) with adaptation gain `gamma`."""
+    design = SMC_1KHZ_ZETA1 if dt == 1e-3 else SMC_DESIGNS[dt]
+    smc = SlidingMode(params, dt=dt, **{**design, "gamma": gamma})
     omega = design_for(SMC_REFERENCE_OMEGA, dt)
     return smc if omega is None else SmoothedReference(smc, omega=omega)
 
@@ -40,11 +47,10 @@ def met(loop: str, cases, gamma: float) -> str:
                      make=lambda n, p, dt: build(p, dt, gamma), orientation_tau=0.5)  # fmt: skip
     s = robust_summary(res)[loop]["smc"]
     f = s["failing"]
-    bad = set(f["diverged"]) | set(f["settling_over_3s"]) | set(f["steady_state_over_1e-3rad"])
     rows = [f"{c['case']}/{c['direction']}: {c['settling_time_angle_s']} s, "
             f"{max(c['steady_state_error_rad'] or 0, c['other_plane_steady_state_error_rad'] or 0):.2e} rad"
             for c in res[loop]["smc"]["cases"]]  # fmt: skip
-    return (f"gamma {gamma:g}: {s['episodes'] - len(bad)} of {s['episodes']} met, diverged "
+    return (f"gamma {gamma:g}: {s['met']} of {s['episodes']} met, diverged "
             f"{f['diverged']}, worst settling {s['settling_time_angle_s']['worst']}, median "
             f"{s['settling_time_angle_s']['median']}\n    " + "\n    ".join(rows))  # fmt: skip
 

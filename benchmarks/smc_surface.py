@@ -62,14 +62,13 @@ def evaluate(d, cases, gamma, switching, omega) -> str:
     res = run_robust(["smc"], loops=("1kHz",), cases=cases, make=make, orientation_tau=0.5)
     s = robust_summary(res)["1kHz"]["smc"]
     f = s["failing"]
-    bad = set(f["diverged"]) | set(f["settling_over_3s"]) | set(f["steady_state_over_1e-3rad"])
     rows = res["1kHz"]["smc"]["cases"]
     over = max(r["overshoot_pct"] for r in rows if r["case"] == rows[0]["case"])
     worst = s["settling_time_angle_s"]["worst"]
-    return (f"| {d.zeta:g} | {gamma:g} | {switching:g} | {omega:g} | {s['episodes'] - len(bad)} "
+    return (f"| {d.zeta:g} | {gamma:g} | {switching:g} | {omega:g} | {s['met']} "
             f"of {s['episodes']} | {len(f['diverged'])} | "
             f"{'never' if worst is None else f'{worst:.2f}'} | {over:.1f} | "
-            f"{', '.join(sorted(bad))} |")  # fmt: skip
+            f"{', '.join(sorted(s['missed']))} |")  # fmt: skip
 
 
 def main() -> None:

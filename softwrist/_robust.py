@@ -278,7 +278,8 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
     springs a loop can settle its deflection at another angle. The steady-state error in rad is the larger of
     the two planes' (`steady_state_error_rad` and `other_plane_steady_state_error_rad`): a hand
     left sagging in the plane not stepped fails the criterion too. A metric that is `None` in
-    some episode (never settled, diverged) makes its worst `None` ("never")."""
+    some episode (never settled, diverged) makes its worst `None` ("never"). `met` counts the
+    episodes that meet all three criteria, `missed` lists the others (`case/direction`)."""
     crit = ROBUST_CRITERIA
     summary: dict[str, dict[str, Any]] = {}
     for loop, per in results.items():
@@ -298,9 +299,12 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
                     if t is None or t > crit["max_settling_time_s"]]  # fmt: skip
             off = [label(r) for r, e in zip(rows, ss)
                    if e is None or e > crit["max_steady_state_error_rad"]]  # fmt: skip
+            failing = set(diverged) | set(slow) | set(off)
+            missed = [label(r) for r in rows if label(r) in failing]
             summary.setdefault(loop, {})[name] = {
                 "available": True,
                 "episodes": len(rows),
+                "met": len(rows) - len(missed),
                 "diverged": len(diverged),
                 "settling_time_s": {"worst": _worst(ts), "median": _median(ts)},
                 "settling_time_angle_s": {"worst": _worst(ts_angle), "median": _median(ts_angle)},
@@ -312,7 +316,8 @@ def robust_summary(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
                     "settling_over_3s": slow,
                     "steady_state_over_1e-3rad": off,
                 },
-                "meets_all": not (diverged or slow or off),
+                "missed": missed,
+                "meets_all": not missed,
             }
     return summary
 

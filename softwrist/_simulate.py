@@ -520,6 +520,22 @@ def _reference_model_matrices(omega, zeta, dt):
     return f[:2, :2], f[:2, 2]
 
 
+def _reference_model_run(scenario, signal, y0, dt):
+    """The scenario's reference model (`prefilter_omega`, `prefilter_zeta`) run on `signal`
+    (T, 2) from `y0` (2,) at rest: its value, rate and acceleration at the ticks, each (T, 2)."""
+    phi, gam = _reference_model_matrices(scenario.prefilter_omega, scenario.prefilter_zeta, dt)
+
+    def ref_model(x, rk):  # x: (2 states, 2 planes)
+        acc = (
+            scenario.prefilter_omega**2 * (rk - x[0])
+            - 2 * scenario.prefilter_zeta * scenario.prefilter_omega * x[1]
+        )
+        out = (x[0], x[1], acc)
+        return phi @ x + gam[:, None] * rk[None, :], out
+
+    return jax.lax.scan(ref_model, jnp.stack([y0, jnp.zeros_like(y0)]), signal)[1]
+
+
 def _output_map(plant: WristPlant) -> tuple[Float[Array, "11 10"], Float[Array, "5 5"]]:
     """The linear part of the plant's output map, as its two blocks: `bend` (11, 10), shared by
     both planes' 10 bending modes, rows 0-4 the chord rotations `(w_i - w_{i-1}) / l_i`, rows
@@ -696,8 +712,6 @@ def _simulate(
     r = jax.vmap(nominal_deflection)(r_ang)  # (T, 2) m
     tau = scenario.orientation_tau
 
-    # reference model, run ahead of the loop (it does not depend on the plant)
-    phi, gam = _reference_model_matrices(scenario.prefilter_omega, scenario.prefilter_zeta, dt)
     # The wrist starts at rest and straight, the tendons at the tensions that hold it there
     # against gravity (slack without gravity), and the controller holds it straight for
     # `scenario.hold` s before t = 0 (the pre-roll, not recorded): a rig is held before a step,
@@ -707,15 +721,8 @@ def _simulate(
     r_straight = nominal_deflection(jnp.zeros(2, dtype=r_ang.dtype))
     y0 = plant.observe(s0).tip_deflection if n_pre == 0 else r_straight
 
-    def ref_model(x, rk):  # x: (2 states, 2 planes)
-        acc = (
-            scenario.prefilter_omega**2 * (rk - x[0])
-            - 2 * scenario.prefilter_zeta * scenario.prefilter_omega * x[1]
-        )
-        out = (x[0], x[1], acc)
-        return phi @ x + gam[:, None] * rk[None, :], out
-
-    _, (ym, ym_rate, ym_acc) = jax.lax.scan(ref_model, jnp.stack([y0, jnp.zeros(2)]), r)
+    # reference model, run ahead of the loop (it does not depend on the plant)
+    ym, ym_rate, ym_acc = _reference_model_run(scenario, r, y0, dt)
     r_prev = jnp.concatenate([r[:1], r[:-1]])
     r_rate = (r - r_prev) / dt
     r_acc = (r_rate - jnp.concatenate([r_rate[:1], r_rate[:-1]])) / dt

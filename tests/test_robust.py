@@ -74,6 +74,9 @@ def test_robust_run_and_summary_small():
     ok = (rows[0]["settling_time_angle_s"] is not None and rows[0]["settling_time_angle_s"] <= 3.0
           and rows[0]["steady_state_error_rad"] <= 1e-3)  # fmt: skip
     assert s["meets_all"] == ok
+    # met + missed cover the episodes; missed is the union of the failing lists
+    assert s["met"] == (COMPARE_WIDTH if ok else 0)
+    assert s["missed"] == ([] if ok else ["scale_0.5/ulnar"] * COMPARE_WIDTH)
     json.dumps(summ, allow_nan=False)
     text = R.format_robust(summ)
     assert "| pid |" in text and "n/a" in text

@@ -51,7 +51,7 @@ from .._atomic import atomic_open
 from .._conventions import DIRECTIONS, OPPOSITE_DIRECTIONS
 from .._params import WristParams
 from .._simulate import (
-    _reference_model_matrices,
+    _reference_model_run,
     make_scenario,
     pulse_wrench,
     simulate_many,
@@ -220,13 +220,8 @@ def angle_reference_model(scenario, dt: float) -> jax.Array:
     `prefilter_zeta`) run on the target angles `scenario.reference` (T, 2) rad of one
     scenario, from the straight wrist at rest: its output (T, 2) rad at the ticks, as
     `SimulationResult.reference_model` is for the deflection."""
-    phi, gam = _reference_model_matrices(scenario.prefilter_omega, scenario.prefilter_zeta, dt)
-
-    def tick(x, rk):  # x: (value, rate) x 2 planes
-        return phi @ x + gam[:, None] * rk[None, :], x[0]
-
-    x0 = jnp.zeros((2, 2), dtype=scenario.reference.dtype)
-    return jax.lax.scan(tick, x0, scenario.reference)[1]
+    ref = scenario.reference
+    return _reference_model_run(scenario, ref, jnp.zeros(2, dtype=ref.dtype), dt)[0]
 
 
 def e2e_loss(controller, params: WristParams, scenarios, effort_weight) -> jax.Array:
@@ -266,10 +261,8 @@ def margin_data(
     5's deflection, or with `offset` > 0 (m) the point that far beyond it on the hand."""
     from .._design import _plant_response, holding_currents
 
-    if offset > 0:
-        pr = _plant_response(params, dt, delay, "marker", float(offset), points)
-    else:
-        pr = _plant_response(params, dt, delay, "deflection", float(params.marker_offset), points)
+    output, a = ("marker", offset) if offset > 0 else ("deflection", params.marker_offset)
+    pr = _plant_response(params, dt, delay, output, float(a), points)
     currents = holding_currents(params)
     return MarginData(
         z=jnp.asarray(np.exp(1j * pr.omega * dt)),
